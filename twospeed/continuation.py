@@ -431,6 +431,8 @@ class ContinuationSettings:
     newton_tol: float = 1e-9
     """Convergence: max |P(y) - y| / scale below this."""
     max_newton: int = 12
+    stagnation_ratio: float = 0.5
+    """Newton gives up after three iterations in a row that do not cut the best residual by this factor."""
     target_newton: int = 4
     max_points: int = 4000
     locate_bifurcations: bool = True
@@ -470,6 +472,8 @@ class ContinuationSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} = {value} is out of range; allowed: finite and > 0")
+        if not 0.0 < self.stagnation_ratio < 1.0:
+            raise ValueError(f"stagnation_ratio = {self.stagnation_ratio} is out of range; allowed: 0 < r < 1")
         if self.ds_min > self.ds_max:
             raise ValueError(f"ds_min = {self.ds_min} is out of range; allowed: <= ds_max = {self.ds_max}")
         for name in ("max_newton", "target_newton", "max_points", "bisection_steps", "max_multiple"):
@@ -736,30 +740,32 @@ class _Solver:
     def norm(self, t: np.ndarray) -> float:
         return float(np.sqrt(np.sum(self.weights() * t * t)))
 
-    def newton_fixed(self, u: np.ndarray, lam: float, key: Hashable):
-        """Natural-parameter Newton at fixed lam; returns (u, scaled Jacobian, iterations, residual).
+    def _damped_newton(self, z0: np.ndarray, evaluate, solve) -> tuple[np.ndarray, Any, int, float]:
+        """Newton from z0 with step halving; returns (z, payload, iterations, residual) of the best iterate.
 
-        Steps that raise the residual are halved (up to 4 times): the map is only piecewise smooth
-        (contact and clutch switching at the stage points), and a full step can overshoot a kink.
+        ``evaluate(z) -> (residual, payload)``, ``solve(z, payload) -> Newton step``. Steps that raise the
+        residual are halved (up to 4 times): the map is only piecewise smooth (contact and clutch switching
+        at the stage points), and a full step can overshoot a kink. Near a grazing orbit those kinks are
+        dense in the unstable direction and Newton converges only linearly, so the iteration stops when the
+        residual has not dropped by ``settings.stagnation_ratio`` for three iterations (or at max_newton).
+        Raises ShootingError (via the caller's message) when the best residual is above corner_tol.
         """
-        u = np.array(u, dtype=float)
-        g, jac = self.residual(u, lam, key, True)
-        res = float(np.max(np.abs(g)))
-        best = (res, u, jac)
+        z = np.array(z0, dtype=float)
+        res, payload = evaluate(z)
+        best = (res, z, payload)
         since = 0
         it = 0
         while math.isfinite(res) and res >= self.s.newton_tol and it < self.s.max_newton:
             it += 1
             try:
-                step = np.linalg.solve(jac - np.eye(self.dim), g)
+                step = solve(z, payload)
             except np.linalg.LinAlgError:
                 break
             alpha = 1.0
             for _ in range(5):
-                u_try = u - alpha * step
+                z_try = z - alpha * step
                 try:
-                    g_try, jac_try = self.residual(u_try, lam, key, True)
-                    res_try = float(np.max(np.abs(g_try)))
+                    res_try, payload_try = evaluate(z_try)
                 except ShootingError:
                     res_try = math.inf
                 if res_try < res or alpha < 0.1:
@@ -768,81 +774,55 @@ class _Solver:
             if not math.isfinite(res_try):
                 res = res_try
                 break
-            u, g, jac, res = u_try, g_try, jac_try, res_try
-            if res < 0.5 * best[0]:
-                since = 0
-            else:
-                since += 1
+            z, res, payload = z_try, res_try, payload_try
+            since = 0 if res < self.s.stagnation_ratio * best[0] else since + 1
             if res < best[0]:
-                best = (res, u, jac)
+                best = (res, z, payload)
             if since >= 3:
                 break  # stagnating (a corner of the map, or no orbit nearby)
-        if math.isfinite(res) and res < self.s.newton_tol:
+        return best[1], best[2], it, best[0]
+
+    def _accept(self, res: float) -> bool:
+        return math.isfinite(res) and res < self.s.corner_tol
+
+    def newton_fixed(self, u: np.ndarray, lam: float, key: Hashable):
+        """Natural-parameter Newton at fixed lam; returns (u, scaled Jacobian, iterations, residual)."""
+        eye = np.eye(self.dim)
+
+        def evaluate(u_):
+            g_, jac_ = self.residual(u_, lam, key, True)
+            return float(np.max(np.abs(g_))), (g_, jac_)
+
+        u, (g, jac), it, res = self._damped_newton(u, evaluate, lambda u_, pl: np.linalg.solve(pl[1] - eye, pl[0]))
+        if self._accept(res):
             return u, jac, it, res
-        if best[0] < self.s.corner_tol:
-            return best[1], best[2], it, best[0]
         raise ShootingError(
             f"Newton did not converge at {self.pb.parameter} = {lam:.8g}: max |P(y) - y|/scale = {res:.3g} "
             f"after {it} iterations (tolerance {self.s.newton_tol:g})",
             parameter=float(lam), iterations=it, residual=res)
 
     def corrector(self, u_p: np.ndarray, lam_p: float, t: np.ndarray, key: Hashable):
-        """Pseudo-arclength Newton from the predictor; returns (u, lam, J, G_lam, iterations, residual).
-
-        Residual-increasing steps are halved as in :meth:`newton_fixed`.
-        """
+        """Pseudo-arclength Newton from the predictor; returns (u, lam, J, G_lam, iterations, residual)."""
         row = self.weights() * t
-        u = np.array(u_p, dtype=float)
-        lam = float(lam_p)
-        a = np.zeros((self.dim + 1, self.dim + 1))
+        z_p = np.concatenate([u_p, [lam_p]])
+        n = self.dim
 
-        def merit(u_, lam_, g_):
-            c_ = float(row[:self.dim] @ (u_ - u_p) + row[self.dim] * (lam_ - lam_p))
-            return max(float(np.max(np.abs(g_))), abs(c_)), c_
+        def evaluate(z_):
+            g_, jac_ = self.residual(z_[:n], z_[n], key, True)
+            con_ = float(row @ (z_ - z_p))
+            return max(float(np.max(np.abs(g_))), abs(con_)), (g_, jac_, con_)
 
-        g, jac = self.residual(u, lam, key, True)
-        g_lam = self.residual_lam(u, lam, key, g)
-        res, con = merit(u, lam, g)
-        best = (res, u, lam, jac, g_lam)
-        since = 0
-        it = 0
-        while math.isfinite(res) and res >= self.s.newton_tol and it < self.s.max_newton:
-            it += 1
-            a[:self.dim, :self.dim] = jac - np.eye(self.dim)
-            a[:self.dim, self.dim] = g_lam
-            a[self.dim, :] = row
-            try:
-                step = np.linalg.solve(a, np.concatenate([g, [con]]))
-            except np.linalg.LinAlgError:
-                break
-            alpha = 1.0
-            for _ in range(5):
-                u_try, lam_try = u - alpha * step[:self.dim], lam - alpha * step[self.dim]
-                try:
-                    g_try, jac_try = self.residual(u_try, lam_try, key, True)
-                    res_try, con_try = merit(u_try, lam_try, g_try)
-                except ShootingError:
-                    res_try = math.inf
-                if res_try < res or alpha < 0.1:
-                    break
-                alpha *= 0.5
-            if not math.isfinite(res_try):
-                res = res_try
-                break
-            u, lam, g, jac, res, con = u_try, lam_try, g_try, jac_try, res_try, con_try
-            g_lam = self.residual_lam(u, lam, key, g)
-            if res < 0.5 * best[0]:
-                since = 0
-            else:
-                since += 1
-            if res < best[0]:
-                best = (res, u, lam, jac, g_lam)
-            if since >= 3:
-                break  # stagnating (a corner of the map, or no orbit nearby)
-        if math.isfinite(res) and res < self.s.newton_tol:
-            return u, lam, jac, g_lam, it, res
-        if best[0] < self.s.corner_tol:
-            return best[1], best[2], best[3], best[4], it, best[0]
+        def solve(z_, pl):
+            g_, jac_, con_ = pl
+            a = np.empty((n + 1, n + 1))
+            a[:n, :n] = jac_ - np.eye(n)
+            a[:n, n] = self.residual_lam(z_[:n], z_[n], key, g_)
+            a[n, :] = row
+            return np.linalg.solve(a, np.concatenate([g_, [con_]]))
+
+        z, (g, jac, _), it, res = self._damped_newton(z_p, evaluate, solve)
+        if self._accept(res):
+            return z[:n], z[n], jac, self.residual_lam(z[:n], z[n], key, g), it, res
         raise ShootingError(
             f"pseudo-arclength corrector did not converge near {self.pb.parameter} = {lam_p:.8g}: "
             f"max |P(y) - y|/scale = {res:.3g} after {it} iterations",
