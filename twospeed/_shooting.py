@@ -349,3 +349,18 @@ def oscillator_period(y, n_steps, omega, zeta, b, f_mean, f_amp, sens, ncol):
         if not (math.isfinite(y[0]) and math.isfinite(y[1])):
             return -(1 + i)
     return 0
+
+
+@njit(cache=True)
+def chain_segments(ys, tab, steps_per_segment, h, omega_m1, omega_m2, a0, bm, v, sens, ncol):
+    """Advance every row ys[k] in place over its own segment of the orbit (multiple shooting).
+
+    Segment k starts at step k * steps_per_segment of the orbit; sens[k] (10 x >= ncol) is propagated as
+    in :func:`chain_period`. Returns 0, or -(1 + i) if step i of the orbit blew up.
+    """
+    for k in range(ys.shape[0]):
+        code = chain_period(ys[k], tab, k * steps_per_segment, steps_per_segment, h, omega_m1, omega_m2,
+                            a0, bm, v, sens[k], ncol)
+        if code < 0:
+            return code - k * steps_per_segment
+    return 0

@@ -51,6 +51,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, Protocol
 
 import numpy as np
+from scipy import sparse
+from scipy.sparse.linalg import splu
 
 from . import _kernels as K
 from . import _shooting as S
@@ -141,6 +143,8 @@ class PeriodicProblem(Protocol):
     dim: int
     parameter: str
     multiple: int
+    segments: int
+    """Shooting segments per orbit (1 = single shooting)."""
 
     def scale(self) -> np.ndarray:
         """Characteristic size of each state (its unit), for norms and tolerances."""
@@ -151,6 +155,13 @@ class PeriodicProblem(Protocol):
     def evaluate(self, y: np.ndarray, lam: float, key: Hashable,
                  jacobian: bool) -> tuple[np.ndarray, np.ndarray | None]:
         """P(y; lam) over ``multiple`` periods and, if asked, dP/dy; raises ShootingError on blow-up."""
+
+    def evaluate_segments(self, ys: np.ndarray, lam: float, key: Hashable,
+                          jacobian: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """Ends of the segments started at the rows of ys (segments x dim) and, if asked, their Jacobians."""
+
+    def segment_starts(self, y: np.ndarray, lam: float, key: Hashable) -> np.ndarray:
+        """The start states of all segments of the trajectory through y (segments x dim, row 0 = y)."""
 
     def metrics(self, y: np.ndarray, lam: float, key: Hashable) -> dict[str, float]:
         """Response metrics of the orbit through y."""
@@ -171,10 +182,13 @@ class TransmissionProblem:
         step_refinement, steps_per_period); when the parameter is not omega_h the step count is
         frozen at that of the start so that the map stays smooth in the parameter.
     multiple: excitation periods per orbit (1 = the common period of both meshes).
+    segments_per_period: shooting segments per excitation period, a divisor of its pair-12 mesh periods
+        (16 for the standard set). Multiple shooting keeps Newton's basin wide on strongly unstable
+        orbits: one segment per mesh period (the default) grows a perturbation by |mu|^(1/16), not |mu|.
     """
 
     def __init__(self, p: Parameters | None = None, *, parameter: str = "omega_h", omega_h: float | None = None,
-                 settings: SweepSettings | None = None, multiple: int = 1):
+                 settings: SweepSettings | None = None, multiple: int = 1, segments_per_period: int | None = None):
         from .sweep import StepGrid, SweepSettings
 
         p = Parameters() if p is None else p
@@ -196,6 +210,12 @@ class TransmissionProblem:
         ratio = Fraction(p.teeth_3, p.teeth_2)
         self.common_periods = ratio.denominator
         self.mesh_ratio = float(ratio)
+        per_period = self.common_periods if segments_per_period is None else int(segments_per_period)
+        if per_period < 1 or self.common_periods % per_period:
+            raise ValueError(f"segments_per_period = {segments_per_period} is out of range; allowed: a divisor "
+                             f"of the {self.common_periods} mesh periods of the excitation period")
+        self.segments_per_period = per_period
+        self.segments = per_period * self.multiple
         self._fixed_n = None if parameter == "omega_h" else self._grid.steps_per_period(omega_h)
         self._cache: dict[float, tuple[Parameters, np.ndarray, np.ndarray, np.ndarray, dict[int, np.ndarray]]] = {}
         self._scale = self._make_scale(p)
@@ -268,6 +288,40 @@ class TransmissionProblem:
                 parameter=float(lam), iterations=0, residual=math.inf)
         return out, (sens if jacobian else None)
 
+    def _segment_run(self, lam: float, key: Hashable) -> tuple[float, float, int]:
+        p = self._model(lam)[0]
+        n = int(key)
+        omega_m1 = self.omega_h_at(lam) * p.derived.omega_n_rad_s
+        return omega_m1, 2.0 * math.pi / (n * omega_m1), self.steps_per_orbit(n) // self.segments
+
+    def evaluate_segments(self, ys, lam, key, jacobian):
+        _, v, a0, bm, _ = self._model(lam)
+        omega_m1, h, steps = self._segment_run(lam, key)
+        out = np.array(ys, dtype=float)
+        m = out.shape[0]
+        sens = np.repeat(np.eye(self.dim)[None], m, axis=0) if jacobian else np.empty((m, self.dim, 0))
+        code = S.chain_segments(out, self._table(lam, int(key)), steps, h, omega_m1, omega_m1 * self.mesh_ratio,
+                                a0, bm, v, sens, self.dim if jacobian else 0)
+        if code < 0:
+            raise ShootingError(
+                f"integration blew up at step {-code - 1} of the period ({self.parameter} = {lam:.6g})",
+                parameter=float(lam), iterations=0, residual=math.inf)
+        return out, (sens if jacobian else None)
+
+    def segment_starts(self, y, lam, key):
+        _, v, a0, bm, _ = self._model(lam)
+        omega_m1, h, steps = self._segment_run(lam, key)
+        out = np.empty((self.segments, self.dim))
+        out[0] = y
+        cur = np.array(y, dtype=float)
+        no_sens = np.empty((self.dim, 0))
+        tab = self._table(lam, int(key))
+        for k in range(1, self.segments):
+            S.chain_period(cur, tab, (k - 1) * steps, steps, h, omega_m1, omega_m1 * self.mesh_ratio, a0, bm, v,
+                           no_sens, 0)
+            out[k] = cur
+        return out
+
     def absolute_state(self, y: np.ndarray, lam: float) -> np.ndarray:
         return to_absolute(y, self._model(lam)[1])
 
@@ -316,7 +370,8 @@ class TransmissionProblem:
 
     def with_multiple(self, multiple: int) -> TransmissionProblem:
         other = TransmissionProblem(self.params, parameter=self.parameter, omega_h=self.omega_h,
-                                    settings=self.settings, multiple=multiple)
+                                    settings=self.settings, multiple=multiple,
+                                    segments_per_period=self.segments_per_period)
         other._cache = self._cache
         other._fixed_n = self._fixed_n
         return other
@@ -324,6 +379,7 @@ class TransmissionProblem:
     def describe(self) -> dict[str, Any]:
         return {"model": "twospeed six-body transmission (reduced coordinates)", "parameter": self.parameter,
                 "omega_h": self.omega_h, "multiple": self.multiple, "common_periods": self.common_periods,
+                "segments_per_period": self.segments_per_period,
                 "state_names": list(REDUCED_NAMES)}
 
 
@@ -345,6 +401,7 @@ class BacklashOscillator:
         self.force_amplitude = force_amplitude
         self.steps_per_period = int(steps_per_period)
         self.multiple = int(multiple)
+        self.segments = self.multiple
         self.dim = 2
 
     def scale(self) -> np.ndarray:
@@ -363,6 +420,14 @@ class BacklashOscillator:
                 raise ShootingError(f"oscillator blew up (omega = {lam:.6g})", parameter=float(lam),
                                     iterations=0, residual=math.inf)
         return out, (sens if jacobian else None)
+
+    def evaluate_segments(self, ys, lam, key, jacobian):
+        one = self.with_multiple(1)
+        ends = [one.evaluate(y, lam, key, jacobian) for y in ys]
+        return np.array([e[0] for e in ends]), (np.array([e[1] for e in ends]) if jacobian else None)
+
+    def segment_starts(self, y, lam, key):
+        return np.array(self._period_starts(y, lam))
 
     def _period_samples(self, y, lam) -> np.ndarray:
         """x after every step of one period from y (plain Python, the same RK4 as the kernel)."""
@@ -504,6 +569,8 @@ class OrbitPoint:
     tangent: np.ndarray | None = field(default=None, repr=False)
     smooth: bool = True
     """False when Newton stalled at a switching corner of the map (residual below corner_tol, above newton_tol)."""
+    states: np.ndarray | None = field(default=None, repr=False)
+    """Reduced states at the starts of the shooting segments (segments x dim; row 0 = y)."""
 
     @property
     def max_multiplier(self) -> float:
@@ -708,37 +775,85 @@ def _jsonable(obj: Any) -> Any:
 # ---- the solver ----------------------------------------------------------------------------
 
 class _Solver:
-    """Newton correctors and tangents in scaled coordinates u = y / scale (one per problem)."""
+    """Newton correctors and tangents of the multiple-shooting system in scaled coordinates (one per problem).
+
+    Unknowns z = (u_0, ..., u_{m-1}, lam) with u_k = y_k / scale the start of segment k; residual
+    G_k = P_k(y_k) - y_{k+1} (y_m = y_0), so for m = 1 it is single shooting's P(y) - y. The monodromy
+    matrix is the product of the segment Jacobians.
+    """
 
     def __init__(self, problem: PeriodicProblem, settings: ContinuationSettings):
         self.pb = problem
         self.s = settings
         self.sigma = np.asarray(problem.scale(), dtype=float)
         self.dim = problem.dim
+        self.segments = int(problem.segments)
+        self.size = self.segments * self.dim
         self.evaluations = 0
+        # sparsity pattern of the bordered system: J_k blocks, -I on the cyclic superdiagonal, border
+        n, m = self.dim, self.segments
+        k, i, j = np.meshgrid(np.arange(m), np.arange(n), np.arange(n), indexing="ij")
+        diag = np.arange(self.size)
+        shifted = (diag + n) % self.size
+        last = np.full(self.size + 1, self.size)
+        self._rows = np.concatenate([(k * n + i).ravel(), diag, diag, last])
+        self._cols = np.concatenate([(k * n + j).ravel(), shifted, np.full(self.size, self.size),
+                                     np.arange(self.size + 1)])
 
     # scaled residual and its derivatives
     def residual(self, u: np.ndarray, lam: float, key: Hashable, jacobian: bool):
-        y = u * self.sigma
-        y_end, jac = self.pb.evaluate(y, lam, key, jacobian)
+        """G(u, lam) (size,) and, if asked, the scaled segment Jacobians (segments, dim, dim)."""
+        ys = u.reshape(self.segments, self.dim) * self.sigma
+        ends, jacs = self.pb.evaluate_segments(ys, lam, key, jacobian)
         self.evaluations += 1
-        g = (y_end - y) / self.sigma
-        if jac is not None:
-            jac = jac * self.sigma[None, :] / self.sigma[:, None]
-        return g, jac
+        g = ((ends - np.roll(ys, -1, axis=0)) / self.sigma).ravel()
+        if jacs is not None:
+            jacs = jacs * self.sigma[None, None, :] / self.sigma[None, :, None]
+        return g, jacs
 
     def residual_lam(self, u: np.ndarray, lam: float, key: Hashable, g0: np.ndarray) -> np.ndarray:
         d = 1e-7 * max(1.0, abs(lam))
         g1, _ = self.residual(u, lam + d, key, False)
         return (g1 - g0) / d
 
+    def bordered(self, blocks: np.ndarray, g_lam: np.ndarray, row: np.ndarray) -> sparse.csc_matrix:
+        """[dG/du, dG/dlam; row]: J_k on the block diagonal, -I on the cyclic superdiagonal (sparse)."""
+        data = np.concatenate([blocks.ravel(), np.full(self.size, -1.0), g_lam, row])
+        return sparse.csc_matrix((data, (self._rows, self._cols)), shape=(self.size + 1, self.size + 1))
+
+    @staticmethod
+    def solve(a: sparse.csc_matrix, b: np.ndarray) -> np.ndarray:
+        try:
+            return splu(a).solve(b)
+        except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
+            raise np.linalg.LinAlgError(str(exc)) from exc
+
+    def monodromy(self, blocks: np.ndarray) -> np.ndarray:
+        """The scaled monodromy matrix J_{m-1} ... J_0."""
+        out = blocks[0]
+        for b in blocks[1:]:
+            out = b @ out
+        return out
+
     def weights(self) -> np.ndarray:
-        w = np.full(self.dim + 1, 1.0 / self.dim)
+        w = np.full(self.size + 1, 1.0 / self.size)
         w[-1] = 1.0
         return w
 
     def norm(self, t: np.ndarray) -> float:
         return float(np.sqrt(np.sum(self.weights() * t * t)))
+
+    def z_of(self, pt: OrbitPoint) -> np.ndarray:
+        """The point's scaled unknowns; segment starts integrated from pt.y when the point has none (or has
+        another problem's, e.g. a period doubling's parent orbit)."""
+        if pt.states is None:
+            pt.states = self.pb.segment_starts(pt.y, pt.lam, pt.key)
+        states = pt.states if pt.states.shape[0] == self.segments else self.pb.segment_starts(pt.y, pt.lam, pt.key)
+        return np.concatenate([(states / self.sigma).ravel(), [pt.lam]])
+
+    def starts(self, y: np.ndarray, lam: float, key: Hashable) -> np.ndarray:
+        """Scaled segment starts of the trajectory through y."""
+        return (self.pb.segment_starts(y, lam, key) / self.sigma).ravel()
 
     def _damped_newton(self, z0: np.ndarray, evaluate, solve) -> tuple[np.ndarray, Any, int, float]:
         """Newton from z0 with step halving; returns (z, payload, iterations, residual) of the best iterate.
@@ -748,7 +863,6 @@ class _Solver:
         at the stage points), and a full step can overshoot a kink. Near a grazing orbit those kinks are
         dense in the unstable direction and Newton converges only linearly, so the iteration stops when the
         residual has not dropped by ``settings.stagnation_ratio`` for three iterations (or at max_newton).
-        Raises ShootingError (via the caller's message) when the best residual is above corner_tol.
         """
         z = np.array(z0, dtype=float)
         res, payload = evaluate(z)
@@ -786,74 +900,84 @@ class _Solver:
         return math.isfinite(res) and res < self.s.corner_tol
 
     def newton_fixed(self, u: np.ndarray, lam: float, key: Hashable):
-        """Natural-parameter Newton at fixed lam; returns (u, scaled Jacobian, iterations, residual)."""
-        eye = np.eye(self.dim)
+        """Natural-parameter Newton at fixed lam; returns (u, scaled segment Jacobians, iterations, residual)."""
 
         def evaluate(u_):
-            g_, jac_ = self.residual(u_, lam, key, True)
-            return float(np.max(np.abs(g_))), (g_, jac_)
+            g_, jacs_ = self.residual(u_, lam, key, True)
+            return float(np.max(np.abs(g_))), (g_, jacs_)
 
-        u, (g, jac), it, res = self._damped_newton(u, evaluate, lambda u_, pl: np.linalg.solve(pl[1] - eye, pl[0]))
+        fix_lam = np.zeros(self.size + 1)
+        fix_lam[-1] = 1.0
+
+        def step(u_, pl):
+            a = self.bordered(pl[1], np.zeros(self.size), fix_lam)
+            return self.solve(a, np.concatenate([pl[0], [0.0]]))[:-1]
+
+        u, (g, jacs), it, res = self._damped_newton(u, evaluate, step)
         if self._accept(res):
-            return u, jac, it, res
+            return u, jacs, it, res
         raise ShootingError(
             f"Newton did not converge at {self.pb.parameter} = {lam:.8g}: max |P(y) - y|/scale = {res:.3g} "
             f"after {it} iterations (tolerance {self.s.newton_tol:g})",
             parameter=float(lam), iterations=it, residual=res)
 
     def corrector(self, u_p: np.ndarray, lam_p: float, t: np.ndarray, key: Hashable):
-        """Pseudo-arclength Newton from the predictor; returns (u, lam, J, G_lam, iterations, residual)."""
+        """Pseudo-arclength Newton from the predictor; returns (u, lam, Jacobians, G_lam, iterations, residual)."""
         row = self.weights() * t
         z_p = np.concatenate([u_p, [lam_p]])
-        n = self.dim
+        n = self.size
 
         def evaluate(z_):
-            g_, jac_ = self.residual(z_[:n], z_[n], key, True)
+            g_, jacs_ = self.residual(z_[:n], z_[n], key, True)
             con_ = float(row @ (z_ - z_p))
-            return max(float(np.max(np.abs(g_))), abs(con_)), (g_, jac_, con_)
+            return max(float(np.max(np.abs(g_))), abs(con_)), (g_, jacs_, con_)
 
         def solve(z_, pl):
-            g_, jac_, con_ = pl
-            a = np.empty((n + 1, n + 1))
-            a[:n, :n] = jac_ - np.eye(n)
-            a[:n, n] = self.residual_lam(z_[:n], z_[n], key, g_)
-            a[n, :] = row
-            return np.linalg.solve(a, np.concatenate([g_, [con_]]))
+            g_, jacs_, con_ = pl
+            a = self.bordered(jacs_, self.residual_lam(z_[:n], z_[n], key, g_), row)
+            return self.solve(a, np.concatenate([g_, [con_]]))
 
-        z, (g, jac, _), it, res = self._damped_newton(z_p, evaluate, solve)
+        z, (g, jacs, _), it, res = self._damped_newton(z_p, evaluate, solve)
         if self._accept(res):
-            return z[:n], z[n], jac, self.residual_lam(z[:n], z[n], key, g), it, res
+            return z[:n], z[n], jacs, self.residual_lam(z[:n], z[n], key, g), it, res
         raise ShootingError(
             f"pseudo-arclength corrector did not converge near {self.pb.parameter} = {lam_p:.8g}: "
             f"max |P(y) - y|/scale = {res:.3g} after {it} iterations",
             parameter=float(lam_p), iterations=it, residual=res)
 
-    def tangent(self, jac: np.ndarray, g_lam: np.ndarray, t_prev: np.ndarray | None, sign: float = 1.0) -> np.ndarray:
-        a = np.zeros((self.dim + 1, self.dim + 1))
-        a[:self.dim, :self.dim] = jac - np.eye(self.dim)
-        a[:self.dim, self.dim] = g_lam
+    def tangent(self, blocks: np.ndarray, g_lam: np.ndarray, t_prev: np.ndarray | None,
+                sign: float = 1.0) -> np.ndarray:
+        """Unit tangent of the branch (null vector of [dG/du, dG/dlam]), oriented along t_prev or by sign."""
+        row = np.zeros(self.size + 1)
         if t_prev is None:
-            a[self.dim, self.dim] = 1.0
+            row[-1] = 1.0
         else:
-            a[self.dim, :] = self.weights() * t_prev
-        rhs = np.zeros(self.dim + 1)
+            row = self.weights() * t_prev
+        a = self.bordered(blocks, g_lam, row)
+        rhs = np.zeros(self.size + 1)
         rhs[-1] = 1.0
         try:
-            t = np.linalg.solve(a, rhs)
+            t = self.solve(a, rhs)
         except np.linalg.LinAlgError:
-            t = np.linalg.lstsq(a, rhs, rcond=None)[0]
+            t = np.linalg.lstsq(a.toarray(), rhs, rcond=None)[0]
         t = t / self.norm(t)
         return sign * t if t_prev is None else t
 
-    def point(self, u, lam, jac, key, it, res, tangent=None, metrics=True) -> OrbitPoint:
-        y = u * self.sigma
-        jac_y = jac * self.sigma[:, None] / self.sigma[None, :]
-        pt = OrbitPoint(lam=float(lam), y=y, multipliers=floquet_multipliers(jac_y),
+    def tangent_at(self, z: np.ndarray, key: Hashable, t_prev: np.ndarray | None, sign: float = 1.0) -> np.ndarray:
+        """The tangent at the scaled point z (two evaluations)."""
+        g, jacs = self.residual(z[:-1], z[-1], key, True)
+        return self.tangent(jacs, self.residual_lam(z[:-1], z[-1], key, g), t_prev, sign)
+
+    def point(self, u, lam, blocks, key, it, res, tangent=None, metrics=True) -> OrbitPoint:
+        states = u.reshape(self.segments, self.dim) * self.sigma
+        mono = self.monodromy(blocks)
+        jac_y = mono * self.sigma[:, None] / self.sigma[None, :]
+        pt = OrbitPoint(lam=float(lam), y=states[0].copy(), multipliers=floquet_multipliers(jac_y),
                         tangent_lam=float(tangent[-1]) if tangent is not None else math.nan, key=key,
                         newton_iterations=it, residual=res, monodromy=jac_y, tangent=tangent,
-                        smooth=bool(res < self.s.newton_tol))
+                        smooth=bool(res < self.s.newton_tol), states=states)
         if metrics:
-            pt.metrics = self.pb.metrics(y, lam, key)
+            pt.metrics = self.pb.metrics(pt.y, lam, key)
         return pt
 
     def correct_point(self, z_p: np.ndarray, t: np.ndarray, t_orient: np.ndarray | None = None,
@@ -864,9 +988,19 @@ class _Solver:
         count n: re-correcting there can ping-pong between two grids on strongly unstable orbits.
         """
         key = self.pb.grid_key(z_p[-1]) if key is None else key
-        u, lam, jac, g_lam, it, res = self.corrector(z_p[:-1], z_p[-1], t, key)
-        tan = self.tangent(jac, g_lam, t if t_orient is None else t_orient)
-        return self.point(u, lam, jac, key, it, res, tangent=tan, metrics=False)
+        u, lam, jacs, g_lam, it, res = self.corrector(z_p[:-1], z_p[-1], t, key)
+        tan = self.tangent(jacs, g_lam, t if t_orient is None else t_orient)
+        return self.point(u, lam, jacs, key, it, res, tangent=tan, metrics=False)
+
+    def fixed_point(self, u: np.ndarray, lam: float, key: Hashable, t_orient: np.ndarray | None = None,
+                    metrics: bool = True) -> OrbitPoint:
+        """The orbit at fixed lam by Newton from the scaled starts u (with its tangent when t_orient is given)."""
+        u, jacs, it, res = self.newton_fixed(u, lam, key)
+        tan = None
+        if t_orient is not None:
+            g, _ = self.residual(u, lam, key, False)
+            tan = self.tangent(jacs, self.residual_lam(u, lam, key, g), t_orient)
+        return self.point(u, lam, jacs, key, it, res, tangent=tan, metrics=metrics)
 
 
 def solve_orbit(problem: PeriodicProblem, y0: np.ndarray, lam: float, *, settings: ContinuationSettings | None = None,
@@ -878,12 +1012,12 @@ def solve_orbit(problem: PeriodicProblem, y0: np.ndarray, lam: float, *, setting
     y = np.array(y0, dtype=float)
     for _ in range(transient_periods):
         y, _ = problem.evaluate(y, lam, key, False)
-    u, jac, it, res = solver.newton_fixed(y / solver.sigma, lam, key)
-    return solver.point(u, lam, jac, key, it, res, metrics=metrics)
+    return solver.fixed_point(solver.starts(y, lam, key), lam, key, metrics=metrics)
 
 
 def _copy_point(pt: OrbitPoint) -> OrbitPoint:
-    return dataclasses.replace(pt, y=pt.y.copy(), metrics=dict(pt.metrics))
+    return dataclasses.replace(pt, y=pt.y.copy(), metrics=dict(pt.metrics),
+                               states=None if pt.states is None else pt.states.copy())
 
 
 def _n_unstable(pt: OrbitPoint, unit_tol: float) -> int:
@@ -944,7 +1078,7 @@ class _Continuer:
 
     def locate(self, solver: _Solver, a: OrbitPoint, b: OrbitPoint, ds: float, test: str) -> list[Bifurcation]:
         """Bisection along the arclength from a (tangent a.tangent) for the test ('fold' | 'stability')."""
-        base = np.concatenate([a.y / solver.sigma, [a.lam]])
+        base = solver.z_of(a)
         lo, hi = 0.0, ds
         lo_pt, hi_pt = a, b
         for _ in range(self.s.bisection_steps):
@@ -1017,10 +1151,7 @@ class _Continuer:
         solver = self.solver(problem)
         lo_lam, hi_lam = min(lam_range), max(lam_range)
         # tangent of the first point
-        u0 = first.y / solver.sigma
-        g0, jac0 = solver.residual(u0, first.lam, first.key, True)
-        g_lam0 = solver.residual_lam(u0, first.lam, first.key, g0)
-        first.tangent = solver.tangent(jac0, g_lam0, t_start, sign=direction)
+        first.tangent = solver.tangent_at(solver.z_of(first), first.key, t_start, sign=direction)
         first.tangent_lam = float(first.tangent[-1])
         branch.points.append(first)
         stop_reason = ""
@@ -1033,7 +1164,7 @@ class _Continuer:
             step = min(ds, s.ds_max)
             if abs(t[-1]) * step > s.dlam_max:
                 step = s.dlam_max / abs(t[-1])
-            z_cur = np.concatenate([cur.y / solver.sigma, [cur.lam]])
+            z_cur = solver.z_of(cur)
             nxt = self.step(solver, cur, z_cur, t, step, 3.0)
             if nxt is None:
                 ds = 0.5 * step
@@ -1051,14 +1182,9 @@ class _Continuer:
             if out:
                 bound = hi_lam if nxt.lam > hi_lam else lo_lam
                 frac = (bound - cur.lam) / (nxt.lam - cur.lam)
-                y_guess = cur.y + frac * (nxt.y - cur.y)
+                z_guess = z_cur + frac * (solver.z_of(nxt) - z_cur)
                 try:
-                    end = solve_orbit(problem, y_guess, bound, settings=s, metrics=False)
-                    u_e = end.y / solver.sigma
-                    g_e, jac_e = solver.residual(u_e, bound, end.key, True)
-                    end.tangent = solver.tangent(jac_e, solver.residual_lam(u_e, bound, end.key, g_e), t)
-                    end.tangent_lam = float(end.tangent[-1])
-                    nxt = end
+                    nxt = solver.fixed_point(z_guess[:-1], bound, problem.grid_key(bound), t_orient=t, metrics=False)
                 except ShootingError:
                     stop_reason = f"left the range at {problem.parameter} = {nxt.lam:.6g}"
                     break
@@ -1091,7 +1217,7 @@ class _Continuer:
             # a branch that crawls (the multiplier grows without bound towards a grazing orbit) is given up
             pts = branch.points
             if len(pts) > 30 and s.stall_arclength > 0.0:
-                z_a = np.concatenate([pts[-30].y / solver.sigma, [pts[-30].lam]])
+                z_a = solver.z_of(pts[-30])
                 if solver.norm(z_cur - z_a) < s.stall_arclength:
                     stop_reason = (f"stalled at {problem.parameter} = {cur.lam:.6g} (30 orbits within arclength "
                                    f"{s.stall_arclength:g}; max |mu| = {cur.max_multiplier:.3g})")
@@ -1118,7 +1244,7 @@ class _Continuer:
                 nxt = solver.correct_point(z_p, t, key=key)
             except ShootingError:
                 continue
-            dz = np.concatenate([nxt.y / solver.sigma, [nxt.lam]]) - z_cur
+            dz = solver.z_of(nxt) - z_cur
             if float(np.sum(solver.weights() * dz * t)) > 0.0 and solver.norm(dz) <= max_ratio * step:
                 return nxt
         return None
@@ -1132,17 +1258,17 @@ class _Continuer:
         """
         dirs = [cur.tangent]
         if len(points) >= 2:
-            z_prev = np.concatenate([points[-2].y / solver.sigma, [points[-2].lam]])
+            z_prev = solver.z_of(points[-2])
             sec = z_cur - z_prev
             if solver.norm(sec) > 0.0:
                 dirs.append(sec / solver.norm(sec))
-        old = [np.concatenate([p.y / solver.sigma, [p.lam]]) for p in points[-40:-1]]
+        old = [solver.z_of(p) for p in points[-40:-1]]
         for d in self.s.hop_steps:
             for t in dirs:
                 nxt = self.step(solver, cur, z_cur, t, d, 1.5)
                 if nxt is None:
                     continue
-                z = np.concatenate([nxt.y / solver.sigma, [nxt.lam]])
+                z = solver.z_of(nxt)
                 if old and min(solver.norm(z - o) for o in old) < 0.5 * d:
                     continue
                 # orient the tangent along the hop
@@ -1162,11 +1288,14 @@ class _Continuer:
         i = int(np.argmin(np.abs(mu + 1.0)))
         child = problem.with_multiple(2 * problem.multiple)
         solver = self.solver(child)
-        vec = np.real(vecs[:, i]) / solver.sigma
-        vec /= np.sqrt(np.sum(vec * vec) / solver.dim)
-        t = np.concatenate([vec, [0.0]])
+        z0 = solver.z_of(at)
+        # the critical eigenvector, carried along the segments (it changes sign after each parent period)
+        _, jacs = solver.residual(z0[:-1], at.lam, at.key, True)
+        vecs_k = [np.real(vecs[:, i]) / solver.sigma]
+        for k in range(solver.segments - 1):
+            vecs_k.append(jacs[k] @ vecs_k[-1])
+        t = np.concatenate([np.ravel(vecs_k), [0.0]])
         t /= solver.norm(t)
-        z0 = np.concatenate([at.y / solver.sigma, [at.lam]])
         for ds in (0.01, 0.03, 0.1):
             try:
                 pt = solver.correct_point(z0 + ds * t, t)
