@@ -827,15 +827,22 @@ def section_continuation() -> None:
     note("cont_stop_reasons", brt.stop_reason.value_counts().to_dict())
 
     up, down = standard_sweeps()
-    # jumps of the sweeps vs bifurcations
+    # jumps of the sweeps vs bifurcations; a candidate step whose two points lie on one stable segment of a
+    # continued branch is a steep part of the curve (the superharmonic wiggles below 0.25), not a jump
+    segments = _stable_segments(res)
     for name, df in (("up", up), ("down", down)):
-        out = []
+        out, steep = [], []
+        rows = df.set_index("omega_h")
         for a, b, _metric, _change in jumps(df):
+            if _joined(segments, rows.loc[a], rows.loc[b]):
+                steep.append((a, b))
+                continue
             mid = 0.5 * (a + b)
             dist = np.abs(bt.omega_h.to_numpy() - mid)
             k = int(np.argmin(dist))
             out.append((a, b, bt.kind.iloc[k], round(float(bt.omega_h.iloc[k]), 4), round(float(dist[k]), 4)))
         note(f"cont_{name}_jumps_nearest_bifurcation", out)
+        note(f"cont_{name}_jump_candidates_on_one_stable_segment", steep)
     # stable branches against periodic sweep points
     for name, df in (("up", up), ("down", down)):
         errs = []
@@ -889,6 +896,31 @@ def section_continuation() -> None:
         savefig(fig, stem)
     fig = plot_multipliers(res)
     savefig(fig, "continuation_multipliers.png")
+
+
+def _stable_segments(res) -> list[pd.DataFrame]:
+    """Runs of consecutive stable orbits of every branch, split where omega_h turns (sorted by omega_h)."""
+    out = []
+    for b in res.branches:
+        df = b.to_dataframe()
+        turn = np.r_[False, np.diff(np.sign(np.diff(df.omega_h.to_numpy()))) != 0, False]
+        run = (~df.stable | turn).cumsum()
+        for _, seg in df[df.stable].groupby(run[df.stable]):
+            if len(seg) > 1:
+                out.append(seg.sort_values("omega_h"))
+    return out
+
+
+def _joined(segments: list[pd.DataFrame], a: pd.Series, b: pd.Series, rel: float = 0.01) -> bool:
+    """Whether one stable segment passes both sweep points (ODTE1 and Kv1 within rel)."""
+    for seg in segments:
+        w = seg.omega_h.to_numpy()
+        if not (w[0] <= min(a.name, b.name) and max(a.name, b.name) <= w[-1]):
+            continue
+        if all(abs(np.interp(pt.name, w, seg[m].to_numpy()) - pt[m]) <= rel * abs(pt[m])
+               for pt in (a, b) for m in ("odte1_um", "kv1")):
+            return True
+    return False
 
 
 def _on_p1(res, omega_h: float) -> bool:

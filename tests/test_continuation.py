@@ -271,16 +271,20 @@ def test_standard_sweep_jumps_lie_at_bifurcations(standard_response):
 
 
 def test_continuation_in_torque_matches_direct_shooting_and_time_integration(standard):
-    """Continuation in torque_drive_Nm at omega_h = 0.8 (steps in N m): at a few torques its orbit is the one
-    direct shooting finds from the static state of that parameter set, and the stability it reports is what a
-    time integration of a perturbed orbit shows (the perturbation shrinks by about max|mu| per period)."""
+    """Continuation in torque_drive_Nm at omega_h = 0.8 with the default settings (steps relative to the start
+    torque): at a few torques its orbit is the one direct shooting finds from the static state of that
+    parameter set, and the stability it reports is what a time integration of a perturbed orbit shows (the
+    perturbation shrinks by about max|mu| per period)."""
     omega_h = 0.8
     pb = TransmissionProblem(standard, parameter="torque_drive_Nm", omega_h=omega_h)
-    settings = ContinuationSettings(ds_initial=10.0, ds_min=1e-3, ds_max=50.0, dlam_max=50.0)
+    assert pb.parameter_scale == standard.torque_drive_Nm
     lo, hi = standard.torque_drive_Nm, 1.6 * standard.torque_drive_Nm
-    res = continue_branch(pb, pb.initial_state(lo, transient_periods=20), lo, hi, settings=settings)
+    res = continue_branch(pb, pb.initial_state(lo, transient_periods=20), lo, hi)
     branch = res.branches[0]
     assert branch.stop_reason.startswith("reached"), branch.stop_reason
+    # the default dlam_max (0.01) is relative to the start torque: at least 60 steps over +60 %
+    assert len(branch.points) > 60
+    assert np.max(np.abs(np.diff(branch.lam))) <= 0.0101 * lo
     assert branch.lam.max() == pytest.approx(hi)
     sigma = pb.scale()
     picks = [branch.points[0], branch.points[len(branch.points) // 2], branch.points[-1]]
@@ -302,3 +306,55 @@ def test_continuation_in_torque_matches_direct_shooting_and_time_integration(sta
         rate = np.polyfit(k[k >= 60], np.log(dev)[k >= 60], 1)[0]
         assert (rate < 0.0) == pt.stable, (pt.lam, rate, pt.max_multiplier)
         assert rate == pytest.approx(math.log(pt.max_multiplier), rel=0.05, abs=1e-4)
+
+
+# ---- multiple shooting ------------------------------------------------------------------------
+
+
+def test_multiple_shooting_finds_the_single_shooting_orbit(standard):
+    """16 segments (one per mesh period) and single shooting give the same orbit and multipliers."""
+    lam = 0.88
+    single = TransmissionProblem(standard, segments_per_period=1)
+    multi = TransmissionProblem(standard)
+    assert (single.segments, multi.segments) == (1, 16)
+    y0 = single.initial_state(lam, transient_periods=30)
+    a = solve_orbit(single, y0, lam)
+    b = solve_orbit(multi, y0, lam)
+    sigma = single.scale()
+    assert np.max(np.abs((a.y - b.y) / sigma)) < 1e-8
+    assert np.allclose(a.multipliers, b.multipliers, atol=1e-7)
+    # the segment starts are the orbit's states after each mesh period
+    assert np.max(np.abs((b.states - multi.segment_starts(b.y, lam, b.key)) / sigma)) < 1e-8
+    with pytest.raises(ValueError, match="segments_per_period = 3"):
+        TransmissionProblem(standard, segments_per_period=3)
+
+
+def test_unstable_middle_branch_of_the_main_resonance_joins_both_folds(standard):
+    """From the up sweep's small orbit at 0.50 the branch turns at the fold near 0.72, runs back along the
+    unstable middle branch (multipliers far beyond single shooting's reach) to the fold near 0.55 and up the
+    large branch, which is the down sweep's: the jumps of both sweeps (0.71 -> 0.72 up, 0.55 -> 0.54 down)
+    are at its ends."""
+    states = {d: {round(s.omega_h, 6): s for s in sweep_states(standard, d)} for d in ("up", "down")}
+    pb = TransmissionProblem(standard)
+    start = solve_orbit(pb, states["up"][0.5].y, 0.5)
+    assert start.stable
+    res = continue_branch(pb, start, 0.5, 0.75, settings=ContinuationSettings(follow_period_doubling=False))
+    branch = res.branches[0]
+    assert branch.stop_reason.startswith("reached"), branch.stop_reason
+    folds = sorted(b.lam for b in res.bifurcations if b.kind == "fold")
+    assert len(folds) == 2
+    assert folds[0] == pytest.approx(0.549, abs=0.002) and folds[1] == pytest.approx(0.720, abs=0.002)
+    # the small branch loses stability at the upper fold; the large one gains it just above the lower fold
+    # (where a multiplier comes in through -1: the period-2 orbits of the down sweep's end)
+    gains = [b for b in res.bifurcations if b.changes_stability and abs(b.lam - folds[0]) < 0.002]
+    assert [b.kind for b in gains] == ["period_doubling"]
+    middle = [pt for pt in branch.points if not pt.stable]
+    assert len(middle) > 10 and max(pt.max_multiplier for pt in middle) > 1e4
+    # the large branch is the down sweep's at 0.6 (ODTE1 within 1 %)
+    orbit = solve_orbit(pb, states["down"][0.6].y, 0.6)
+    assert orbit.stable and orbit.metrics["odte1_um"] > 15.0
+    large = [(pt.lam, pt.metrics["odte1_um"]) for pt in branch.points if pt.stable and pt.metrics["odte1_um"] > 15.0]
+    lam, odte = np.array(large).T
+    assert lam.min() < 0.6 < lam.max()
+    order = np.argsort(lam)
+    assert np.interp(0.6, lam[order], odte[order]) == pytest.approx(orbit.metrics["odte1_um"], rel=0.01)

@@ -145,6 +145,8 @@ class PeriodicProblem(Protocol):
     multiple: int
     segments: int
     """Shooting segments per orbit (1 = single shooting)."""
+    parameter_scale: float
+    """Unit of the parameter in the arclength norm: steps and tolerances in the parameter are relative to it."""
 
     def scale(self) -> np.ndarray:
         """Characteristic size of each state (its unit), for norms and tolerances."""
@@ -216,6 +218,8 @@ class TransmissionProblem:
                              f"of the {self.common_periods} mesh periods of the excitation period")
         self.segments_per_period = per_period
         self.segments = per_period * self.multiple
+        start = 1.0 if parameter == "omega_h" else abs(float(getattr(p, parameter)))
+        self.parameter_scale = start if start > 0.0 else 1.0
         self._fixed_n = None if parameter == "omega_h" else self._grid.steps_per_period(omega_h)
         self._cache: dict[float, tuple[Parameters, np.ndarray, np.ndarray, np.ndarray, dict[int, np.ndarray]]] = {}
         self._scale = self._make_scale(p)
@@ -402,6 +406,7 @@ class BacklashOscillator:
         self.steps_per_period = int(steps_per_period)
         self.multiple = int(multiple)
         self.segments = self.multiple
+        self.parameter_scale = 1.0
         self.dim = 2
 
     def scale(self) -> np.ndarray:
@@ -486,13 +491,18 @@ class BacklashOscillator:
 
 @dataclass(frozen=True)
 class ContinuationSettings:
-    """Pseudo-arclength procedure. Steps ds are in the weighted norm ds^2 = |dy/scale|^2 / dim + dlam^2."""
+    """Pseudo-arclength procedure. Steps ds are in the weighted norm ds^2 = |dy/scale|^2 / dim + (dlam/L)^2.
+
+    ``scale`` is the problem's state scale, dim the number of unknowns (all segment starts) and L its
+    ``parameter_scale`` (1 for omega_h, the start value for other parameters), so steps are relative for
+    parameters such as the clutch stiffness (1e8 N m/rad) or the backlash (5e-5 m)."""
 
     ds_initial: float = 0.01
     ds_min: float = 1e-5
     ds_max: float = 0.05
     dlam_max: float = 0.01
-    """Largest change of the parameter per step (resolves the curve at least as finely as a 0.01 sweep)."""
+    """Largest change of the parameter per step, in units of parameter_scale (for omega_h: at least as fine
+    as a 0.01 sweep)."""
     newton_tol: float = 1e-9
     """Convergence: max |P(y) - y| / scale below this."""
     max_newton: int = 12
@@ -502,7 +512,8 @@ class ContinuationSettings:
     max_points: int = 4000
     locate_bifurcations: bool = True
     duplicate_event_tol: float = 1e-4
-    """Events of one kind on one branch closer than this (relative to max(1, |parameter|)) are one event."""
+    """Events of one kind on one branch closer than this (relative to max(parameter_scale, |parameter|)) are
+    one event."""
     bisection_steps: int = 10
     follow_period_doubling: bool = True
     max_multiple: int = 4
@@ -601,6 +612,8 @@ class Bifurcation:
     point: OrbitPoint
     critical_multiplier: complex
     child_branch: int | None = None
+    changes_stability: bool = True
+    """Whether an orbit on one side is stable (a sweep can see it); False between two unstable orbits."""
     followed: bool = field(default=False, repr=False)
 
     @property
@@ -612,7 +625,7 @@ class Bifurcation:
              "critical_multiplier_re": float(np.real(self.critical_multiplier)),
              "critical_multiplier_im": float(np.imag(self.critical_multiplier)),
              "critical_multiplier_abs": float(abs(self.critical_multiplier)),
-             "child_branch": self.child_branch}
+             "child_branch": self.child_branch, "changes_stability": self.changes_stability}
         r.update({k: v for k, v in self.point.metrics.items() if k != parameter})
         return r
 
@@ -789,6 +802,7 @@ class _Solver:
         self.dim = problem.dim
         self.segments = int(problem.segments)
         self.size = self.segments * self.dim
+        self.lam_scale = float(problem.parameter_scale)
         self.evaluations = 0
         # sparsity pattern of the bordered system: J_k blocks, -I on the cyclic superdiagonal, border
         n, m = self.dim, self.segments
@@ -812,7 +826,7 @@ class _Solver:
         return g, jacs
 
     def residual_lam(self, u: np.ndarray, lam: float, key: Hashable, g0: np.ndarray) -> np.ndarray:
-        d = 1e-7 * max(1.0, abs(lam))
+        d = 1e-7 * max(self.lam_scale, abs(lam))
         g1, _ = self.residual(u, lam + d, key, False)
         return (g1 - g0) / d
 
@@ -837,7 +851,7 @@ class _Solver:
 
     def weights(self) -> np.ndarray:
         w = np.full(self.size + 1, 1.0 / self.size)
-        w[-1] = 1.0
+        w[-1] = 1.0 / self.lam_scale**2
         return w
 
     def norm(self, t: np.ndarray) -> float:
@@ -1116,7 +1130,9 @@ class _Continuer:
         else:
             kind, crit = _classify(lo_pt, hi_pt, False, self.s.unit_tol)
             found.append((kind, crit))
-        return [Bifurcation(kind=k, branch=-1, point=at, critical_multiplier=c) for k, c in found]
+        changes = (_n_unstable(a, self.s.unit_tol) == 0) != (_n_unstable(b, self.s.unit_tol) == 0)
+        return [Bifurcation(kind=k, branch=-1, point=at, critical_multiplier=c, changes_stability=changes)
+                for k, c in found]
 
     def new_branch(self, problem: PeriodicProblem, first: OrbitPoint, lam_range: tuple[float, float], *,
                    both: bool = False, direction: float = 1.0, parent: int | None = None,
@@ -1162,8 +1178,8 @@ class _Continuer:
         while len(branch.points) < s.max_points:
             t = cur.tangent
             step = min(ds, s.ds_max)
-            if abs(t[-1]) * step > s.dlam_max:
-                step = s.dlam_max / abs(t[-1])
+            if abs(t[-1]) * step > s.dlam_max * solver.lam_scale:
+                step = s.dlam_max * solver.lam_scale / abs(t[-1])
             z_cur = solver.z_of(cur)
             nxt = self.step(solver, cur, z_cur, t, step, 3.0)
             if nxt is None:
@@ -1196,7 +1212,7 @@ class _Continuer:
                         continue  # the +1 crossing of the fold itself
                     for bif in self.locate(solver, cur, nxt, step, test):
                         bif.branch = branch.index
-                        tol = s.duplicate_event_tol * max(1.0, abs(bif.lam))
+                        tol = s.duplicate_event_tol * max(solver.lam_scale, abs(bif.lam))
                         if not any(o.branch == bif.branch and o.kind == bif.kind and abs(o.lam - bif.lam) <= tol
                                    for o in self.bifurcations):
                             self.bifurcations.append(bif)

@@ -345,8 +345,12 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 def plot_response(result: ContinuationResult, metric: str = "odte1_um", *,
-                  sweeps: Sequence[SweepResult] = (), title: str = "") -> Figure:
-    """Frequency response of one metric: stable solid, unstable dashed, bifurcations marked, sweeps as dots."""
+                  sweeps: Sequence[SweepResult] = (), title: str = "", all_bifurcations: bool = False) -> Figure:
+    """Frequency response of one metric: stable solid, unstable dashed, bifurcations marked, sweeps as dots.
+
+    Marked are the bifurcations where an orbit gains or loses stability (what a sweep can meet); with
+    ``all_bifurcations`` also those between two unstable orbits (grey markers).
+    """
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9.0, 5.2), constrained_layout=True)
     par = result.parameter
@@ -364,9 +368,12 @@ def plot_response(result: ContinuationResult, metric: str = "odte1_um", *,
             label = None
     seen = set()
     for bif in result.bifurcations:
+        if not (bif.changes_stability or all_bifurcations):
+            continue
         value = bif.point.metrics.get(metric, np.nan)
         kind = bif.kind
-        ax.plot([bif.lam], [value], BIFURCATION_MARKERS.get(kind, "*"), mfc="none", mec="black", ms=7,
+        ax.plot([bif.lam], [value], BIFURCATION_MARKERS.get(kind, "*"), mfc="none",
+                mec="black" if bif.changes_stability else "grey", ms=7 if bif.changes_stability else 5,
                 label=kind.replace("_", " ") if kind not in seen else None)
         seen.add(kind)
     for sw in sweeps:
