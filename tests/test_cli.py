@@ -52,6 +52,18 @@ def test_study_of_any_parameter(tmp_path):
     assert (tmp_path / "backlash_half_1_m_study_kv1.png").exists()
 
 
+def test_continue_writes_branches_bifurcations_and_figures(tmp_path):
+    r = run("continue", "--omega-h", "0.84", "0.87", "0.01", "--no-seeds", "--segments", "4", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    assert "period_doubling" in r.stdout
+    orbits = pd.read_csv(tmp_path / "continuation.csv")
+    assert orbits.omega_h.min() == pytest.approx(0.84) and orbits.omega_h.max() == pytest.approx(0.87)
+    assert not orbits[orbits.omega_h < 0.85].stable.eq(False).any()  # stable below the doubling at 0.851
+    bif = pd.read_csv(tmp_path / "continuation_bifurcations.csv")
+    assert "changes_stability" in bif.columns
+    assert list(tmp_path.glob("*.png"))
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -62,6 +74,7 @@ def test_study_of_any_parameter(tmp_path):
         (("study", "module_m="), "give at least one value"),
         (("sweep", "--omega-h", "1", "0.5", "0.1"), "omega_h_stop = 0.5 is out of range"),
         (("params", "--params", "/nonexistent.toml"), "No such file"),
+        (("continue", "--segments", "3"), "segments_per_period = 3 is out of range"),
     ],
 )
 def test_bad_input_exits_nonzero_with_one_line(args, message):
@@ -71,7 +84,7 @@ def test_bad_input_exits_nonzero_with_one_line(args, message):
     assert len(lines) == 1 and message in lines[0] and lines[0].startswith("twospeed: error:")
 
 
-@pytest.mark.parametrize("command", ["params", "eigen", "sweep", "study"])
+@pytest.mark.parametrize("command", ["params", "eigen", "sweep", "study", "run", "continue"])
 def test_help_for_every_command(command):
     r = run(command, "--help")
     assert r.returncode == 0 and "usage: twospeed" in r.stdout

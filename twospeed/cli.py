@@ -221,7 +221,7 @@ def _cmd_continue(args: argparse.Namespace) -> int:
     out = Path(args.out)
     try:
         result = continue_response(p, omega_h_start=start, omega_h_stop=stop, grid=grid,
-                                   seed_from_sweeps=not args.no_seeds)
+                                   seed_from_sweeps=not args.no_seeds, segments_per_period=args.segments)
     except ShootingError as exc:
         print(f"twospeed: error: {exc}", file=sys.stderr)
         return 1
@@ -231,7 +231,8 @@ def _cmd_continue(args: argparse.Namespace) -> int:
     for b in result.bifurcations:
         m = b.point.metrics
         print(f"  {b.kind:<16} branch {b.branch:>2}  omega_h = {b.lam:.5f}  ODTE1 = {m['odte1_um']:.3f} um"
-              f"  ODTE2 = {m['odte2_um']:.3f} um  |mu| = {abs(b.critical_multiplier):.4f}")
+              f"  ODTE2 = {m['odte2_um']:.3f} um  |mu| = {abs(b.critical_multiplier):.4f}"
+              f"{'' if b.changes_stability else '  (between unstable orbits)'}")
     if not args.no_plots:
         sweeps = [sweep(p, d, settings=grid) for d in ("up", "down")]
         plt = plotting._pyplot()
@@ -289,6 +290,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step-refinement", type=int, default=1, metavar="K",
                    help="multiply the RK4 steps per mesh period by K (convergence checks)")
     p.add_argument("--no-seeds", action="store_true", help="do not seed extra branches from up/down sweeps")
+    p.add_argument("--segments", type=int, default=None, metavar="K",
+                   help="shooting segments per excitation period, a divisor of its mesh periods (default: one "
+                        "per mesh period, 16 for the standard set; 1 = single shooting)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--out", default="results/continuation", metavar="DIR")
     p.set_defaults(func=_cmd_continue)

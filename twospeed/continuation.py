@@ -1566,7 +1566,7 @@ def _start_orbit(problem: TransmissionProblem, lam: float, settings: Continuatio
 def continue_response(p: Parameters | None = None, *, omega_h_start: float = 0.1, omega_h_stop: float = 2.5,
                       settings: ContinuationSettings | None = None, grid: SweepSettings | None = None,
                       seed_from_sweeps: bool = True, max_seeds: int = 12,
-                      transient_periods: int = 20) -> ContinuationResult:
+                      transient_periods: int = 20, segments_per_period: int | None = None) -> ContinuationResult:
     """The frequency response of a parameter set in omega_h: every branch reachable from the start and the sweeps.
 
     The primary branch starts at omega_h_start from the static state (after ``transient_periods`` excitation
@@ -1574,6 +1574,7 @@ def continue_response(p: Parameters | None = None, *, omega_h_start: float = 0.1
     sweeps over the same range (MODEL.md procedure, ``grid``'s step) are run too; each of their points that
     is periodic (period 1, 2 or 4 excitation periods) but lies on no branch found so far seeds a new branch,
     continued both ways (at most ``max_seeds``). Period doublings start doubled-period branches.
+    ``segments_per_period``: shooting segments per excitation period (default: one per mesh period).
     """
     from .sweep import SweepSettings
 
@@ -1581,7 +1582,7 @@ def continue_response(p: Parameters | None = None, *, omega_h_start: float = 0.1
     settings = ContinuationSettings() if settings is None else settings
     grid = SweepSettings(omega_h_start=omega_h_start, omega_h_stop=omega_h_stop) if grid is None else grid
     t0 = time.perf_counter()
-    problem = TransmissionProblem(p, settings=grid)
+    problem = TransmissionProblem(p, settings=grid, segments_per_period=segments_per_period)
     runner = _Continuer(settings)
     lam_range = (omega_h_start, omega_h_stop)
     first, start_problem = _start_orbit(problem, omega_h_start, settings, transient_periods)
