@@ -75,7 +75,7 @@ E_U12, E_S1, E_D, E_S2, E_U34 = range(N_EL)
 
 
 def chain_matrices(v: np.ndarray, torque_drive_Nm: float, torque_load_Nm: float) -> tuple[np.ndarray, np.ndarray]:
-    """Constant accelerations a0 (5,) and force-to-acceleration matrix B (5, 5) of the reduced coordinates.
+    """Constant accelerations a0 (5,) and force-to-acceleration matrix B (5, 5, tridiagonal) of the reduced coordinates.
 
     From the body equations: u12'' = R_b1 a_1 - R_b2 a_2, s_1'' = a_2 - a_c1,
     d'' = a_c1 - a_c2, s_2'' = a_c2 - a_3, u34'' = R_b3 a_3 - R_b4 a_4.
@@ -165,16 +165,18 @@ def _stage(y, ex0, ex1, ex2, ex3, ex4, ex5, a0, bm, el, law, acc, kp, kw, phi):
 
 @njit(cache=True, inline="always")
 def _stage_sens(s_in, kp, kw, bm, out, ncol, dphi):
-    """out = Jf @ s_in for the current slopes (rows 0..4 = rate rows of s_in, 5..9 = B (kp dp + kw dw))."""
+    """out = Jf @ s_in for the current slopes (rows 0..4 = rate rows of s_in, 5..9 = B (kp dp + kw dw)).
+
+    B is tridiagonal (each body joins two neighbouring elements of the chain; see chain_matrices).
+    """
     for c in range(ncol):
         for i in range(N_EL):
             out[i, c] = s_in[5 + i, c]
             dphi[i] = kp[i] * s_in[i, c] + kw[i] * s_in[5 + i, c]
-        for r in range(N_EL):
-            s = 0.0
-            for i in range(N_EL):
-                s += bm[r, i] * dphi[i]
-            out[5 + r, c] = s
+        out[5, c] = bm[0, 0] * dphi[0] + bm[0, 1] * dphi[1]
+        for r in range(1, N_EL - 1):
+            out[5 + r, c] = bm[r, r - 1] * dphi[r - 1] + bm[r, r] * dphi[r] + bm[r, r + 1] * dphi[r + 1]
+        out[9, c] = bm[4, 3] * dphi[3] + bm[4, 4] * dphi[4]
 
 
 @njit(cache=True)

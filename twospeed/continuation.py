@@ -87,6 +87,9 @@ __all__ = [
     "REDUCED_NAMES",
 ]
 
+DENSE_SOLVE_MAX = 200
+"""Largest bordered shooting system (unknowns) solved dense; larger ones are solved sparse."""
+
 BifurcationKind = Literal["fold", "nonsmooth_fold", "branch_point", "period_doubling", "neimark_sacker"]
 BIFURCATION_KINDS: tuple[str, ...] = ("fold", "nonsmooth_fold", "branch_point", "period_doubling", "neimark_sacker")
 
@@ -536,6 +539,11 @@ class ContinuationSettings:
     """Arclength steps tried, along the tangent and the secant, to pass a corner of the map."""
     stall_arclength: float = 2e-3
     """A branch whose last 30 orbits span less arclength than this is stopped (0 disables)."""
+    max_turn_deg: float = 20.0
+    """Largest angle between the tangents of consecutive orbits (weighted norm) where one of them is stable; a
+    step that turns more is halved (down to turn_ds_min), so that the curve a sweep can follow is resolved where
+    it bends (unstable orbits with huge multipliers bend everywhere in the state space; they are not refined)."""
+    turn_ds_min: float = 1e-3
     fold_multiplier_tol: float = 0.1
     """A turning point is a ``fold`` when a real multiplier lies within this of +1 there; a turning point
     where the multiplier jumps across +1 (a corner of the piecewise-smooth map) is a ``nonsmooth_fold``."""
@@ -548,6 +556,8 @@ class ContinuationSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} = {value} is out of range; allowed: finite and > 0")
+        if not 0.0 < self.max_turn_deg <= 180.0:
+            raise ValueError(f"max_turn_deg = {self.max_turn_deg} is out of range; allowed: 0 < angle <= 180")
         if not 0.0 < self.stagnation_ratio < 1.0:
             raise ValueError(f"stagnation_ratio = {self.stagnation_ratio} is out of range; allowed: 0 < r < 1")
         if self.ds_min > self.ds_max:
@@ -813,6 +823,8 @@ class _Solver:
         self._rows = np.concatenate([(k * n + i).ravel(), diag, diag, last])
         self._cols = np.concatenate([(k * n + j).ravel(), shifted, np.full(self.size, self.size),
                                      np.arange(self.size + 1)])
+        self._dense = self.size + 1 <= DENSE_SOLVE_MAX
+        self._flat = self._rows * (self.size + 1) + self._cols
 
     # scaled residual and its derivatives
     def residual(self, u: np.ndarray, lam: float, key: Hashable, jacobian: bool):
@@ -830,13 +842,22 @@ class _Solver:
         g1, _ = self.residual(u, lam + d, key, False)
         return (g1 - g0) / d
 
-    def bordered(self, blocks: np.ndarray, g_lam: np.ndarray, row: np.ndarray) -> sparse.csc_matrix:
-        """[dG/du, dG/dlam; row]: J_k on the block diagonal, -I on the cyclic superdiagonal (sparse)."""
+    def bordered(self, blocks: np.ndarray, g_lam: np.ndarray, row: np.ndarray) -> np.ndarray | sparse.csc_matrix:
+        """[dG/du, dG/dlam; row]: J_k on the block diagonal, -I on the cyclic superdiagonal.
+
+        Dense up to DENSE_SOLVE_MAX unknowns (LAPACK is faster there), sparse above (long subharmonics).
+        """
         data = np.concatenate([blocks.ravel(), np.full(self.size, -1.0), g_lam, row])
+        if self._dense:
+            # bincount sums duplicates: with one segment, J and -I share the diagonal
+            a = np.bincount(self._flat, weights=data, minlength=(self.size + 1) ** 2)
+            return a.reshape(self.size + 1, self.size + 1)
         return sparse.csc_matrix((data, (self._rows, self._cols)), shape=(self.size + 1, self.size + 1))
 
     @staticmethod
-    def solve(a: sparse.csc_matrix, b: np.ndarray) -> np.ndarray:
+    def solve(a: np.ndarray | sparse.csc_matrix, b: np.ndarray) -> np.ndarray:
+        if isinstance(a, np.ndarray):
+            return np.linalg.solve(a, b)
         try:
             return splu(a).solve(b)
         except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
@@ -946,9 +967,14 @@ class _Solver:
             con_ = float(row @ (z_ - z_p))
             return max(float(np.max(np.abs(g_))), abs(con_)), (g_, jacs_, con_)
 
+        g_lam_first: list[np.ndarray] = []
+
         def solve(z_, pl):
+            # dG/dlam (a finite difference) is taken at the first iterate only: a chord in that one column
             g_, jacs_, con_ = pl
-            a = self.bordered(jacs_, self.residual_lam(z_[:n], z_[n], key, g_), row)
+            if not g_lam_first:
+                g_lam_first.append(self.residual_lam(z_[:n], z_[n], key, g_))
+            a = self.bordered(jacs_, g_lam_first[0], row)
             return self.solve(a, np.concatenate([g_, [con_]]))
 
         z, (g, jacs, _), it, res = self._damped_newton(z_p, evaluate, solve)
@@ -973,7 +999,7 @@ class _Solver:
         try:
             t = self.solve(a, rhs)
         except np.linalg.LinAlgError:
-            t = np.linalg.lstsq(a.toarray(), rhs, rcond=None)[0]
+            t = np.linalg.lstsq(a if isinstance(a, np.ndarray) else a.toarray(), rhs, rcond=None)[0]
         t = t / self.norm(t)
         return sign * t if t_prev is None else t
 
@@ -1079,6 +1105,7 @@ def _classify(lo: OrbitPoint, hi: OrbitPoint, fold: bool, unit_tol: float) -> tu
 class _Continuer:
     def __init__(self, settings: ContinuationSettings):
         self.s = settings
+        self.cos_turn = math.cos(math.radians(settings.max_turn_deg))
         self.branches: list[Branch] = []
         self.bifurcations: list[Bifurcation] = []
         self.solvers: dict[int, _Solver] = {}
@@ -1091,11 +1118,16 @@ class _Continuer:
         return self.solvers[sid]
 
     def locate(self, solver: _Solver, a: OrbitPoint, b: OrbitPoint, ds: float, test: str) -> list[Bifurcation]:
-        """Bisection along the arclength from a (tangent a.tangent) for the test ('fold' | 'stability')."""
+        """Bisection along the arclength from a (tangent a.tangent) for the test ('fold' | 'stability').
+
+        A change of stability between two unstable orbits (a second multiplier leaving the unit circle) is
+        not refined: it is listed at b, within one step.
+        """
         base = solver.z_of(a)
         lo, hi = 0.0, ds
         lo_pt, hi_pt = a, b
-        for _ in range(self.s.bisection_steps):
+        refine = test == "fold" or a.stable_with(self.s.unit_tol) or b.stable_with(self.s.unit_tol)
+        for _ in range(self.s.bisection_steps if refine else 0):
             mid = 0.5 * (lo + hi)
             try:
                 pt = solver.correct_point(base + mid * a.tangent, a.tangent)
@@ -1194,6 +1226,10 @@ class _Continuer:
                         break
                     continue
             hop_tried = False
+            if (step > s.turn_ds_min and (cur.stable_with(s.unit_tol) or nxt.stable_with(s.unit_tol))
+                    and float(np.sum(solver.weights() * cur.tangent * nxt.tangent)) < self.cos_turn):
+                ds = 0.5 * step  # a stable part turns too much in one step: resolve it (superharmonic wiggles)
+                continue
             out = nxt.lam < lo_lam or nxt.lam > hi_lam
             if out:
                 bound = hi_lam if nxt.lam > hi_lam else lo_lam
