@@ -342,8 +342,9 @@ def test_unstable_middle_branch_of_the_main_resonance_joins_both_folds(standard)
     branch = res.branches[0]
     assert branch.stop_reason.startswith("reached"), branch.stop_reason
     folds = sorted(b.lam for b in res.bifurcations if b.kind == "fold")
-    assert len(folds) == 2
-    assert folds[0] == pytest.approx(0.549, abs=0.002) and folds[1] == pytest.approx(0.720, abs=0.002)
+    assert folds[0] == pytest.approx(0.549, abs=0.002) and folds[-1] == pytest.approx(0.720, abs=0.002)
+    inner = folds[1:-1]  # the large branch has a tiny S near 0.6975 (two folds 2e-4 apart)
+    assert len(inner) % 2 == 0 and all(b - a < 1e-3 for a, b in zip(inner[::2], inner[1::2]))
     # the small branch loses stability at the upper fold; the large one gains it just above the lower fold
     # (where a multiplier comes in through -1: the period-2 orbits of the down sweep's end)
     gains = [b for b in res.bifurcations if b.changes_stability and abs(b.lam - folds[0]) < 0.002]
