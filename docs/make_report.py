@@ -838,9 +838,10 @@ def section_continuation() -> None:
                 steep.append((a, b))
                 continue
             mid = 0.5 * (a + b)
-            dist = np.abs(bt.omega_h.to_numpy() - mid)
+            seen = bt[bt.changes_stability]  # what a sweep can meet
+            dist = np.abs(seen.omega_h.to_numpy() - mid)
             k = int(np.argmin(dist))
-            out.append((a, b, bt.kind.iloc[k], round(float(bt.omega_h.iloc[k]), 4), round(float(dist[k]), 4)))
+            out.append((a, b, seen.kind.iloc[k], round(float(seen.omega_h.iloc[k]), 4), round(float(dist[k]), 4)))
         note(f"cont_{name}_jumps_nearest_bifurcation", out)
         note(f"cont_{name}_jump_candidates_on_one_stable_segment", steep)
     # stable branches against periodic sweep points

@@ -1055,6 +1055,24 @@ def solve_orbit(problem: PeriodicProblem, y0: np.ndarray, lam: float, *, setting
     return solver.fixed_point(solver.starts(y, lam, key), lam, key, metrics=metrics)
 
 
+def _shorter_period(pt: OrbitPoint, multiple: int, sigma: np.ndarray, tol: float) -> int | None:
+    """The smallest proper divisor d of ``multiple`` such that the orbit repeats after d excitation periods.
+
+    Compared on the segment starts (states shifted by d periods), not by integrating: a strongly unstable
+    orbit would amplify its own residual beyond any tolerance.
+    """
+    states = pt.states
+    if states is None or multiple == 1:
+        return None
+    per_period = states.shape[0] // multiple
+    for d in range(1, multiple):
+        if multiple % d == 0:
+            shifted = np.roll(states, -d * per_period, axis=0)
+            if float(np.max(np.abs((shifted - states) / sigma))) < tol:
+                return d
+    return None
+
+
 def _copy_point(pt: OrbitPoint) -> OrbitPoint:
     return dataclasses.replace(pt, y=pt.y.copy(), metrics=dict(pt.metrics),
                                states=None if pt.states is None else pt.states.copy())
@@ -1206,7 +1224,6 @@ class _Continuer:
         ds = s.ds_initial
         cur = first
         hop_tried = False
-        period_one = problem.with_multiple(1) if problem.multiple > 1 else None
         while len(branch.points) < s.max_points:
             t = cur.tangent
             step = min(ds, s.ds_max)
@@ -1256,11 +1273,11 @@ class _Continuer:
             if out:
                 stop_reason = f"reached {problem.parameter} = {nxt.lam:.6g}"
                 break
-            if period_one is not None:
-                y1, _ = period_one.evaluate(nxt.y, nxt.lam, nxt.key, False)
-                if float(np.max(np.abs((y1 - nxt.y) / solver.sigma))) < 1e3 * s.newton_tol:
-                    stop_reason = f"rejoined the single-period branch at {problem.parameter} = {nxt.lam:.6g}"
-                    break
+            shorter = _shorter_period(nxt, problem.multiple, solver.sigma, 1e3 * s.newton_tol)
+            if shorter is not None:
+                what = "single-period" if shorter == 1 else f"period-{shorter}"
+                stop_reason = f"rejoined the {what} branch at {problem.parameter} = {nxt.lam:.6g}"
+                break
             ds = step * (1.5 if nxt.newton_iterations <= s.target_newton - 1
                          else (1.0 if nxt.newton_iterations <= s.target_newton + 1 else 0.6))
             if step < s.hop_below and nxt.newton_iterations <= s.target_newton + 1:
@@ -1353,9 +1370,7 @@ class _Continuer:
                 pt = solver.correct_point(z0 + ds * t, t)
             except ShootingError:
                 continue
-            one = problem.with_multiple(1)
-            y1, _ = one.evaluate(pt.y, pt.lam, pt.key, False)
-            if float(np.max(np.abs((y1 - pt.y) / solver.sigma))) > 1e-6:
+            if _shorter_period(pt, child.multiple, solver.sigma, 1e-6) is None:
                 if _on_known_branch(self.branches, pt.lam, child.multiple, pt.y, solver.sigma, exact=True):
                     return None  # the doubled branch is already followed (e.g. from its other end)
                 pt.metrics = child.metrics(pt.y, pt.lam, pt.key)
