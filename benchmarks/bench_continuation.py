@@ -3,7 +3,9 @@
 Prints the wall time (after a JIT warm-up), the period-map evaluations, the branches, the bifurcations and
 the coverage of the range: the union of the omega_h intervals between consecutive orbits of every branch,
 by stable orbits (both ends stable), by unstable ones, in all, and the gaps no branch covers.
-Run: ``python benchmarks/bench_continuation.py [START STOP]``.
+With ``--compare-single`` the same range is continued by single shooting too (one segment per excitation
+period, the method before multiple shooting) and the ratios are printed.
+Run: ``python benchmarks/bench_continuation.py [START STOP] [--compare-single]``.
 """
 
 from __future__ import annotations
@@ -45,29 +47,45 @@ def coverage(res, start: float, stop: float) -> dict[str, list[tuple[float, floa
     return out
 
 
-def main() -> None:
-    start, stop = (float(sys.argv[1]), float(sys.argv[2])) if len(sys.argv) == 3 else (0.1, 2.5)
-    p = Parameters()
-    t0 = time.perf_counter()
-    continue_response(p, omega_h_start=0.8, omega_h_stop=0.82, seed_from_sweeps=False)  # JIT warm-up
-    warm = time.perf_counter() - t0
-    res = continue_response(p, omega_h_start=start, omega_h_stop=stop)
-    print(f"warm-up (JIT, cache) {warm:.2f} s")
-    print(f"continuation {start} <= omega_h <= {stop}: {res.wall_time_s:.2f} s, "
-          f"{res.evaluations} period-map evaluations, {len(res.branches)} branches, "
-          f"{len(res.bifurcations)} bifurcations")
+def report(res, start: float, stop: float, *, details: bool = True) -> dict[str, float]:
+    """Print branches, coverage and (with details) bifurcations; return the coverage totals."""
+    print(f"continuation {start} <= omega_h <= {stop}, {res.problem.segments_per_period} shooting segment(s) per "
+          f"period: {res.wall_time_s:.2f} s, {res.evaluations} period-map evaluations, {len(res.branches)} "
+          f"branches, {len(res.bifurcations)} bifurcations "
+          f"({sum(b.changes_stability for b in res.bifurcations)} where an orbit gains or loses stability)")
     for b in res.branches:
         print(f"  branch {b.index:>2} x{b.multiple}: {len(b.points):>4} orbits, "
               f"omega_h {b.lam.min():.4f}..{b.lam.max():.4f}, {int(b.stable.sum())} stable; {b.stop_reason}")
     cov = coverage(res, start, stop)
+    totals = {}
     for name in ("stable", "unstable", "all", "gaps"):
-        total = sum(b - a for a, b in cov[name])
-        print(f"  coverage {name:<8} {total:.4f} of {stop - start:.4f} in {len(cov[name])} intervals"
+        totals[name] = sum(b - a for a, b in cov[name])
+        print(f"  coverage {name:<8} {totals[name]:.4f} of {stop - start:.4f} in {len(cov[name])} intervals"
               + (": " + ", ".join(f"{a:.4f}-{b:.4f}" for a, b in cov[name]) if name == "gaps" else ""))
-    for bif in res.bifurcations:
-        m = bif.point.metrics
-        print(f"  {bif.kind:<16} branch {bif.branch:>2} omega_h = {bif.lam:.5f}  ODTE1 {m['odte1_um']:.3f} um"
-              f"  ODTE2 {m['odte2_um']:.3f} um  |mu| {abs(bif.critical_multiplier):.4f}")
+    if details:
+        for bif in res.bifurcations:
+            m = bif.point.metrics
+            print(f"  {bif.kind:<16} branch {bif.branch:>2} omega_h = {bif.lam:.5f}  ODTE1 {m['odte1_um']:.3f} um"
+                  f"  ODTE2 {m['odte2_um']:.3f} um  |mu| {abs(bif.critical_multiplier):.4f}"
+                  f"{'' if bif.changes_stability else '  (between unstable orbits)'}")
+    return totals
+
+
+def main() -> None:
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    start, stop = (float(args[0]), float(args[1])) if len(args) == 2 else (0.1, 2.5)
+    p = Parameters()
+    t0 = time.perf_counter()
+    continue_response(p, omega_h_start=0.8, omega_h_stop=0.82, seed_from_sweeps=False)  # JIT warm-up
+    print(f"warm-up (JIT, cache) {time.perf_counter() - t0:.2f} s")
+    res = continue_response(p, omega_h_start=start, omega_h_stop=stop)
+    multi = report(res, start, stop)
+    if "--compare-single" in sys.argv:
+        single = continue_response(p, omega_h_start=start, omega_h_stop=stop, segments_per_period=1)
+        one = report(single, start, stop, details=False)
+        print(f"multiple / single shooting in this run: wall time {res.wall_time_s / single.wall_time_s:.2f}x, "
+              f"unstable coverage {multi['unstable']:.4f} / {one['unstable']:.4f}, "
+              f"branches {len(res.branches)} / {len(single.branches)}")
 
 
 if __name__ == "__main__":
