@@ -803,6 +803,7 @@ def section_continuation() -> None:
         "odte2_um",
         "kv1",
         "child_branch",
+        "changes_stability",
     ]
     print(bt[cols].to_string(index=False, float_format=lambda x: f"{x:.5g}"))
     note("cont_branches", len(res.branches))

@@ -1055,20 +1055,35 @@ def solve_orbit(problem: PeriodicProblem, y0: np.ndarray, lam: float, *, setting
     return solver.fixed_point(solver.starts(y, lam, key), lam, key, metrics=metrics)
 
 
-def _shorter_period(pt: OrbitPoint, multiple: int, sigma: np.ndarray, tol: float) -> int | None:
-    """The smallest proper divisor d of ``multiple`` such that the orbit repeats after d excitation periods.
+def _shift_defects(pt: OrbitPoint, multiple: int, sigma: np.ndarray) -> dict[int, np.ndarray]:
+    """For each proper divisor d of ``multiple``: segment starts minus those d excitation periods later (scaled).
 
-    Compared on the segment starts (states shifted by d periods), not by integrating: a strongly unstable
-    orbit would amplify its own residual beyond any tolerance.
+    Zero when the orbit repeats after d periods. Compared on the segment starts, not by integrating: a
+    strongly unstable orbit would amplify its own residual beyond any tolerance.
     """
     states = pt.states
     if states is None or multiple == 1:
-        return None
+        return {}
     per_period = states.shape[0] // multiple
-    for d in range(1, multiple):
-        if multiple % d == 0:
-            shifted = np.roll(states, -d * per_period, axis=0)
-            if float(np.max(np.abs((shifted - states) / sigma))) < tol:
+    return {d: ((states - np.roll(states, -d * per_period, axis=0)) / sigma).ravel()
+            for d in range(1, multiple) if multiple % d == 0}
+
+
+def _shorter_period(pt: OrbitPoint, multiple: int, sigma: np.ndarray, tol: float,
+                    prev: OrbitPoint | None = None) -> int | None:
+    """The smallest proper divisor d of ``multiple`` such that the orbit repeats after d excitation periods,
+    or - with ``prev`` - such that the branch passed through such an orbit between prev and pt (the
+    d-period defect reversed its direction through a near zero: a period doubling the branch crossed)."""
+    now = _shift_defects(pt, multiple, sigma)
+    before = _shift_defects(prev, multiple, sigma) if prev is not None else {}
+    for d, a in now.items():
+        if float(np.max(np.abs(a))) < tol:
+            return d
+        b = before.get(d)
+        if b is not None and float(a @ b) < 0.0:
+            diff = a - b
+            theta = float(np.clip(-(b @ diff) / (diff @ diff), 0.0, 1.0))
+            if np.linalg.norm(b + theta * diff) < 0.1 * max(np.linalg.norm(a), np.linalg.norm(b)):
                 return d
     return None
 
@@ -1273,7 +1288,7 @@ class _Continuer:
             if out:
                 stop_reason = f"reached {problem.parameter} = {nxt.lam:.6g}"
                 break
-            shorter = _shorter_period(nxt, problem.multiple, solver.sigma, 1e3 * s.newton_tol)
+            shorter = _shorter_period(nxt, problem.multiple, solver.sigma, 1e3 * s.newton_tol, prev=cur)
             if shorter is not None:
                 what = "single-period" if shorter == 1 else f"period-{shorter}"
                 stop_reason = f"rejoined the {what} branch at {problem.parameter} = {nxt.lam:.6g}"
@@ -1374,7 +1389,9 @@ class _Continuer:
                 if _on_known_branch(self.branches, pt.lam, child.multiple, pt.y, solver.sigma, exact=True):
                     return None  # the doubled branch is already followed (e.g. from its other end)
                 pt.metrics = child.metrics(pt.y, pt.lam, pt.key)
-                branch = self.new_branch(child, pt, lam_range, both=True, parent=bif.branch, t_start=t)
+                # one direction only: the orbits through y* + e v and y* - e v are one period-doubled orbit,
+                # shifted by one parent period, so the other direction traces the same branch again
+                branch = self.new_branch(child, pt, lam_range, parent=bif.branch, t_start=t)
                 bif.child_branch = branch.index
                 return branch
         return None
@@ -1491,7 +1508,8 @@ def _on_known_branch(branches: list[Branch], omega_h: float, multiple: int, y: n
                      rel: float = 0.03, exact: bool = False) -> bool:
     """Whether the orbit through y at omega_h lies on a branch found so far (state interpolated along it).
 
-    Branches whose period divides ``multiple`` count, or with ``exact`` only those of that very period.
+    Branches whose period divides ``multiple`` count, or with ``exact`` only those of that very period; a
+    subharmonic orbit counts in any of its phases.
     """
     size = float(np.linalg.norm(y / sigma))
     for b in branches:
@@ -1502,10 +1520,20 @@ def _on_known_branch(branches: list[Branch], omega_h: float, multiple: int, y: n
             if not min(p0.lam, p1.lam) <= omega_h <= max(p0.lam, p1.lam):
                 continue
             frac = 0.0 if p1.lam == p0.lam else (omega_h - p0.lam) / (p1.lam - p0.lam)
-            guess = p0.y + frac * (p1.y - p0.y)
-            if float(np.linalg.norm((guess - y) / sigma)) <= rel * size:
-                return True
+            for k in _phases(p0, p1, b.multiple):
+                guess = p0.states[k] + frac * (p1.states[k] - p0.states[k]) if k else p0.y + frac * (p1.y - p0.y)
+                if float(np.linalg.norm((guess - y) / sigma)) <= rel * size:
+                    return True
     return False
+
+
+def _phases(p0: OrbitPoint, p1: OrbitPoint, multiple: int) -> list[int]:
+    """Segment indices of the excitation-period starts of a subharmonic orbit (its phase-0 states of the
+    orbit shifted by whole periods, which are fixed points of the same map); [0] when not available."""
+    if multiple == 1 or p0.states is None or p1.states is None or p0.states.shape != p1.states.shape:
+        return [0]
+    per_period = p0.states.shape[0] // multiple
+    return [d * per_period for d in range(multiple)]
 
 
 def _fraction_on(branch: Branch, other: Branch, sigma: np.ndarray, rel: float = 0.05,
