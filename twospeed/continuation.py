@@ -1389,9 +1389,9 @@ class _Continuer:
                 if _on_known_branch(self.branches, pt.lam, child.multiple, pt.y, solver.sigma, exact=True):
                     return None  # the doubled branch is already followed (e.g. from its other end)
                 pt.metrics = child.metrics(pt.y, pt.lam, pt.key)
-                # one direction only: the orbits through y* + e v and y* - e v are one period-doubled orbit,
-                # shifted by one parent period, so the other direction traces the same branch again
-                branch = self.new_branch(child, pt, lam_range, parent=bif.branch, t_start=t)
+                # both ways from the first orbit: back to this doubling (the corrector may land well away from
+                # it) and on; each stops where it passes through a single-period orbit
+                branch = self.new_branch(child, pt, lam_range, both=True, parent=bif.branch, t_start=t)
                 bif.child_branch = branch.index
                 return branch
         return None
