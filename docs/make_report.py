@@ -901,15 +901,17 @@ def section_continuation() -> None:
 
 
 def _stable_segments(res) -> list[pd.DataFrame]:
-    """Runs of consecutive stable orbits of every branch, split where omega_h turns (sorted by omega_h)."""
+    """The stable runs of every branch (``ContinuationResult.stable_segments``), split where omega_h turns
+    (a non-smooth fold can pass without a change of stability), sorted by omega_h."""
     out = []
     for b in res.branches:
         df = b.to_dataframe()
         turn = np.r_[False, np.diff(np.sign(np.diff(df.omega_h.to_numpy()))) != 0, False]
-        run = (~df.stable | turn).cumsum()
-        for _, seg in df[df.stable].groupby(run[df.stable]):
-            if len(seg) > 1:
-                out.append(seg.sort_values("omega_h"))
+        for run in res.stable_segments(b):
+            starts = [run.start] + [i for i in range(run.start, run.stop) if turn[i]] + [run.stop]
+            for lo, hi in zip(starts[:-1], starts[1:]):
+                if hi - lo > 1:
+                    out.append(df.iloc[lo:hi].sort_values("omega_h"))
     return out
 
 

@@ -359,3 +359,17 @@ def test_unstable_middle_branch_of_the_main_resonance_joins_both_folds(standard)
     assert lam.min() < 0.6 < lam.max()
     order = np.argsort(lam)
     assert np.interp(0.6, lam[order], odte[order]) == pytest.approx(orbit.metrics["odte1_um"], rel=0.01)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("stagnation_ratio", 1.5, "stagnation_ratio = 1.5 is out of range; allowed: 0 < r < 1"),
+        ("max_turn_deg", 0.0, "max_turn_deg = 0.0 is out of range; allowed: 0 < angle <= 180"),
+        ("turn_ds_min", -1.0, "turn_ds_min = -1.0 is out of range; allowed: finite and > 0"),
+        ("ds_min", 1.0, "ds_min = 1.0 is out of range; allowed: <= ds_max"),
+    ],
+)
+def test_settings_reject_nonsense_naming_field_value_and_range(field, value, message):
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        ContinuationSettings(**{field: value})

@@ -557,7 +557,7 @@ class ContinuationSettings:
         if not (math.isfinite(self.hop_below) and self.hop_below >= 0):
             raise ValueError(f"hop_below = {self.hop_below} is out of range; allowed: finite and >= 0")
         for name in ("ds_initial", "ds_min", "ds_max", "dlam_max", "newton_tol", "corner_tol",
-                     "fold_multiplier_tol"):
+                     "fold_multiplier_tol", "turn_ds_min"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} = {value} is out of range; allowed: finite and > 0")
