@@ -16,32 +16,45 @@ import pytest
 from twospeed import Parameters, SweepSettings, sweep
 from twospeed.cosim.runner import run_scenario
 
-SHORT_SWEEP = """
+SWEEP_SCENARIO = """
 kind = "sweep"
 title = "short sweep"
-description = "MODEL.md's procedure on a short range through the FMU"
+description = "the standard sweep procedure on a short range through the FMU"
 [fmu]
-path = "{dist}/TwoSpeedTransmission.fmu"
+path = "{{dist}}/TwoSpeedTransmission.fmu"
 [sweep]
-omega_h_start = 1.6
-omega_h_stop = 2.0
-omega_h_step = 0.05
-directions = ["up", "down"]
+omega_h_start = {start}
+omega_h_stop = {stop}
+omega_h_step = {step}
+directions = {directions}
 """
+SHORT_SWEEP = SWEEP_SCENARIO.format(start=2.1, stop=2.5, step=0.1, directions='["up", "down"]')
+NINE_POINTS_UP = SWEEP_SCENARIO.format(start=1.6, stop=2.0, step=0.05, directions='["up"]')
 COMPARED = ["rms_dte1_um", "odte1_um", "kv1", "rms_dte2_um", "odte2_um", "kv2"]
+# Agreement the model specification claims at a periodic point: halving the step changes these metrics by
+# under 0.5 % (docs/model.md, checks). The FMU differs from the library sweep by more than rounding - its mesh
+# phases come from the rotation angles, the library's from the nominal speed - so it is held to that bound,
+# and only where the response is single-valued: 2.1-2.5 lies above the upper fold (2.04) of the stable branch
+# that coexists with the swept one at 1.10-2.04, where a last-bit difference can pick the other branch.
+PERIODIC_POINT_AGREEMENT = 0.005
+BRANCH_MATCH = 1e-3
 
 
 def test_fmu_stepped_sweep_reproduces_the_library_sweep(write_scenario, tmp_path):
     report = run_scenario(write_scenario(SHORT_SWEEP), tmp_path / "out", progress=False)
     assert not report.failures
     table = pd.read_csv(report.tables["sweep"])
-    settings = SweepSettings(omega_h_start=1.6, omega_h_stop=2.0, omega_h_step=0.05)
+    settings = SweepSettings(omega_h_start=2.1, omega_h_stop=2.5, omega_h_step=0.1)
+    library = {d: sweep(Parameters(), d, settings=settings).to_dataframe() for d in ("up", "down")}
+    down_on_up_grid = library["down"].iloc[::-1].reset_index(drop=True)
+    up_down = ((library["up"][COMPARED] - down_on_up_grid[COMPARED]) / library["up"][COMPARED]).abs()
+    assert up_down.to_numpy().max() < BRANCH_MATCH  # one attractor: both library sweeps find the same orbit
     for direction in ("up", "down"):
         fmu = table[table["table"] == f"sweep_{direction}"].reset_index(drop=True)
-        lib = sweep(Parameters(), direction, settings=settings).to_dataframe()
+        lib = library[direction]
         np.testing.assert_allclose(fmu["omega_h"], lib["omega_h"])
         relative = ((fmu[COMPARED] - lib[COMPARED]) / lib[COMPARED]).abs().to_numpy()
-        assert relative.max() < 0.02, relative.max(axis=0)
+        assert relative.max() < PERIODIC_POINT_AGREEMENT, relative.max(axis=0)
         assert (fmu["omega_rigid_error"].abs() < 1e-9).all()  # the governor holds the set speed
     assert {p.name for p in report.figures} >= {"kv1.png", "rms_dte1_um.png"}
     assert (tmp_path / "out" / "run.json").exists()
@@ -62,7 +75,7 @@ def _wait_for_rows(csv_path: Path, rows: int, proc: subprocess.Popen, timeout: f
 
 
 def test_interrupted_run_resumes_to_the_same_table(write_scenario, tmp_path):
-    scenario = write_scenario(SHORT_SWEEP.replace('["up", "down"]', '["up"]'))
+    scenario = write_scenario(NINE_POINTS_UP)
     reference = tmp_path / "reference"
     subprocess.run(_cli("run", str(scenario), "--out", str(reference), "--quiet"), check=True, timeout=300)
     out = tmp_path / "interrupted"
