@@ -31,42 +31,11 @@ from twospeed.parameters import FIELD_NAMES, Parameters
 
 _DEFAULTS = Parameters()
 
-#: Model parameters: library field name -> description [unit]. The torques are inputs instead.
+#: Model parameters: library field name -> description [unit], read from the library's field metadata
+#: (twospeed.Parameters.field_info(), which also holds the allowed ranges). The torques are inputs instead.
 PARAMETERS: dict[str, str] = {
-    "module_m": "Gear module, all gears [m]",
-    "teeth_1": "Number of teeth of gear 1 (driving pinion)",
-    "teeth_2": "Number of teeth of gear 2",
-    "teeth_3": "Number of teeth of gear 3",
-    "teeth_4": "Number of teeth of gear 4 (output)",
-    "pressure_angle_deg": "Pressure angle of the standard full-depth teeth [deg]",
-    "addendum_coef": "Addendum coefficient h_a* (addendum = h_a* module) [1]",
-    "face_width_m": "Face width, all gears [m]",
-    "density_kg_m3": "Density of the gear disks [kg/m3]",
-    "stiffness_factor": "c' = factor * c'_th of ISO 6336-1 method B [1]",
-    "stiffness_variation": "Scale of the mesh-stiffness harmonics, 0 = constant mean stiffness [1]",
-    "mesh_damping_ratio": "Mesh damping ratio zeta, both meshes [1]",
-    "backlash_half_1_m": "Half backlash b_1 of pair 12 [m]",
-    "backlash_half_2_m": "Half backlash b_2 of pair 34 [m]",
-    "ste_amplitude_1_m": "Static transmission error amplitude e_a1 of pair 12 [m]",
-    "ste_phase_1_rad": "Static transmission error phase phi_e1 of pair 12 [rad]",
-    "ste_amplitude_2_m": "Static transmission error amplitude e_a2 of pair 34 [m]",
-    "ste_phase_2_rad": "Static transmission error phase phi_e2 of pair 34 [rad]",
-    "clutch_inertia_1_kgm2": "Inertia of the clutch input side c1 [kg.m2]",
-    "clutch_inertia_2_kgm2": "Inertia of the clutch output side c2 [kg.m2]",
-    "clutch_stiffness_Nm_per_rad": "Clutch torsional stiffness K_c [N.m/rad]",
-    "clutch_damping_ratio": "Clutch damping ratio z_c [1]",
-    "clutch_law": "One-way clutch law: displacement (engaged while windup > 0), velocity (the seed's printed "
-                  "reading, engaged while windup rate > 0), locked (two-way) or sprag (displacement with a "
-                  "ratchet: re-engages at the first speed reversal after an overrun)",
-    "clutch_exponent_a": "Clutch spring exponent a in K_c d^a [1]",
-    "clutch_exponent_b": "Clutch damper exponent b in C_c |d'|^b [1]",
-    "clutch_exponent_c": "Clutch damper windup exponent c in d^c [1]",
-    "shaft_diameter_1_m": "Diameter of shaft 1 (gear 2 to clutch) [m]",
-    "shaft_length_1_m": "Length of shaft 1 [m]",
-    "shaft_diameter_2_m": "Diameter of shaft 2 (clutch to gear 3) [m]",
-    "shaft_length_2_m": "Length of shaft 2 [m]",
-    "shear_modulus_Pa": "Shear modulus of the shafts [Pa]",
-    "shaft_damping_ratio": "Shaft damping ratio, both shafts [1]",
+    name: f"{info.description} [{info.unit}]" if info.unit else info.description
+    for name, info in Parameters.field_info().items() if name not in ("torque_drive_Nm", "torque_load_Nm")
 }
 
 #: Outputs: attribute name -> (description [unit], type). Window values cover the last communication step.

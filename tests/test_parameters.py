@@ -1,13 +1,15 @@
-"""Parameters: derived values from geometry, validation errors, TOML round trip."""
+"""Parameters: derived values from geometry, validation against the declared ranges, TOML round trip."""
 
 from __future__ import annotations
 
 import math
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from twospeed import Parameters, load_toml, save_toml
-from twospeed.parameters import FIELD_NAMES, undercut_limit_teeth
+from twospeed.parameters import CLUTCH_LAWS, FIELD_NAMES, PARAMETER_INFO, TEETH_MAX, undercut_limit_teeth
 
 
 def test_contact_ratios_from_involute_geometry(standard):
@@ -44,9 +46,9 @@ def test_replace_and_scaled_make_validated_copies(standard):
 @pytest.mark.parametrize(
     ("change", "message"),
     [
-        ({"module_m": 0.0}, r"module_m = 0.0 is out of range; allowed: > 0"),
+        ({"module_m": 0.0}, r"module_m = 0.0 is out of range; allowed: >= 0.0002 and <= 0.05 m"),
         ({"module_m": -1e-3}, r"module_m = -0.001 is out of range"),
-        ({"face_width_m": 0.0}, r"face_width_m = 0.0 is out of range; allowed: > 0"),
+        ({"face_width_m": 0.0}, r"face_width_m = 0.0 is out of range; allowed: >= 0.001 and <= 0.5 m"),
         ({"clutch_inertia_1_kgm2": 0.0}, r"clutch_inertia_1_kgm2 = 0.0 is out of range"),
         ({"density_kg_m3": -1.0}, r"density_kg_m3 = -1.0 is out of range"),
         ({"clutch_stiffness_Nm_per_rad": 0.0}, r"clutch_stiffness_Nm_per_rad = 0.0 is out of range"),
@@ -65,7 +67,7 @@ def test_replace_and_scaled_make_validated_copies(standard):
         ({"addendum_coef": 0.4}, r"contact ratio of pair 1 = 0\.\d+ .* allowed: \[1, 2\)"),
         ({"addendum_coef": 1.6, "pressure_angle_deg": 14.5}, r"contact ratio of pair 1 = 3\.\d+ .* allowed: \[1, 2\)"),
         ({"clutch_law": "roller"}, r"clutch_law = 'roller' is not allowed; allowed: displacement, velocity, locked"),
-        ({"stiffness_variation": 1.5}, r"stiffness_variation = 1.5 is out of range; allowed: \[0, 1\]"),
+        ({"stiffness_variation": 1.5}, r"stiffness_variation = 1.5 is out of range; allowed: >= 0 and <= 1$"),
         ({"pressure_angle_deg": 50.0}, r"pressure_angle_deg = 50.0 is out of range"),
         ({"clutch_exponent_a": 0.0}, r"clutch_exponent_a = 0.0 is out of range"),
     ],
@@ -107,3 +109,105 @@ def test_every_field_has_a_unit_or_is_dimensionless():
              "variation", "law", "exponent", "teeth")
     for name in FIELD_NAMES:
         assert any(u in name for u in units), name
+
+
+# ---- properties of the declared ranges (hypothesis) ----
+
+#: Fields that enter the geometric cross-checks (undercut, contact ratio): inside their own range a value may
+#: still be refused by those checks, never by the range check.
+COUPLED = {"teeth_1", "teeth_2", "teeth_3", "teeth_4", "pressure_angle_deg", "addendum_coef"}
+NUMERIC = [name for name, info in PARAMETER_INFO.items() if not info.choices]
+
+
+def _inside(info):
+    if info.kind is int:
+        return st.integers(int(info.minimum), int(info.maximum))
+    return st.floats(info.minimum, info.maximum, allow_nan=False)
+
+
+def _outside(info):
+    """Finite values beyond either bound (integers for tooth counts)."""
+    if info.kind is int:
+        return st.one_of(st.integers(max_value=int(info.minimum) - 1), st.integers(min_value=int(info.maximum) + 1))
+    below = st.floats(max_value=info.minimum, exclude_max=True, allow_nan=False, allow_infinity=False)
+    above = st.floats(min_value=info.maximum, exclude_min=True, allow_nan=False, allow_infinity=False)
+    return st.one_of(below, above)
+
+
+@given(data=st.data(), name=st.sampled_from(NUMERIC))
+@settings(max_examples=300, deadline=None)
+def test_any_value_inside_the_declared_range_is_accepted(data, name):
+    info = PARAMETER_INFO[name]
+    value = data.draw(_inside(info), label=name)
+    try:
+        p = Parameters(**{name: value})
+    except ValueError as exc:
+        # only the cross-checks may refuse an in-range value, and only for the fields that enter them
+        assert name in COUPLED, exc
+        assert "undercut limit" in str(exc) or "contact ratio" in str(exc), exc
+        return
+    assert getattr(p, name) == value
+    assert all(math.isfinite(x) for x in p.derived.mean_stiffness_N_per_m + p.derived.inertia_kgm2)
+
+
+@given(data=st.data(), name=st.sampled_from(NUMERIC))
+@settings(max_examples=300, deadline=None)
+def test_any_value_outside_the_declared_range_is_refused_naming_field_value_and_range(data, name):
+    info = PARAMETER_INFO[name]
+    value = data.draw(_outside(info), label=name)
+    with pytest.raises(ValueError) as caught:
+        Parameters(**{name: value})
+    assert str(caught.value) == f"{name} = {value} is out of range; allowed: {info.range_text()}"
+
+
+@given(name=st.sampled_from(NUMERIC), value=st.sampled_from([math.nan, math.inf, -math.inf]))
+def test_non_finite_values_are_refused(name, value):
+    if PARAMETER_INFO[name].kind is int:
+        return  # tooth counts are refused as non-integers before finiteness is asked
+    with pytest.raises(ValueError, match=f"^{name} = {value} must be finite$"):
+        Parameters(**{name: value})
+
+
+@given(law=st.text(max_size=12))
+def test_clutch_law_outside_the_choices_is_refused(law):
+    if law in CLUTCH_LAWS:
+        assert Parameters(clutch_law=law).clutch_law == law
+    else:
+        with pytest.raises(ValueError, match=r"clutch_law = .* is not allowed; allowed: displacement, velocity"):
+            Parameters(clutch_law=law)
+
+
+def _parameter_sets():
+    """Whole parameter sets drawn from the declared ranges; the gear geometry from a box where the involute
+    checks hold (20-25 deg, addendum 0.9-1.0, at least 20 teeth: undercut limit <= 15.4, contact ratio in (1, 2))."""
+    box = {"pressure_angle_deg": st.floats(20.0, 25.0), "addendum_coef": st.floats(0.9, 1.0),
+           **{f"teeth_{i}": st.integers(20, TEETH_MAX) for i in range(1, 5)}}
+    values = {name: box.get(name, _inside(info)) for name, info in PARAMETER_INFO.items() if not info.choices}
+    values["clutch_law"] = st.sampled_from(CLUTCH_LAWS)
+    values["torque_load_Nm"] = st.one_of(st.none(), _inside(PARAMETER_INFO["torque_load_Nm"]))
+    return st.fixed_dictionaries(values).map(lambda kw: Parameters(**kw))
+
+
+@given(p=_parameter_sets())
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_toml_round_trip_of_any_valid_set(tmp_path, p):
+    path = tmp_path / "any.toml"
+    save_toml(p, path)
+    assert load_toml(path) == p
+
+
+def test_field_info_describes_every_field_with_unit_and_a_finite_range():
+    info = Parameters.field_info()
+    assert tuple(info) == FIELD_NAMES
+    for name, item in info.items():
+        assert item.name == name and item.description
+        if item.choices:
+            assert item.choices == CLUTCH_LAWS
+            continue
+        assert item.kind in (int, float)
+        assert (item.unit == "") == (item.kind is int), name  # counts are unitless, every real has a unit
+        assert math.isfinite(item.minimum) and math.isfinite(item.maximum) and item.minimum < item.maximum
+        default = getattr(Parameters(), name)
+        assert default is None and item.optional or item.minimum <= default <= item.maximum, name
+    with pytest.raises(TypeError):
+        info["module_m"] = info["teeth_1"]  # read-only: the ranges live once, with the fields

@@ -1,7 +1,9 @@
 """Parameter set of the transmission: primary inputs, validation, derived values, TOML.
 
-:class:`Parameters` holds only primary inputs in SI units (MODEL.md's standard
-set as defaults). Everything else - radii, contact ratios, inertias, ISO 6336
+:class:`Parameters` holds only primary inputs in SI units (the standard set of
+docs/model.md as defaults); each field carries its description, unit and
+allowed range (:class:`ParameterInfo`, read by the validation, the command
+line and the FMU). Everything else - radii, contact ratios, inertias, ISO 6336
 stiffness, damping coefficients, omega_n, static forces - is computed by
 :func:`derive` into a :class:`Derived` object and never typed in.
 """
@@ -11,9 +13,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
-from dataclasses import dataclass, fields
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
 from functools import cached_property
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Literal
 
 import numpy as np
@@ -23,6 +27,9 @@ __all__ = [
     "CLUTCH_LAWS",
     "Parameters",
     "Derived",
+    "FIELD_NAMES",
+    "PARAMETER_INFO",
+    "ParameterInfo",
     "derive",
     "load_toml",
     "save_toml",
@@ -30,7 +37,7 @@ __all__ = [
 ]
 
 ClutchLaw = Literal["displacement", "velocity", "locked", "sprag"]
-#: displacement: engaged while the windup d > 0 (MODEL.md default);
+#: displacement: engaged while the windup d > 0 (the default, docs/model.md);
 #: velocity: the seed's printed reading, engaged while d' > 0;
 #: locked: a two-way coupling (no overrunning), for linear checks;
 #: sprag: the displacement law with a ratchet - while overrunning, the spring's
@@ -48,54 +55,151 @@ def undercut_limit_teeth(pressure_angle_deg: float, addendum_coef: float = 1.0) 
 
 
 @dataclass(frozen=True)
+class ParameterInfo:
+    """Meaning, unit and allowed values of one primary input.
+
+    The single source for validation, the command line and the FMU's variable
+    descriptions and min/max. Numeric ranges are closed intervals
+    ``[minimum, maximum]`` chosen to cover real gearboxes (and the studies of
+    docs/model.md), so an FMI importer can write them as ``min``/``max``;
+    cross-field checks (undercut, contact ratio) come on top.
+    """
+
+    name: str
+    description: str
+    """One line for a user, with the symbol of docs/model.md where there is one."""
+    unit: str
+    """FMI/Modelica unit string (``"m"``, ``"N.m/rad"``, ``"1"`` = dimensionless); ``""`` for counts and choices."""
+    kind: type
+    """``float``, ``int`` (tooth counts) or ``str`` (choices)."""
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[str, ...] = ()
+    optional: bool = False
+    """``None`` is allowed; the description says what it means."""
+
+    def range_text(self) -> str:
+        """The allowed values as the error messages print them, e.g. ``>= 0.0002 and <= 0.05 m``."""
+        if self.choices:
+            return ", ".join(self.choices)
+        unit = f" {self.unit}" if self.unit not in ("", "1") else ""
+        text = f">= {_number(self.minimum)} and <= {_number(self.maximum)}{unit}"
+        return f"{text}, or None" if self.optional else text
+
+    def check(self, value: Any) -> None:
+        """Raise ValueError naming the field, the value and the allowed values unless ``value`` is allowed."""
+        name = self.name
+        if self.choices:
+            if value not in self.choices:
+                raise ValueError(f"{name} = {value!r} is not allowed; allowed: {self.range_text()}")
+            return
+        if value is None and self.optional:
+            return
+        if self.kind is int:
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                raise ValueError(f"{name} = {value!r} must be an integer tooth count")
+        elif isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            raise ValueError(f"{name} = {value!r} must be a real number")
+        if not math.isfinite(value):
+            raise ValueError(f"{name} = {value} must be finite")
+        if not self.minimum <= value <= self.maximum:  # type: ignore[operator]
+            raise ValueError(f"{name} = {value} is out of range; allowed: {self.range_text()}")
+
+
+def _number(x: float | None) -> str:
+    return f"{x:.10g}"
+
+
+_INFO = "twospeed.info"
+"""Key of the :class:`ParameterInfo` in each field's metadata."""
+
+
+def _real(default: float | None, description: str, unit: str, minimum: float, maximum: float, *,
+          optional: bool = False) -> Any:
+    info = ParameterInfo("", description, unit, float, minimum, maximum, optional=optional)
+    return field(default=default, metadata={_INFO: info})
+
+
+def _teeth(default: int, description: str) -> Any:
+    info = ParameterInfo("", description, "", int, TEETH_MIN, TEETH_MAX)
+    return field(default=default, metadata={_INFO: info})
+
+
+TEETH_MIN, TEETH_MAX = 6, 400
+"""Tooth counts a spur gear can have (the undercut check comes on top)."""
+RATIO_MAX = 1.0
+"""Upper bound of every damping ratio: critical damping."""
+PHASE_LIMIT_RAD = 2.0 * math.pi
+TORQUE_LIMIT_Nm = 1e7
+"""Largest torque magnitude accepted (the largest marine gearboxes transmit a few MN m)."""
+
+
+@dataclass(frozen=True)
 class Parameters:
-    """Primary inputs of the model in SI units; defaults are MODEL.md's standard set."""
+    """Primary inputs of the model in SI units; defaults are the standard set of docs/model.md.
+
+    Each field's meaning, unit and allowed range are in :meth:`field_info`.
+    """
 
     # gear geometry
-    module_m: float = 5e-3
-    teeth_1: int = 65
-    teeth_2: int = 80
-    teeth_3: int = 95
-    teeth_4: int = 110
-    pressure_angle_deg: float = 20.0
-    addendum_coef: float = 1.0
-    face_width_m: float = 0.030
-    density_kg_m3: float = 7850.0
+    module_m: float = _real(5e-3, "Gear module m, all gears", "m", 2e-4, 0.05)
+    teeth_1: int = _teeth(65, "Number of teeth z_1 of gear 1 (driving pinion)")
+    teeth_2: int = _teeth(80, "Number of teeth z_2 of gear 2")
+    teeth_3: int = _teeth(95, "Number of teeth z_3 of gear 3")
+    teeth_4: int = _teeth(110, "Number of teeth z_4 of gear 4 (output)")
+    pressure_angle_deg: float = _real(20.0, "Pressure angle alpha of the standard full-depth teeth", "deg",
+                                      14.5, 35.0)
+    addendum_coef: float = _real(1.0, "Addendum coefficient h_a* (addendum = h_a* m, no profile shift)", "1",
+                                 0.25, 2.0)
+    face_width_m: float = _real(0.030, "Face width, all gears", "m", 1e-3, 0.5)
+    density_kg_m3: float = _real(7850.0, "Density rho of the gear disks", "kg/m3", 1000.0, 20000.0)
     # mesh stiffness and damping
-    stiffness_factor: float = 0.8
-    """c' = stiffness_factor * c'_th (ISO 6336-1 method B), dimensionless."""
-    stiffness_variation: float = 1.0
-    """Scale of the stiffness harmonics (0 = constant mean stiffness), dimensionless."""
-    mesh_damping_ratio: float = 0.05
-    backlash_half_1_m: float = 50e-6
-    backlash_half_2_m: float = 50e-6
-    ste_amplitude_1_m: float = 5e-6
-    ste_phase_1_rad: float = 0.0
-    ste_amplitude_2_m: float = 5e-6
-    ste_phase_2_rad: float = 0.0
+    stiffness_factor: float = _real(0.8, "Mesh stiffness factor: c' = factor * c'_th of ISO 6336-1 method B", "1",
+                                    0.05, 2.0)
+    stiffness_variation: float = _real(1.0, "Scale of the mesh-stiffness harmonics, 0 = constant mean stiffness",
+                                       "1", 0.0, 1.0)
+    mesh_damping_ratio: float = _real(0.05, "Mesh damping ratio zeta, both meshes", "1", 0.0, RATIO_MAX)
+    backlash_half_1_m: float = _real(50e-6, "Half backlash b_1 of pair 12", "m", 0.0, 2e-3)
+    backlash_half_2_m: float = _real(50e-6, "Half backlash b_2 of pair 34", "m", 0.0, 2e-3)
+    ste_amplitude_1_m: float = _real(5e-6, "Static transmission error amplitude e_a1 of pair 12", "m", 0.0, 2e-4)
+    ste_phase_1_rad: float = _real(0.0, "Static transmission error phase phi_e1 of pair 12", "rad",
+                                   -PHASE_LIMIT_RAD, PHASE_LIMIT_RAD)
+    ste_amplitude_2_m: float = _real(5e-6, "Static transmission error amplitude e_a2 of pair 34", "m", 0.0, 2e-4)
+    ste_phase_2_rad: float = _real(0.0, "Static transmission error phase phi_e2 of pair 34", "rad",
+                                   -PHASE_LIMIT_RAD, PHASE_LIMIT_RAD)
     # one-way clutch
-    clutch_inertia_1_kgm2: float = 0.02
-    clutch_inertia_2_kgm2: float = 0.02
-    clutch_stiffness_Nm_per_rad: float = 2.0e5
-    clutch_damping_ratio: float = 0.026
-    clutch_law: ClutchLaw = "displacement"
-    clutch_exponent_a: float = 1.0
-    clutch_exponent_b: float = 1.0
-    clutch_exponent_c: float = 0.0
+    clutch_inertia_1_kgm2: float = _real(0.02, "Inertia I_c1 of the clutch input side c1", "kg.m2", 1e-4, 10.0)
+    clutch_inertia_2_kgm2: float = _real(0.02, "Inertia I_c2 of the clutch output side c2", "kg.m2", 1e-4, 10.0)
+    clutch_stiffness_Nm_per_rad: float = _real(2.0e5, "Clutch torsional stiffness K_c", "N.m/rad", 1e3, 1e8)
+    clutch_damping_ratio: float = _real(0.026, "Clutch damping ratio z_c", "1", 0.0, RATIO_MAX)
+    clutch_law: ClutchLaw = field(default="displacement", metadata={_INFO: ParameterInfo(
+        "", "One-way clutch law: displacement (engaged while windup > 0), velocity (engaged while the windup "
+        "rate > 0, the seed paper's printed reading), locked (two-way, no overrunning) or sprag (displacement "
+        "with a ratchet: re-engages at the first speed reversal after an overrun)", "", str,
+        choices=CLUTCH_LAWS)})
+    clutch_exponent_a: float = _real(1.0, "Clutch spring exponent a in K_c d^a", "1", 0.5, 3.0)
+    clutch_exponent_b: float = _real(1.0, "Clutch damper exponent b in C_c |d'|^b", "1", 0.5, 3.0)
+    clutch_exponent_c: float = _real(0.0, "Clutch damper windup exponent c in d^c", "1", 0.0, 3.0)
     # shafts (solid, torsion)
-    shaft_diameter_1_m: float = 0.060
-    shaft_length_1_m: float = 0.150
-    shaft_diameter_2_m: float = 0.060
-    shaft_length_2_m: float = 0.150
-    shear_modulus_Pa: float = 79.3e9
-    shaft_damping_ratio: float = 0.026
+    shaft_diameter_1_m: float = _real(0.060, "Diameter of shaft 1 (gear 2 to clutch)", "m", 5e-3, 0.5)
+    shaft_length_1_m: float = _real(0.150, "Length of shaft 1", "m", 0.01, 5.0)
+    shaft_diameter_2_m: float = _real(0.060, "Diameter of shaft 2 (clutch to gear 3)", "m", 5e-3, 0.5)
+    shaft_length_2_m: float = _real(0.150, "Length of shaft 2", "m", 0.01, 5.0)
+    shear_modulus_Pa: float = _real(79.3e9, "Shear modulus G of the shafts", "Pa", 1e9, 3e11)
+    shaft_damping_ratio: float = _real(0.026, "Shaft damping ratio, both shafts", "1", 0.0, RATIO_MAX)
     # loads
-    torque_drive_Nm: float = 1000.0
-    torque_load_Nm: float | None = None
-    """Load torque on gear 4; None = balanced and lossless, T_D (z2/z1)(z4/z3)."""
+    torque_drive_Nm: float = _real(1000.0, "Driving torque T_D on gear 1", "N.m", -TORQUE_LIMIT_Nm, TORQUE_LIMIT_Nm)
+    torque_load_Nm: float | None = _real(
+        None, "Load torque T_L on gear 4, opposing its rotation; None = balanced and lossless, T_D (z2/z1)(z4/z3)",
+        "N.m", -TORQUE_LIMIT_Nm, TORQUE_LIMIT_Nm, optional=True)
 
     def __post_init__(self) -> None:
         _validate(self)
+
+    @classmethod
+    def field_info(cls) -> Mapping[str, ParameterInfo]:
+        """Description, unit and allowed range of every primary input, by field name (read-only)."""
+        return PARAMETER_INFO
 
     def replace(self, **changes: Any) -> Parameters:
         """A copy with some fields changed (validated), e.g. ``p.replace(module_m=3e-3)``."""
@@ -119,18 +223,10 @@ class Parameters:
 
 FIELD_NAMES: tuple[str, ...] = tuple(f.name for f in fields(Parameters))
 
-_INT_FIELDS = {"teeth_1", "teeth_2", "teeth_3", "teeth_4"}
-_POSITIVE = {
-    "module_m", "face_width_m", "density_kg_m3", "stiffness_factor", "addendum_coef",
-    "clutch_inertia_1_kgm2", "clutch_inertia_2_kgm2", "clutch_stiffness_Nm_per_rad",
-    "shaft_diameter_1_m", "shaft_length_1_m", "shaft_diameter_2_m", "shaft_length_2_m",
-    "shear_modulus_Pa", "clutch_exponent_a", "clutch_exponent_b",
-}
-_NON_NEGATIVE = {
-    "mesh_damping_ratio", "clutch_damping_ratio", "shaft_damping_ratio",
-    "backlash_half_1_m", "backlash_half_2_m", "ste_amplitude_1_m", "ste_amplitude_2_m",
-    "clutch_exponent_c", "stiffness_variation",
-}
+PARAMETER_INFO: Mapping[str, ParameterInfo] = MappingProxyType(
+    {f.name: dataclasses.replace(f.metadata[_INFO], name=f.name) for f in fields(Parameters)}
+)
+"""Description, unit and allowed range of every primary input, by field name (read-only)."""
 
 
 def _check_known(keys: dict[str, Any], where: str) -> None:
@@ -140,30 +236,9 @@ def _check_known(keys: dict[str, Any], where: str) -> None:
 
 
 def _validate(p: Parameters) -> None:
-    for name in FIELD_NAMES:
-        value = getattr(p, name)
-        if name == "clutch_law":
-            if value not in CLUTCH_LAWS:
-                raise ValueError(f"clutch_law = {value!r} is not allowed; allowed: {', '.join(CLUTCH_LAWS)}")
-            continue
-        if value is None and name == "torque_load_Nm":
-            continue
-        if name in _INT_FIELDS:
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                raise ValueError(f"{name} = {value!r} must be an integer tooth count")
-            continue
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-            raise ValueError(f"{name} = {value!r} must be a real number")
-        if not math.isfinite(value):
-            raise ValueError(f"{name} = {value} must be finite")
-        if name in _POSITIVE and not value > 0:
-            raise ValueError(f"{name} = {value} is out of range; allowed: > 0")
-        if name in _NON_NEGATIVE and value < 0:
-            raise ValueError(f"{name} = {value} is out of range; allowed: >= 0")
-    if not 0.0 < p.pressure_angle_deg < 45.0:
-        raise ValueError(f"pressure_angle_deg = {p.pressure_angle_deg} is out of range; allowed: (0, 45)")
-    if p.stiffness_variation > 1.0:
-        raise ValueError(f"stiffness_variation = {p.stiffness_variation} is out of range; allowed: [0, 1]")
+    """Each field against its declared range, then the geometric cross-checks (undercut, contact ratio)."""
+    for name, info in PARAMETER_INFO.items():
+        info.check(getattr(p, name))
     z_min = undercut_limit_teeth(p.pressure_angle_deg, p.addendum_coef)
     for i in range(1, 5):
         z = getattr(p, f"teeth_{i}")
@@ -285,7 +360,7 @@ class Derived:
 
 
 def derive(p: Parameters) -> Derived:
-    """Compute every derived quantity of MODEL.md from the primary inputs."""
+    """Compute every derived quantity of docs/model.md from the primary inputs."""
     z = (p.teeth_1, p.teeth_2, p.teeth_3, p.teeth_4)
     alpha = math.radians(p.pressure_angle_deg)
     rp = tuple(0.5 * p.module_m * zi for zi in z)

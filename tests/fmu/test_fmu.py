@@ -208,7 +208,7 @@ def test_out_of_range_parameter_is_an_error_at_initialization(bad):
     r = bad["bad_parameter"]
     assert r["status"] == 3
     text = " ".join(r["log"])
-    assert "module_m" in text and "-0.001" in text and "allowed: > 0" in text
+    assert "module_m" in text and "-0.001" in text and "allowed: >= 0.0002 and <= 0.05 m" in text
     r = bad["undercut"]
     assert r["status"] == 3 and "teeth_1 = 10" in " ".join(r["log"]) and "allowed: >=" in " ".join(r["log"])
     assert bad["after_reset_ok"]

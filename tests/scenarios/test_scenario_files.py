@@ -36,7 +36,7 @@ def _write(tmp_path: Path, text: str) -> Path:
         ('kind = "sweep"\n[sweep]\ndirections = ["up", "sideways"]', r"directions = .* allowed: a non-empty list"),
         ('kind = "sweep"\n[sweep]\nomega_h_start = 2.0\nomega_h_stop = 1.0', r"omega_h_stop = 1.0 is out of range"),
         ('kind = "sweep"\n[sweep]\nomega_h_stepp = 0.1', r"\[sweep\]: unknown key\(s\) \['omega_h_stepp'\]"),
-        ('kind = "sweep"\n[model]\nmodule_m = -1.0', r"\[model\] module_m = -1.0 is out of range; allowed: > 0"),
+        ('kind = "sweep"\n[model]\nmodule_m = -1.0', r"\[model\] module_m = -1.0 is out of range; allowed: >= 0.0002"),
         ('kind = "sweep"\n[model]\nmodul_m = 1.0', r"\[model\] unknown key\(s\) \['modul_m'\]"),
         ('kind = "sweep"\n[runup]\nduration_s = 1.0', r"table\(s\) \['runup'\] do not belong to kind = 'sweep'"),
         ('kind = "study"\n[study]\nparameter = "module_m"', r"\[study\]: missing key 'values'"),
