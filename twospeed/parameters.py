@@ -107,7 +107,8 @@ class ParameterInfo:
 
 
 def _number(x: float | None) -> str:
-    return f"{x:.10g}"
+    """A range bound as printed: up to 10 digits, large magnitudes in exponent form (1e+08)."""
+    return f"{x:.6g}" if abs(x) >= 1e5 else f"{x:.10g}"  # type: ignore[arg-type]
 
 
 _INFO = "twospeed.info"
