@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -211,3 +212,38 @@ def test_field_info_describes_every_field_with_unit_and_a_finite_range():
         assert default is None and item.optional or item.minimum <= default <= item.maximum, name
     with pytest.raises(TypeError):
         info["module_m"] = info["teeth_1"]  # read-only: the ranges live once, with the fields
+
+
+def _spec_table_rows() -> dict[str, list[str]]:
+    """The primary-input table of docs/model.md section 5.1: field name -> its cells."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "model.md").read_text()
+    section = text.split("### 5.1 Primary inputs", 1)[1].split("### 5.2", 1)[0]
+    rows = {}
+    for line in section.splitlines():
+        if line.startswith("| `"):
+            cells = [cell.strip() for cell in line.strip("|").split("|")]
+            rows[cells[0].strip("`")] = cells
+    return rows
+
+
+def _spec_number(text: str) -> float:
+    """A bound as the specification writes it: a number, or a multiple of pi ("-2 pi")."""
+    return float(text.replace(" pi", "")) * math.pi if text.endswith("pi") else float(text)
+
+
+def test_the_specification_table_states_the_code_defaults_units_and_ranges():
+    rows = _spec_table_rows()
+    assert tuple(rows) == FIELD_NAMES
+    standard = Parameters()
+    for name, (_, _, default, unit, allowed, _) in rows.items():
+        info = PARAMETER_INFO[name]
+        assert unit == (info.unit or "-"), name
+        value = getattr(standard, name)
+        if info.choices:
+            assert default == f"`{value}`" and allowed == ", ".join(info.choices), name
+            continue
+        assert (default == "None") if value is None else float(default) == value, name
+        low, high = allowed.removesuffix(" or None").strip("[]").split(", ")
+        assert allowed.endswith(" or None") == info.optional, name
+        assert _spec_number(low) == pytest.approx(info.minimum, rel=1e-15), name
+        assert _spec_number(high) == pytest.approx(info.maximum, rel=1e-15), name
