@@ -118,6 +118,8 @@ def test_every_field_has_a_unit_or_is_dimensionless():
 #: still be refused by those checks, never by the range check.
 COUPLED = {"teeth_1", "teeth_2", "teeth_3", "teeth_4", "pressure_angle_deg", "addendum_coef"}
 NUMERIC = [name for name, info in PARAMETER_INFO.items() if not info.choices]
+#: The suite stays deterministic: fixed example sequence, no example database on disk.
+DETERMINISTIC = settings(derandomize=True, database=None, deadline=None)
 
 
 def _inside(info):
@@ -136,7 +138,7 @@ def _outside(info):
 
 
 @given(data=st.data(), name=st.sampled_from(NUMERIC))
-@settings(max_examples=300, deadline=None)
+@settings(DETERMINISTIC, max_examples=300)
 def test_any_value_inside_the_declared_range_is_accepted(data, name):
     info = PARAMETER_INFO[name]
     value = data.draw(_inside(info), label=name)
@@ -152,7 +154,7 @@ def test_any_value_inside_the_declared_range_is_accepted(data, name):
 
 
 @given(data=st.data(), name=st.sampled_from(NUMERIC))
-@settings(max_examples=300, deadline=None)
+@settings(DETERMINISTIC, max_examples=300)
 def test_any_value_outside_the_declared_range_is_refused_naming_field_value_and_range(data, name):
     info = PARAMETER_INFO[name]
     value = data.draw(_outside(info), label=name)
@@ -162,6 +164,7 @@ def test_any_value_outside_the_declared_range_is_refused_naming_field_value_and_
 
 
 @given(name=st.sampled_from(NUMERIC), value=st.sampled_from([math.nan, math.inf, -math.inf]))
+@DETERMINISTIC
 def test_non_finite_values_are_refused(name, value):
     if PARAMETER_INFO[name].kind is int:
         return  # tooth counts are refused as non-integers before finiteness is asked
@@ -170,6 +173,7 @@ def test_non_finite_values_are_refused(name, value):
 
 
 @given(law=st.text(max_size=12))
+@DETERMINISTIC
 def test_clutch_law_outside_the_choices_is_refused(law):
     if law in CLUTCH_LAWS:
         assert Parameters(clutch_law=law).clutch_law == law
@@ -190,7 +194,7 @@ def _parameter_sets():
 
 
 @given(p=_parameter_sets())
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(DETERMINISTIC, max_examples=100, suppress_health_check=[HealthCheck.function_scoped_fixture])
 def test_toml_round_trip_of_any_valid_set(tmp_path, p):
     path = tmp_path / "any.toml"
     save_toml(p, path)
