@@ -21,46 +21,17 @@ binary has two defects that matter to us:
    And with ``loggingOn=fmi2False`` the exception text never reaches the FMU
    logger.
 
-The 0.7.0 sdist does **not** contain the C++ sources (its MANIFEST.in names
-``pythonfmu/pythonfmu-export`` but the folder is missing), so the sources come
-from the 0.6.9 sdist, the last one that ships them. The 0.6.9 and 0.7.0 export
-binaries differ in exactly one place (compared strings and imported symbols):
-0.7.0 calls ``setup_experiment`` with format ``"(dOO)"`` (start, stop,
-tolerance) to match ``Fmi2Slave.setup_experiment(start_time, stop_time,
-tolerance)`` of pythonfmu 0.7.0. The patch adds that change too.
-
-``pythonfmu-export.patch`` (``patch -p1`` inside ``pythonfmu/pythonfmu-export``),
-hunk by hunk:
-
-* ``Logger.hpp`` ``PyLogger::log``: messages with status fmi2Error / fmi2Fatal
-  always go to the FMU logger callback; the ``loggingOn`` flag and categories
-  only filter the other (debug) messages. Otherwise a host that does not
-  enable debug logging (fmpy's default) never learns why a call failed.
-* ``PySlaveInstance.cpp`` ``initialize()``: ``Py_CLEAR`` instead of
-  ``Py_XDECREF`` for ``pInstance_``/``pMessages_`` so a failing re-creation in
-  fmi2Reset leaves null pointers, not dangling ones; a failing
-  ``_get_log_queue`` is reported instead of leaving a pending Python error.
-* ``SetupExperiment``: the pythonfmu 0.7.0 call ``setup_experiment(start,
-  stop or None, tolerance or None)`` (what the stock 0.7.0 binary does).
-* ``handle_py_exception``: no ``cleanPyObject()`` (the objects stay owned by
-  the instance and are released once, in its destructor); the message becomes
-  ``"Python exception in [<call>] ...: <repr(exception)>"``; messages the slave
-  queued before raising are flushed to the logger; it throws
-  ``std::runtime_error``, which every fmi2 function in ``fmi2.cpp`` already
-  maps to fmi2Error. The instance stays usable: fmi2Reset, fmi2FreeInstance
-  (and any other call) are safe afterwards. ``do_step`` returning False is
-  unchanged (fmi2Discard).
-* ``pyState``: the shared_ptr is heap-allocated and never destroyed
-  (``std::shared_ptr<PyState>& pyState = *new std::shared_ptr<PyState>{}``), so
-  ``onLibraryUnload()`` always finds a live object; resetting it there still
-  runs ``~PyState`` (joins the helper thread, finalizes Python if this library
-  initialized it). This is the one-line exit-crash fix.
+The C++ sources live in ``buildtools/pythonfmu-export/`` (the export library
+of pythonfmu 0.6.9's sdist, the last one that ships them, with our changes;
+``PROVENANCE.md`` there lists each change and why). Among them is 0.7.0's
+``setup_experiment`` call with format ``"(dOO)"`` (start, stop, tolerance), the
+only difference between the stock 0.6.9 and 0.7.0 binaries.
 
 The library is built with cmake against the running interpreter's headers
 (``sysconfig`` include dir; it does not link libpython, like the stock one) and
-cached in ``build/pythonfmu-export/lib-<key>/`` where the key hashes the patch,
-the source sdist, this recipe and the Python version/ABI: it is rebuilt only
-when one of those changes. The result uses the full (not the stable) C API:
+cached in ``build/pythonfmu-export/lib-<key>/`` where the key hashes the C++
+sources, this recipe and the Python version/ABI: it is rebuilt only when one
+of those changes. The result uses the full (not the stable) C API:
 an FMU carrying it must run under the same Python minor version (and a
 glibc/libstdc++ at least as new as this machine's).
 
@@ -69,7 +40,7 @@ API::
     fixed_export_library(cache_dir=None, *, force=False) -> pathlib.Path
     install_into_fmu(fmu_path, library=None) -> pathlib.Path
     fmu_has_fixed_library(fmu_path) -> bool
-    ExportBuildError  (RuntimeError subclass raised when download/patch/build fails)
+    ExportBuildError  (RuntimeError subclass raised when the build fails)
 
 Command line: ``python buildtools/pythonfmu_export.py [--force] [FMU ...]``
 builds (or reuses) the library, prints its path, and installs it into the
@@ -89,7 +60,6 @@ import shutil
 import subprocess
 import sys
 import sysconfig
-import tarfile
 import tempfile
 import time
 import xml.etree.ElementTree as ET
@@ -101,33 +71,27 @@ __all__ = [
     "fixed_export_library",
     "install_into_fmu",
     "fmu_has_fixed_library",
-    "PATCH_FILE",
+    "SOURCE_DIR",
     "DEFAULT_CACHE_DIR",
 ]
 
 HERE = Path(__file__).resolve().parent
 REPO_ROOT = HERE.parent
-PATCH_FILE = HERE / "pythonfmu-export.patch"
+SOURCE_DIR = HERE / "pythonfmu-export"
 DEFAULT_CACHE_DIR = REPO_ROOT / "build" / "pythonfmu-export"
 
 #: pythonfmu version whose Python side (Fmi2Slave) the FMUs embed.
 PYTHONFMU_VERSION = "0.7.0"
-#: sdist that provides the C++ sources (0.7.0's sdist has none, see docstring).
-SOURCE_SDIST_VERSION = "0.6.9"
-SOURCE_SDIST_NAME = f"pythonfmu-{SOURCE_SDIST_VERSION}.tar.gz"
-#: sha256 of the PyPI file (pip also checks PyPI's published hash on download).
-SOURCE_SDIST_SHA256 = "13eab981d3c86704ab19b35ebcee9347b2dcc378bbe8d0b43c9ae1fe35bc9fa7"
 #: bump when the build steps below change in a way that changes the output.
 RECIPE_VERSION = "1"
 
 LIB_NAME = "libpythonfmu-export.so"
-#: a string only the patched library contains (see handle_py_exception hunk).
+#: a string only our library contains (see handle_py_exception in PySlaveInstance.cpp).
 FIXED_MARKER = b"Python exception in "
-_SDIST_EXPORT_DIR = f"pythonfmu-{SOURCE_SDIST_VERSION}/pythonfmu/pythonfmu-export/"
 
 
 class ExportBuildError(RuntimeError):
-    """Downloading, patching or building the export library failed."""
+    """Building the export library failed."""
 
 
 # --------------------------------------------------------------------------- build
@@ -143,12 +107,25 @@ def _python_include_dir() -> Path:
     return inc
 
 
-def _cache_key() -> str:
+def _source_files() -> list[Path]:
+    """The files of SOURCE_DIR that the build reads (CMake files and C/C++ sources), sorted."""
+    files = sorted(p for p in SOURCE_DIR.rglob("*") if p.is_file() and p.name != "PROVENANCE.md")
+    if not (SOURCE_DIR / "CMakeLists.txt").is_file() or not any(p.suffix == ".cpp" for p in files):
+        raise ExportBuildError(f"{SOURCE_DIR} lacks the pythonfmu-export C++ sources")
+    return files
+
+
+def _sources_sha256() -> str:
     h = hashlib.sha256()
-    h.update(PATCH_FILE.read_bytes())
+    for path in _source_files():
+        h.update(path.relative_to(SOURCE_DIR).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _cache_key() -> str:
+    h = hashlib.sha256(_sources_sha256().encode())
     for part in (
         RECIPE_VERSION,
-        SOURCE_SDIST_SHA256,
         sys.implementation.name,
         ".".join(map(str, sys.version_info[:3])),
         str(sysconfig.get_config_var("SOABI")),
@@ -169,59 +146,6 @@ def _run(cmd: list[str], log, cwd: Path | None = None) -> None:
         raise ExportBuildError(f"command failed with exit code {proc.returncode}: {' '.join(map(str, cmd))}")
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def _download_sdist(dest: Path, log) -> Path:
-    dest.mkdir(parents=True, exist_ok=True)
-    sdist = dest / SOURCE_SDIST_NAME
-    if not sdist.is_file() or _sha256(sdist) != SOURCE_SDIST_SHA256:
-        sdist.unlink(missing_ok=True)
-        _run(
-            [
-                sys.executable,
-                "-m",
-                "pip",
-                "download",
-                "--disable-pip-version-check",
-                "--no-binary",
-                ":all:",
-                "--no-deps",
-                "-d",
-                str(dest),
-                f"pythonfmu=={SOURCE_SDIST_VERSION}",
-            ],
-            log,
-        )
-    if not sdist.is_file():
-        raise ExportBuildError(f"pip did not produce {sdist}")
-    digest = _sha256(sdist)
-    if digest != SOURCE_SDIST_SHA256:
-        raise ExportBuildError(f"{sdist} has sha256 {digest}, expected {SOURCE_SDIST_SHA256}")
-    return sdist
-
-
-def _extract_export_sources(sdist: Path, dest: Path) -> Path:
-    """Extract pythonfmu/pythonfmu-export/ of the sdist into dest; return that folder."""
-    with tarfile.open(sdist) as tar:
-        members = [m for m in tar.getmembers() if m.name.startswith(_SDIST_EXPORT_DIR) and (m.isfile() or m.isdir())]
-        for m in members:
-            if ".." in Path(m.name).parts or m.name.startswith("/"):
-                raise ExportBuildError(f"unsafe path in {sdist}: {m.name}")
-        tar.extractall(dest, members=members)
-    src = dest / _SDIST_EXPORT_DIR
-    for needed in (
-        "CMakeLists.txt",
-        "src/CMakeLists.txt",
-        "src/pythonfmu/PySlaveInstance.cpp",
-        "src/pythonfmu/fmi2.cpp",
-    ):
-        if not (src / needed).is_file():
-            raise ExportBuildError(f"{sdist} lacks the pythonfmu-export C++ sources ({needed})")
-    return src
-
-
 @contextlib.contextmanager
 def _locked(lock_file: Path):
     lock_file.parent.mkdir(parents=True, exist_ok=True)
@@ -234,12 +158,11 @@ def _locked(lock_file: Path):
 
 
 def fixed_export_library(cache_dir: str | os.PathLike | None = None, *, force: bool = False) -> Path:
-    """Return the path of the patched ``libpythonfmu-export.so``, building it if needed.
+    """Return the path of our ``libpythonfmu-export.so``, building it if needed.
 
-    Downloads the pythonfmu source sdist with pip into ``<cache_dir>/sdist``,
-    applies ``pythonfmu-export.patch``, builds with cmake against the running
-    Python and caches the result in ``<cache_dir>/lib-<key>/`` (key: patch,
-    sdist, recipe, Python version/ABI). ``cache_dir`` defaults to
+    Builds ``buildtools/pythonfmu-export/`` with cmake against the running
+    Python and caches the result in ``<cache_dir>/lib-<key>/`` (key: sources,
+    recipe, Python version/ABI). ``cache_dir`` defaults to
     ``<repo>/build/pythonfmu-export``. ``force=True`` rebuilds. Safe to call
     from several processes at once (file lock). Raises ExportBuildError, with
     the log path and its tail, if anything fails.
@@ -264,9 +187,7 @@ def fixed_export_library(cache_dir: str | os.PathLike | None = None, *, force: b
         try:
             with open(log_path, "w") as log:
                 inc = _python_include_dir()
-                sdist = _download_sdist(cache / "sdist", log)
-                src = _extract_export_sources(sdist, work)
-                _run(["patch", "-p1", "--batch", "--forward", "-d", str(src), "-i", str(PATCH_FILE)], log)
+                sources_sha256 = _sources_sha256()
                 build = work / "cmake-build"
                 # Development.Module needs only the headers; point FindPython at ours
                 # (a pyenv/venv interpreter's include dir is not on cmake's search path).
@@ -274,7 +195,7 @@ def fixed_export_library(cache_dir: str | os.PathLike | None = None, *, force: b
                     [
                         "cmake",
                         "-S",
-                        str(src),
+                        str(SOURCE_DIR),
                         "-B",
                         str(build),
                         "-DCMAKE_BUILD_TYPE=Release",
@@ -284,13 +205,12 @@ def fixed_export_library(cache_dir: str | os.PathLike | None = None, *, force: b
                     log,
                 )
                 _run(["cmake", "--build", str(build), "--parallel", str(os.cpu_count() or 2)], log)
-                # pythonfmu's CMakeLists puts the library in <src>/../resources/binaries/linux64
-                built = src.parent / "resources" / "binaries" / "linux64" / LIB_NAME
+                built = build / "binaries" / "linux64" / LIB_NAME
                 if not built.is_file():
                     raise ExportBuildError(f"build finished but {built} is missing")
                 data = built.read_bytes()
                 if not data.startswith(b"\x7fELF") or FIXED_MARKER not in data:
-                    raise ExportBuildError(f"{built} is not the patched ELF library")
+                    raise ExportBuildError(f"{built} is not an ELF library built from {SOURCE_DIR}")
                 out_dir.mkdir(parents=True, exist_ok=True)
                 tmp = out_dir / (LIB_NAME + ".tmp")
                 shutil.copy2(built, tmp)
@@ -299,10 +219,9 @@ def fixed_export_library(cache_dir: str | os.PathLike | None = None, *, force: b
                     json.dumps(
                         {
                             "key": key,
-                            "source_sdist": SOURCE_SDIST_NAME,
-                            "source_sdist_sha256": SOURCE_SDIST_SHA256,
+                            "sources": str(SOURCE_DIR.relative_to(REPO_ROOT)),
+                            "sources_sha256": sources_sha256,
                             "pythonfmu_version": PYTHONFMU_VERSION,
-                            "patch_sha256": _sha256(PATCH_FILE),
                             "python": sys.version,
                             "python_executable": sys.executable,
                             "soabi": sysconfig.get_config_var("SOABI"),
@@ -381,7 +300,7 @@ def install_into_fmu(fmu_path: str | os.PathLike, library: str | os.PathLike | N
 
 
 def fmu_has_fixed_library(fmu_path: str | os.PathLike) -> bool:
-    """True if the FMU's linux64 binary is a patched export library (by its marker string)."""
+    """True if the FMU's linux64 binary is our export library (by its marker string)."""
     fmu = Path(fmu_path)
     with zipfile.ZipFile(fmu) as zf:
         return FIXED_MARKER in zf.read(_fmu_library_arcname(zf, fmu))

@@ -1,7 +1,8 @@
 """The fixed pythonfmu export library: clean process exit, Python exceptions -> fmi2Error.
 
 See buildtools/pythonfmu_export.py for the defects of the stock pythonfmu 0.7.0
-binary and the patch. Each FMU run is a separate process (conftest.run_probe).
+binary and buildtools/pythonfmu-export/PROVENANCE.md for our changes. Each FMU run is a
+separate process (conftest.run_probe).
 """
 
 from __future__ import annotations

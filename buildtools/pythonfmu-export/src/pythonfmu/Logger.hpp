@@ -33,6 +33,10 @@ public:
 
     void log(fmi2Status s, const std::string& category, const std::string& message)
     {
+        if (s == fmi2Error || s == fmi2Fatal) {
+            debugLog(s, category, message); // errors are not debug output: always report them
+            return;
+        }
         if (debugLogging_) {
             if (categories_.empty() || std::find(categories_.begin(), categories_.end(), category) != categories_.end()) {
                 debugLog(s, category, message);

@@ -206,8 +206,8 @@ public:
 
     void initialize(PyGILState_STATE gilState)
     {
-        Py_XDECREF(pInstance_);
-        Py_XDECREF(pMessages_);
+        Py_CLEAR(pInstance_); // fmi2Reset: no dangling pointer if the new instance fails
+        Py_CLEAR(pMessages_);
 
         PyObject* args = PyTuple_New(0);
         PyObject* kwargs = Py_BuildValue("{ss,ss,sn,si}",
@@ -222,12 +222,20 @@ public:
             handle_py_exception("[initialize] PyObject_Call", gilState);
         }
         pMessages_ = PyObject_CallMethod(pInstance_, "_get_log_queue", nullptr);
+        if (pMessages_ == nullptr) {
+            handle_py_exception("[initialize] _get_log_queue", gilState);
+        }
     }
 
     void SetupExperiment(double startTime, std::optional<double> stop, std::optional<double> tolerance) override
     {
-        py_safe_run([this, startTime](PyGILState_STATE gilState) {
-            auto f = PyObject_CallMethod(pInstance_, "setup_experiment", "(d)", startTime);
+        py_safe_run([this, startTime, stop, tolerance](PyGILState_STATE gilState) {
+            // pythonfmu 0.7.0: Fmi2Slave.setup_experiment(start_time, stop_time, tolerance), None if undefined
+            PyObject* pyStop = stop ? PyFloat_FromDouble(*stop) : (Py_INCREF(Py_None), Py_None);
+            PyObject* pyTol = tolerance ? PyFloat_FromDouble(*tolerance) : (Py_INCREF(Py_None), Py_None);
+            auto f = PyObject_CallMethod(pInstance_, "setup_experiment", "(dOO)", startTime, pyStop, pyTol);
+            Py_DECREF(pyStop);
+            Py_DECREF(pyTol);
             if (f == nullptr) {
                 handle_py_exception("[setupExperiment] PyObject_CallMethod", gilState);
             }
@@ -622,14 +630,14 @@ private:
     {
         const auto err = PyErr_Occurred();
         if (err != nullptr) {
-            cleanPyObject();
-
+            // Keep pClass_/pInstance_/pMessages_ alive: the instance stays valid for
+            // fmi2Reset/fmi2FreeInstance (they are released once, in the destructor).
             PyObject *pExcType, *pExcValue, *pExcTraceback;
             PyErr_Fetch(&pExcType, &pExcValue, &pExcTraceback);
 
             std::ostringstream oss;
-            oss << "Fatal py exception encountered: ";
-            oss << what << "\n";
+            oss << "Python exception in ";
+            oss << what << ": ";
             if (pExcValue != nullptr) {
                 PyObject* pRepr = PyObject_Repr(pExcValue);
                 PyObject* pyStr = PyUnicode_AsEncodedString(pRepr, "utf-8", nullptr);
@@ -646,9 +654,11 @@ private:
             Py_XDECREF(pExcValue);
             Py_XDECREF(pExcTraceback);
 
+            clearLogBuffer(); // forward what the slave logged before it raised
+
             PyGILState_Release(gilState);
 
-            throw fatal_error(oss.str());
+            throw std::runtime_error(oss.str()); // -> fmi2Error, not fmi2Fatal
         }
     }
 };
@@ -657,7 +667,9 @@ namespace
 {
 
 std::mutex pyStateMutex{};
-std::shared_ptr<PyState> pyState{};
+// Never destroyed: at process exit the static destructors run before onLibraryUnload(),
+// which then reset an already destroyed shared_ptr (double free / heap corruption).
+std::shared_ptr<PyState>& pyState = *new std::shared_ptr<PyState>{};
 
 } // namespace
 
