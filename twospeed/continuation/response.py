@@ -1,0 +1,243 @@
+"""The frequency response of a parameter set: a primary branch, branches seeded from the sweeps, duplicates merged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .. import _kernels as K
+from ..equations import P_TD, P_TL
+from ..parameters import Parameters
+from .branches import BranchFollower, follow_doublings, on_known_branch
+from .problem import PeriodicProblem, ShootingError
+from .results import Branch, ContinuationResult
+from .settings import ContinuationSettings
+from .shooting import solve_orbit
+from .transmission import TransmissionProblem, to_reduced
+
+if TYPE_CHECKING:
+    from ..sweep import SweepSettings
+
+__all__ = ["SweepState", "sweep_states", "continue_response"]
+
+
+@dataclass
+class SweepState:
+    """A sweep point with the reduced state it ended in, shifted on to excitation phase 0."""
+
+    omega_h: float
+    y: np.ndarray
+    row: dict[str, float]
+    period_multiple: int | None = None
+    """Smallest k in (1, 2, 4) with |P_k(y) - y|/scale below the periodicity tolerance, else None."""
+    periodicity_residual: float = math.inf
+
+
+def sweep_states(p: Parameters | None = None, direction: str = "up", *, settings: SweepSettings | None = None,
+                 periodicity_tol: float = 1e-3, multiples: Sequence[int] = (1, 2, 4)) -> list[SweepState]:
+    """Run a sweep exactly as :func:`twospeed.sweep.sweep` and keep every point's end state.
+
+    Each state is integrated on (a copy) to the next start of the excitation table so it is directly an
+    initial guess of :func:`solve_orbit`; ``period_multiple`` tells whether the sweep point looks periodic.
+    """
+    from ..sweep import StepGrid, SweepSettings, _initial_carry, _run_point
+
+    p = Parameters() if p is None else p
+    settings = SweepSettings() if settings is None else settings
+    grid = StepGrid(p, settings)
+    problem = TransmissionProblem(p, settings=settings)
+    v = grid.vector
+    carry = _initial_carry(p)
+    out = []
+    sigma = problem.scale()
+    for i, omega_h in enumerate(settings.grid(direction)):
+        periods = settings.first_transient_periods if i == 0 else settings.transient_periods
+        row = _run_point(grid, float(omega_h), carry, periods)
+        n = grid.steps_per_period(float(omega_h))
+        omega_m1 = float(omega_h) * grid.omega_n
+        x = carry.state.copy()
+        rest = (grid.common_periods - carry.period_index) % grid.common_periods
+        if rest:
+            K.integrate_point(x, grid.table(n), carry.period_index * n, 2.0 * math.pi / (n * omega_m1), omega_m1,
+                              omega_m1 * grid.mesh_ratio, rest * n, 0, v[P_TD], v[P_TL], v, np.empty(0))
+        y = to_reduced(x, v)
+        st = SweepState(omega_h=float(omega_h), y=y, row=row)
+        for k in multiples:
+            try:
+                y_k, _ = problem.with_multiple(k).evaluate(y, float(omega_h), n, False)
+            except ShootingError:
+                break
+            res = float(np.max(np.abs((y_k - y) / sigma)))
+            st.periodicity_residual = min(st.periodicity_residual, res)
+            if res < periodicity_tol:
+                st.period_multiple = k
+                break
+        out.append(st)
+    return out
+
+
+def _fraction_on(branch: Branch, other: Branch, sigma: np.ndarray, rel: float = 0.05,
+                 problem: PeriodicProblem | None = None) -> float:
+    """Fraction of branch's orbits that lie on other (state interpolated along other's segments in lam).
+
+    With ``problem`` (the single-period problem), an orbit of k > 1 excitation periods also counts when one
+    of its phase-shifted states P^j(y), j < k, lies on other: the same orbit sampled at another period start.
+    """
+    if not branch.points or len(other.points) < 2:
+        return 0.0
+    lam = other.lam
+    ys = np.array([p.y for p in other.points]) / sigma
+    lo, hi = np.minimum(lam[:-1], lam[1:]), np.maximum(lam[:-1], lam[1:])
+    on = 0
+    for pt in branch.points:
+        idx = np.flatnonzero((lo <= pt.lam + 1e-12) & (pt.lam - 1e-12 <= hi))
+        if not idx.size:
+            continue
+        d = lam[idx + 1] - lam[idx]
+        frac = np.where(d == 0.0, 0.0, (pt.lam - lam[idx]) / np.where(d == 0.0, 1.0, d))
+        guess = ys[idx] + frac[:, None] * (ys[idx + 1] - ys[idx])
+        y = pt.y
+        for j in range(branch.multiple if problem is not None else 1):
+            if j:
+                try:
+                    y, _ = problem.evaluate(y, pt.lam, pt.key, False)
+                except ShootingError:
+                    break
+            u = y / sigma
+            if float(np.min(np.linalg.norm(guess - u, axis=1))) <= rel * float(np.linalg.norm(u)):
+                on += 1
+                break
+    return on / len(branch.points)
+
+
+def _merge_duplicates(runner: BranchFollower, sigma: np.ndarray, problem: PeriodicProblem,
+                      overlap: float = 0.9) -> None:
+    """Drop branches that (to ``overlap`` of their orbits) lie on a longer branch of the same period.
+
+    Sweep seeds on parts of a curve that one continuation could not pass (a corner, a stall) start branches
+    that later runs through the corner cover again. Their bifurcations move to the branch that covers them,
+    unless that branch already has one of the same kind within 2e-3 in the parameter.
+    """
+    branches = runner.branches
+    order = sorted(range(len(branches)), key=lambda i: -len(branches[i].points))
+    dropped: dict[int, int] = {}
+    for i in order[::-1]:  # shortest first
+        b = branches[i]
+        for j in order:
+            if j == i or j in dropped or branches[j].multiple != b.multiple:
+                continue
+            if len(branches[j].points) < len(b.points):
+                continue
+            if _fraction_on(b, branches[j], sigma, problem=problem.with_multiple(1)) >= overlap:
+                dropped[i] = j
+                break
+    if not dropped:
+        return
+
+    def final(i: int) -> int:
+        while i in dropped:
+            i = dropped[i]
+        return i
+
+    keep = [i for i in range(len(branches)) if i not in dropped]
+    new_index = {old: k for k, old in enumerate(keep)}
+    bifs = []
+    for bif in runner.bifurcations:
+        target = final(bif.branch)
+        if bif.branch in dropped and any(o.branch == target and o.kind == bif.kind and abs(o.lam - bif.lam) < 2e-3
+                                         for o in runner.bifurcations):
+            continue
+        bif.branch = target
+        bifs.append(bif)
+    for bif in bifs:
+        bif.branch = new_index[bif.branch]
+        if bif.child_branch is not None:
+            bif.child_branch = new_index[final(bif.child_branch)]
+    out = []
+    for old in keep:
+        b = branches[old]
+        b.index = new_index[old]
+        if b.parent is not None:
+            b.parent = new_index[final(b.parent)]
+        out.append(b)
+    runner.branches[:] = out
+    runner.bifurcations[:] = bifs
+
+
+def _start_orbit(problem: TransmissionProblem, lam: float, settings: ContinuationSettings, transient_periods: int):
+    """The first orbit: Newton from the static state after a transient; if that fails, after a longer transient
+    and with 1, 2 and 4 excitation periods (the attractor may be a subharmonic)."""
+    try:
+        y0 = problem.initial_state(lam, transient_periods)
+        return solve_orbit(problem, y0, lam, settings=settings, metrics=False), problem
+    except ShootingError as exc:
+        error = exc
+    y0 = problem.initial_state(lam, max(10 * transient_periods, 200))
+    for k in (1, 2, 4):
+        pb = problem.with_multiple(k)
+        try:
+            return solve_orbit(pb, y0, lam, settings=settings, metrics=False), pb
+        except ShootingError as exc:
+            error = exc
+    raise error
+
+
+def continue_response(p: Parameters | None = None, *, omega_h_start: float = 0.1, omega_h_stop: float = 2.5,
+                      settings: ContinuationSettings | None = None, grid: SweepSettings | None = None,
+                      seed_from_sweeps: bool = True, max_seeds: int = 12,
+                      transient_periods: int = 20, segments_per_period: int | None = None) -> ContinuationResult:
+    """The frequency response of a parameter set in omega_h: every branch reachable from the start and the sweeps.
+
+    The primary branch starts at omega_h_start from the static state (after ``transient_periods`` excitation
+    periods) and is continued to omega_h_stop through every fold. With ``seed_from_sweeps``, up and down
+    sweeps over the same range (MODEL.md procedure, ``grid``'s step) are run too; each of their points that
+    is periodic (period 1, 2 or 4 excitation periods) but lies on no branch found so far seeds a new branch,
+    continued both ways (at most ``max_seeds``). Period doublings start doubled-period branches.
+    ``segments_per_period``: shooting segments per excitation period (default: one per mesh period).
+    """
+    from ..sweep import SweepSettings
+
+    p = Parameters() if p is None else p
+    settings = ContinuationSettings() if settings is None else settings
+    grid = SweepSettings(omega_h_start=omega_h_start, omega_h_stop=omega_h_stop) if grid is None else grid
+    t0 = time.perf_counter()
+    problem = TransmissionProblem(p, settings=grid, segments_per_period=segments_per_period)
+    runner = BranchFollower(settings)
+    lam_range = (omega_h_start, omega_h_stop)
+    first, start_problem = _start_orbit(problem, omega_h_start, settings, transient_periods)
+    runner.new_branch(start_problem, first, lam_range, direction=1.0)
+    follow_doublings(runner, problem, lam_range)
+    if seed_from_sweeps:
+        seeds = 0
+        sweep_grid = dataclasses.replace(grid, omega_h_start=omega_h_start, omega_h_stop=omega_h_stop)
+        for direction in ("up", "down"):
+            for st in sweep_states(p, direction, settings=sweep_grid):
+                if seeds >= max_seeds:
+                    break
+                if st.period_multiple is None or on_known_branch(runner.branches, st.omega_h, st.period_multiple,
+                                                                  st.y, problem.scale(), rel=0.1):
+                    continue
+                pb = problem.with_multiple(st.period_multiple)
+                try:
+                    pt = solve_orbit(pb, st.y, st.omega_h, settings=settings, metrics=True)
+                except ShootingError:
+                    continue
+                if on_known_branch(runner.branches, st.omega_h, st.period_multiple, pt.y, problem.scale()):
+                    continue
+                seeds += 1
+                n_bif = len(runner.bifurcations)
+                runner.new_branch(pb, pt, lam_range, both=True)
+                if len(runner.bifurcations) > n_bif:
+                    follow_doublings(runner, problem, lam_range)
+    _merge_duplicates(runner, problem.scale(), problem)
+    evaluations = sum(sv.evaluations for sv in runner.solvers.values())
+    return ContinuationResult(problem=problem, settings=settings, branches=runner.branches,
+                              bifurcations=runner.bifurcations, wall_time_s=time.perf_counter() - t0,
+                              evaluations=evaluations)

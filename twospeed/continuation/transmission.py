@@ -1,0 +1,273 @@
+"""The six-body transmission as a periodic problem: reduced coordinates and the RK4 period map of docs/model.md.
+
+The orbit is solved in the 10 reduced coordinates of :mod:`twospeed._shooting` (element deflections and
+rates); :func:`to_reduced` and :func:`to_absolute` convert from and to the absolute 12-state.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Hashable
+from fractions import Fraction
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .. import _kernels as K
+from .. import _shooting as S
+from ..equations import P_RB1, P_RB2, P_RB3, P_RB4, P_TD, P_TL, pack, static_state
+from ..metrics import new_statistics, point_metrics
+from ..parameters import FIELD_NAMES, Parameters
+from .problem import ShootingError
+
+if TYPE_CHECKING:
+    from ..sweep import SweepSettings
+
+__all__ = ["REDUCED_NAMES", "to_reduced", "to_absolute", "TransmissionProblem"]
+
+#: Reduced state names (element deflections, then rates).
+REDUCED_NAMES: tuple[str, ...] = (
+    "u12_m", "s1_rad", "windup_rad", "s2_rad", "u34_m",
+    "du12_m_s", "ds1_rad_s", "dwindup_rad_s", "ds2_rad_s", "du34_m_s",
+)
+
+
+def to_reduced(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The 10 reduced coordinates (deflections, rates) of an absolute 12-state x."""
+    x = np.asarray(x, dtype=float)
+    out = np.empty(S.N_REDUCED)
+    for off_x, off_y in ((0, 0), (6, 5)):
+        t = x[off_x:off_x + 6]
+        out[off_y:off_y + 5] = (
+            v[P_RB1] * t[0] - v[P_RB2] * t[1], t[1] - t[2], t[2] - t[3], t[3] - t[4], v[P_RB3] * t[4] - v[P_RB4] * t[5]
+        )
+    return out
+
+
+def to_absolute(y: np.ndarray, v: np.ndarray, theta1: float = 0.0, omega1: float = 0.0) -> np.ndarray:
+    """An absolute 12-state with the reduced coordinates y and gear 1 at angle theta1, speed omega1."""
+    x = np.empty(12)
+    for off_x, off_y, base in ((0, 0, theta1), (6, 5, omega1)):
+        p = y[off_y:off_y + 5]
+        x[off_x] = base
+        x[off_x + 1] = (v[P_RB1] * base - p[0]) / v[P_RB2]
+        x[off_x + 2] = x[off_x + 1] - p[1]
+        x[off_x + 3] = x[off_x + 2] - p[2]
+        x[off_x + 4] = x[off_x + 3] - p[3]
+        x[off_x + 5] = (v[P_RB3] * x[off_x + 4] - p[4]) / v[P_RB4]
+    return x
+
+
+class TransmissionProblem:
+    """The six-body model of MODEL.md at constant speed; the parameter is omega_h or a field of Parameters.
+
+    Parameters
+    ----------
+    p: the parameter set (for parameter != "omega_h", its field value is the start only).
+    parameter: "omega_h" or the name of a numeric field of :class:`Parameters`.
+    omega_h: the fixed omega_h when continuing in another parameter.
+    settings: the step-grid rule (SweepSettings: min_steps_per_period, steps_per_wmax_period,
+        step_refinement, steps_per_period); when the parameter is not omega_h the step count is
+        frozen at that of the start so that the map stays smooth in the parameter.
+    multiple: excitation periods per orbit (1 = the common period of both meshes).
+    segments_per_period: shooting segments per excitation period, a divisor of its pair-12 mesh periods
+        (16 for the standard set). Multiple shooting keeps Newton's basin wide on strongly unstable
+        orbits: one segment per mesh period (the default) grows a perturbation by |mu|^(1/16), not |mu|.
+    """
+
+    def __init__(self, p: Parameters | None = None, *, parameter: str = "omega_h", omega_h: float | None = None,
+                 settings: SweepSettings | None = None, multiple: int = 1, segments_per_period: int | None = None):
+        from ..sweep import StepGrid, SweepSettings
+
+        p = Parameters() if p is None else p
+        if parameter != "omega_h" and parameter not in FIELD_NAMES:
+            raise ValueError(f"parameter = {parameter!r} is not allowed; allowed: omega_h, {', '.join(FIELD_NAMES)}")
+        if parameter in ("clutch_law", "teeth_1", "teeth_2", "teeth_3", "teeth_4"):
+            raise ValueError(f"parameter = {parameter!r} is not continuous; allowed: omega_h or a real-valued field")
+        if parameter != "omega_h" and omega_h is None:
+            raise ValueError("omega_h = None: give the fixed omega_h when continuing in another parameter")
+        if multiple < 1:
+            raise ValueError(f"multiple = {multiple} is out of range; allowed: >= 1")
+        self.params = p
+        self.parameter = parameter
+        self.omega_h = omega_h
+        self.settings = SweepSettings() if settings is None else settings
+        self.multiple = int(multiple)
+        self.dim = S.N_REDUCED
+        self._grid = StepGrid(p, self.settings)
+        ratio = Fraction(p.teeth_3, p.teeth_2)
+        self.common_periods = ratio.denominator
+        self.mesh_ratio = float(ratio)
+        per_period = self.common_periods if segments_per_period is None else int(segments_per_period)
+        if per_period < 1 or self.common_periods % per_period:
+            raise ValueError(f"segments_per_period = {segments_per_period} is out of range; allowed: a divisor "
+                             f"of the {self.common_periods} mesh periods of the excitation period")
+        self.segments_per_period = per_period
+        self.segments = per_period * self.multiple
+        start = 1.0 if parameter == "omega_h" else abs(float(getattr(p, parameter)))
+        self.parameter_scale = start if start > 0.0 else 1.0
+        self._fixed_n = None if parameter == "omega_h" else self._grid.steps_per_period(omega_h)
+        self._cache: dict[float, tuple[Parameters, np.ndarray, np.ndarray, np.ndarray, dict[int, np.ndarray]]] = {}
+        self._scale = self._make_scale(p)
+
+    # -- model at a parameter value
+    def parameters_at(self, lam: float) -> Parameters:
+        if self.parameter == "omega_h":
+            return self.params
+        value = float(lam)
+        return self.params.replace(**{self.parameter: value})
+
+    def _model(self, lam: float):
+        key = 0.0 if self.parameter == "omega_h" else float(lam)
+        if key not in self._cache:
+            if len(self._cache) > 8:
+                self._cache.clear()
+            p = self.parameters_at(lam)
+            v = pack(p)
+            a0, bm = S.chain_matrices(v, v[P_TD], v[P_TL])
+            self._cache[key] = (p, v, a0, bm, {})
+        return self._cache[key]
+
+    def _table(self, lam: float, n: int) -> np.ndarray:
+        p, v, _, _, tables = self._model(lam)
+        if n not in tables:
+            tables[n] = K.excitation_table(n, self.common_periods, self.mesh_ratio, v)
+        return tables[n]
+
+    def omega_h_at(self, lam: float) -> float:
+        return float(lam) if self.parameter == "omega_h" else float(self.omega_h)
+
+    @staticmethod
+    def _make_scale(p: Parameters) -> np.ndarray:
+        d = p.derived
+        k01, k02 = d.mean_stiffness_N_per_m
+        f1, f2 = d.static_force_N
+        t = d.clutch_torque_static_Nm
+        pos = np.array([
+            max(f1 / k01, p.backlash_half_1_m, 1e-9),
+            t / d.shaft_stiffness_Nm_per_rad[0],
+            t / p.clutch_stiffness_Nm_per_rad,
+            t / d.shaft_stiffness_Nm_per_rad[1],
+            max(f2 / k02, p.backlash_half_2_m, 1e-9),
+        ])
+        return np.concatenate([pos, pos * d.omega_n_rad_s])
+
+    def scale(self) -> np.ndarray:
+        return self._scale
+
+    def grid_key(self, lam: float) -> int:
+        if self._fixed_n is not None:
+            return self._fixed_n
+        return self._grid.steps_per_period(float(lam))
+
+    def steps_per_orbit(self, n: int) -> int:
+        return self.common_periods * n * self.multiple
+
+    def evaluate(self, y, lam, key, jacobian):
+        p, v, a0, bm, _ = self._model(lam)
+        n = int(key)
+        omega_m1 = self.omega_h_at(lam) * p.derived.omega_n_rad_s
+        h = 2.0 * math.pi / (n * omega_m1)
+        out = np.array(y, dtype=float)
+        sens = np.eye(self.dim) if jacobian else np.empty((self.dim, 0))
+        code = S.chain_period(out, self._table(lam, n), 0, self.steps_per_orbit(n), h, omega_m1,
+                              omega_m1 * self.mesh_ratio, a0, bm, v, sens, self.dim if jacobian else 0)
+        if code < 0:
+            raise ShootingError(
+                f"integration blew up at step {-code - 1} of the period ({self.parameter} = {lam:.6g})",
+                parameter=float(lam), iterations=0, residual=math.inf)
+        return out, (sens if jacobian else None)
+
+    def _segment_run(self, lam: float, key: Hashable) -> tuple[float, float, int]:
+        p = self._model(lam)[0]
+        n = int(key)
+        omega_m1 = self.omega_h_at(lam) * p.derived.omega_n_rad_s
+        return omega_m1, 2.0 * math.pi / (n * omega_m1), self.steps_per_orbit(n) // self.segments
+
+    def evaluate_segments(self, ys, lam, key, jacobian):
+        _, v, a0, bm, _ = self._model(lam)
+        omega_m1, h, steps = self._segment_run(lam, key)
+        out = np.array(ys, dtype=float)
+        m = out.shape[0]
+        sens = np.repeat(np.eye(self.dim)[None], m, axis=0) if jacobian else np.empty((m, self.dim, 0))
+        code = S.chain_segments(out, self._table(lam, int(key)), steps, h, omega_m1, omega_m1 * self.mesh_ratio,
+                                a0, bm, v, sens, self.dim if jacobian else 0)
+        if code < 0:
+            raise ShootingError(
+                f"integration blew up at step {-code - 1} of the period ({self.parameter} = {lam:.6g})",
+                parameter=float(lam), iterations=0, residual=math.inf)
+        return out, (sens if jacobian else None)
+
+    def segment_starts(self, y, lam, key):
+        _, v, a0, bm, _ = self._model(lam)
+        omega_m1, h, steps = self._segment_run(lam, key)
+        out = np.empty((self.segments, self.dim))
+        out[0] = y
+        cur = np.array(y, dtype=float)
+        no_sens = np.empty((self.dim, 0))
+        tab = self._table(lam, int(key))
+        for k in range(1, self.segments):
+            S.chain_period(cur, tab, (k - 1) * steps, steps, h, omega_m1, omega_m1 * self.mesh_ratio, a0, bm, v,
+                           no_sens, 0)
+            out[k] = cur
+        return out
+
+    def absolute_state(self, y: np.ndarray, lam: float) -> np.ndarray:
+        return to_absolute(y, self._model(lam)[1])
+
+    def metrics(self, y, lam, key):
+        p, v, _, _, _ = self._model(lam)
+        n = int(key)
+        omega_h = self.omega_h_at(lam)
+        omega_m1 = omega_h * p.derived.omega_n_rad_s
+        h = 2.0 * math.pi / (n * omega_m1)
+        x = to_absolute(y, v)
+        stats = new_statistics()
+        code = K.integrate_point(x, self._table(lam, n), 0, h, omega_m1, omega_m1 * self.mesh_ratio, 0,
+                                 self.steps_per_orbit(n), v[P_TD], v[P_TL], v, stats)
+        if code < 0:
+            raise ShootingError(f"integration blew up computing metrics ({self.parameter} = {lam:.6g})",
+                                parameter=float(lam), iterations=0, residual=math.inf)
+        row = point_metrics(stats, p, omega_h)
+        if self.parameter != "omega_h":
+            row[self.parameter] = float(lam)
+        row["steps_per_period"] = n
+        return row
+
+    def history(self, y: np.ndarray, lam: float, key: Hashable | None = None, periods: int | None = None) -> np.ndarray:
+        """Absolute states after every step of the orbit through y (rows), ``periods`` orbit periods."""
+        p, v, _, _, _ = self._model(lam)
+        n = int(self.grid_key(lam) if key is None else key)
+        omega_m1 = self.omega_h_at(lam) * p.derived.omega_n_rad_s
+        h = 2.0 * math.pi / (n * omega_m1)
+        steps = self.steps_per_orbit(n) * (1 if periods is None else periods)
+        out = np.empty((steps, 12))
+        x = to_absolute(y, v)
+        K.integrate_history(x, self._table(lam, n), 0, h, omega_m1, omega_m1 * self.mesh_ratio, steps,
+                            v[P_TD], v[P_TL], v, out)
+        return out
+
+    def initial_state(self, lam: float, transient_periods: int = 0) -> np.ndarray:
+        """The reduced static state at lam, optionally after a transient of whole excitation periods."""
+        p, v, _, _, _ = self._model(lam)
+        y = to_reduced(static_state(p), v)
+        if transient_periods > 0:
+            one = self.with_multiple(1)
+            key = self.grid_key(lam)
+            for _ in range(transient_periods):
+                y, _ = one.evaluate(y, lam, key, False)
+        return y
+
+    def with_multiple(self, multiple: int) -> TransmissionProblem:
+        other = TransmissionProblem(self.params, parameter=self.parameter, omega_h=self.omega_h,
+                                    settings=self.settings, multiple=multiple,
+                                    segments_per_period=self.segments_per_period)
+        other._cache = self._cache
+        other._fixed_n = self._fixed_n
+        return other
+
+    def describe(self) -> dict[str, Any]:
+        return {"model": "twospeed six-body transmission (reduced coordinates)", "parameter": self.parameter,
+                "omega_h": self.omega_h, "multiple": self.multiple, "common_periods": self.common_periods,
+                "segments_per_period": self.segments_per_period,
+                "state_names": list(REDUCED_NAMES)}
