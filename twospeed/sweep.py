@@ -16,18 +16,13 @@ import time
 from collections.abc import Callable, Iterable, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
-from fractions import Fraction
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
-from . import _kernels as K
-from .dofs import STATE_NAMES
-from .eigen import highest_frequency_rad_s
-from .equations import P_TD, P_TL, pack, static_state
-from .metrics import new_statistics, point_metrics
 from .parameters import Parameters
+from .point_runner import Carry, IntegrationError, StepGrid, SweepPoint, sweep_loop, warm_kernels
 from .results import StudyResult, SweepResult
 
 __all__ = [
@@ -94,85 +89,6 @@ class SweepSettings:
         return points if direction == "up" else points[::-1].copy()
 
 
-class IntegrationError(RuntimeError):
-    """The integration blew up (non-finite state or a physical bound exceeded)."""
-
-    def __init__(self, omega_h: float, time_s: float, state: np.ndarray, partial: SweepResult | None = None):
-        self.omega_h = omega_h
-        self.time_s = time_s
-        self.state = np.array(state)
-        self.partial = partial
-        pairs = ", ".join(f"{n}={s:.6g}" for n, s in zip(STATE_NAMES, self.state))
-        super().__init__(
-            f"integration blew up at omega_h = {omega_h:.6g}, t = {time_s:.6g} s into the point; state: {pairs}"
-        )
-
-
-class StepGrid:
-    """Step sizes and excitation tables of one parameter set, cached per steps-per-period n."""
-
-    def __init__(self, p: Parameters, settings: SweepSettings):
-        if p.clutch_law == "sprag":
-            raise ValueError("clutch_law = 'sprag' is not supported by constant-speed sweeps; allowed there: "
-                             "displacement, velocity, locked (the sprag ratchet is for torque-driven runs: the FMU)")
-        self.params = p
-        self.settings = settings
-        self.vector = pack(p)
-        self.omega_n = p.derived.omega_n_rad_s
-        self.w_max = highest_frequency_rad_s(p)
-        ratio = Fraction(p.teeth_3, p.teeth_2)
-        self.mesh_ratio = float(ratio)
-        self.common_periods = ratio.denominator
-        """Pair-12 periods after which both excitations repeat (16 for z_3/z_2 = 95/80)."""
-        self._tables: dict[int, np.ndarray] = {}
-
-    def steps_per_period(self, omega_h: float) -> int:
-        s = self.settings
-        if s.steps_per_period is not None:
-            n = s.steps_per_period
-        else:
-            omega_m1 = omega_h * self.omega_n
-            n = max(s.min_steps_per_period, math.ceil(s.steps_per_wmax_period * self.w_max / omega_m1 - 1e-9))
-        return n * s.step_refinement
-
-    def table(self, n: int) -> np.ndarray:
-        if n not in self._tables:
-            self._tables[n] = K.excitation_table(n, self.common_periods, self.mesh_ratio, self.vector)
-        return self._tables[n]
-
-
-@dataclass
-class _Carry:
-    """What one point hands the next: the state and the pair-12 periods elapsed modulo the common period."""
-
-    state: np.ndarray
-    period_index: int
-
-
-def _run_point(grid: StepGrid, omega_h: float, carry: _Carry, transient_periods: int) -> dict[str, float]:
-    s = grid.settings
-    n = grid.steps_per_period(omega_h)
-    omega_m1 = omega_h * grid.omega_n
-    h = 2.0 * math.pi / (n * omega_m1)
-    stats = new_statistics()
-    v = grid.vector
-    code = K.integrate_point(
-        carry.state, grid.table(n), carry.period_index * n, h, omega_m1, omega_m1 * grid.mesh_ratio,
-        transient_periods * n, s.record_periods * n, v[P_TD], v[P_TL], v, stats,
-    )
-    if code < 0:
-        failed_step = -code - 1  # carry.state holds the state right after that step
-        raise IntegrationError(omega_h, (failed_step + 1) * h, carry.state)
-    carry.period_index = (carry.period_index + transient_periods + s.record_periods) % grid.common_periods
-    row = point_metrics(stats, grid.params, omega_h)
-    row["steps_per_period"] = n
-    return row
-
-
-def _initial_carry(p: Parameters) -> _Carry:
-    return _Carry(state=static_state(p), period_index=0)
-
-
 def sweep(
     p: Parameters | None = None,
     direction: Direction = "up",
@@ -197,28 +113,26 @@ def sweep(
     result = SweepResult(params=p, settings=settings, direction=direction, fresh=fresh, rows=[])
     writer = result.open_incremental_csv(csv_path) if csv_path is not None else None
     bar = _progress(len(points), f"sweep {direction}", progress)
-    carry = _initial_carry(p)
+    last: list[Carry] = [grid.initial_carry()]
+
+    def run(point: SweepPoint) -> dict[str, float]:
+        last[0] = point.carry
+        return point.record()
+
     try:
-        for i, omega_h in enumerate(points):
-            if fresh:
-                carry = _initial_carry(p)
-            first = fresh or i == 0
-            periods = settings.first_transient_periods if first else settings.transient_periods
-            try:
-                row = _run_point(grid, float(omega_h), carry, periods)
-            except IntegrationError as exc:
-                result.wall_time_s = time.perf_counter() - t0
-                exc.partial = result
-                raise
+        for row in sweep_loop(grid, points, run, fresh=fresh):
             result.rows.append(row)
             if writer is not None:
                 writer(row)
             if on_point is not None:
                 on_point(row)
             bar.update(1)
+    except IntegrationError as exc:
+        exc.partial = result
+        raise
     finally:
         bar.close()
-        result.final_state = carry.state.copy()
+        result.final_state = last[0].state.copy()
         result.wall_time_s = time.perf_counter() - t0
         if csv_path is not None:
             result.write_sidecar(Path(csv_path))
@@ -259,14 +173,6 @@ def _study_job(label: str, p: Parameters, direction: Direction, settings: SweepS
         return label, direction, exc.partial, str(exc)
 
 
-def _warm_kernels(p: Parameters) -> None:
-    """One RK4 step of the sweep kernel, so that the kernels are compiled (or loaded from the cache)."""
-    grid = StepGrid(p, SweepSettings(steps_per_period=4))
-    v = grid.vector
-    K.integrate_point(static_state(p), grid.table(4), 0, 1e-6, 1.0, 1.0, 0, 1, v[P_TD], v[P_TL], v,
-                      new_statistics())
-
-
 def study(
     variants: Mapping[str, Parameters],
     *,
@@ -293,7 +199,7 @@ def study(
         else:
             start = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
             if start == "fork":  # compile (or load) the kernels once here: forked workers inherit them
-                _warm_kernels(jobs[0][1])
+                warm_kernels(jobs[0][1], settings)
             ctx = multiprocessing.get_context(start)
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
                 futures = [pool.submit(_study_job, label, p, d, settings, fresh) for label, p, d in jobs]

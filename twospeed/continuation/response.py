@@ -12,9 +12,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .. import _kernels as K
-from ..equations import P_TD, P_TL
 from ..parameters import Parameters
+from ..point_runner import Carry, StepGrid, SweepPoint, sweep_loop
 from .branches import BranchFollower, follow_doublings, on_known_branch
 from .problem import PeriodicProblem, ShootingError
 from .results import Branch, ContinuationResult
@@ -47,31 +46,24 @@ def sweep_states(p: Parameters | None = None, direction: str = "up", *, settings
     Each state is integrated on (a copy) to the next start of the excitation table so it is directly an
     initial guess of :func:`solve_orbit`; ``period_multiple`` tells whether the sweep point looks periodic.
     """
-    from ..sweep import StepGrid, SweepSettings, _initial_carry, _run_point
+    from ..sweep import SweepSettings
 
     p = Parameters() if p is None else p
     settings = SweepSettings() if settings is None else settings
     grid = StepGrid(p, settings)
     problem = TransmissionProblem(p, settings=settings)
-    v = grid.vector
-    carry = _initial_carry(p)
-    out = []
     sigma = problem.scale()
-    for i, omega_h in enumerate(settings.grid(direction)):
-        periods = settings.first_transient_periods if i == 0 else settings.transient_periods
-        row = _run_point(grid, float(omega_h), carry, periods)
-        n = grid.steps_per_period(float(omega_h))
-        omega_m1 = float(omega_h) * grid.omega_n
-        x = carry.state.copy()
-        rest = (grid.common_periods - carry.period_index) % grid.common_periods
-        if rest:
-            K.integrate_point(x, grid.table(n), carry.period_index * n, 2.0 * math.pi / (n * omega_m1), omega_m1,
-                              omega_m1 * grid.mesh_ratio, rest * n, 0, v[P_TD], v[P_TL], v, np.empty(0))
-        y = to_reduced(x, v)
-        st = SweepState(omega_h=float(omega_h), y=y, row=row)
+
+    def seed(point: SweepPoint) -> SweepState:
+        row = point.record()
+        phase0 = Carry(point.carry.state.copy(), point.carry.period_index)
+        point.speed.to_common_boundary(phase0)
+        y = to_reduced(phase0.state, grid.vector)
+        st = SweepState(omega_h=point.omega_h, y=y, row=row)
+        n = point.speed.n
         for k in multiples:
             try:
-                y_k, _ = problem.with_multiple(k).evaluate(y, float(omega_h), n, False)
+                y_k, _ = problem.with_multiple(k).evaluate(y, point.omega_h, n, False)
             except ShootingError:
                 break
             res = float(np.max(np.abs((y_k - y) / sigma)))
@@ -79,8 +71,9 @@ def sweep_states(p: Parameters | None = None, direction: str = "up", *, settings
             if res < periodicity_tol:
                 st.period_multiple = k
                 break
-        out.append(st)
-    return out
+        return st
+
+    return list(sweep_loop(grid, settings.grid(direction), seed))
 
 
 def _fraction_on(branch: Branch, other: Branch, sigma: np.ndarray, rel: float = 0.05,

@@ -8,16 +8,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Hashable
-from fractions import Fraction
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .. import _kernels as K
 from .. import _shooting as S
-from ..equations import P_RB1, P_RB2, P_RB3, P_RB4, P_TD, P_TL, pack, static_state
-from ..metrics import new_statistics, point_metrics
+from ..equations import P_RB1, P_RB2, P_RB3, P_RB4, static_state
 from ..parameters import FIELD_NAMES, Parameters
+from ..point_runner import Carry, ConstantSpeed, IntegrationError, StepGrid
 from .problem import ShootingError
 
 if TYPE_CHECKING:
@@ -77,7 +75,7 @@ class TransmissionProblem:
 
     def __init__(self, p: Parameters | None = None, *, parameter: str = "omega_h", omega_h: float | None = None,
                  settings: SweepSettings | None = None, multiple: int = 1, segments_per_period: int | None = None):
-        from ..sweep import StepGrid, SweepSettings
+        from ..sweep import SweepSettings
 
         p = Parameters() if p is None else p
         if parameter != "omega_h" and parameter not in FIELD_NAMES:
@@ -95,9 +93,7 @@ class TransmissionProblem:
         self.multiple = int(multiple)
         self.dim = S.N_REDUCED
         self._grid = StepGrid(p, self.settings)
-        ratio = Fraction(p.teeth_3, p.teeth_2)
-        self.common_periods = ratio.denominator
-        self.mesh_ratio = float(ratio)
+        self.common_periods = self._grid.common_periods
         per_period = self.common_periods if segments_per_period is None else int(segments_per_period)
         if per_period < 1 or self.common_periods % per_period:
             raise ValueError(f"segments_per_period = {segments_per_period} is out of range; allowed: a divisor "
@@ -107,7 +103,7 @@ class TransmissionProblem:
         start = 1.0 if parameter == "omega_h" else abs(float(getattr(p, parameter)))
         self.parameter_scale = start if start > 0.0 else 1.0
         self._fixed_n = None if parameter == "omega_h" else self._grid.steps_per_period(omega_h)
-        self._cache: dict[float, tuple[Parameters, np.ndarray, np.ndarray, np.ndarray, dict[int, np.ndarray]]] = {}
+        self._cache: dict[float, StepGrid] = {0.0: self._grid} if parameter == "omega_h" else {}
         self._scale = self._make_scale(p)
 
     # -- model at a parameter value
@@ -117,22 +113,21 @@ class TransmissionProblem:
         value = float(lam)
         return self.params.replace(**{self.parameter: value})
 
-    def _model(self, lam: float):
+    def _grid_at(self, lam: float) -> StepGrid:
+        """The step grid (tables, shooting matrices) of the parameter set at lam."""
         key = 0.0 if self.parameter == "omega_h" else float(lam)
         if key not in self._cache:
             if len(self._cache) > 8:
                 self._cache.clear()
-            p = self.parameters_at(lam)
-            v = pack(p)
-            a0, bm = S.chain_matrices(v, v[P_TD], v[P_TL])
-            self._cache[key] = (p, v, a0, bm, {})
+            self._cache[key] = StepGrid(self.parameters_at(lam), self.settings)
         return self._cache[key]
 
-    def _table(self, lam: float, n: int) -> np.ndarray:
-        p, v, _, _, tables = self._model(lam)
-        if n not in tables:
-            tables[n] = K.excitation_table(n, self.common_periods, self.mesh_ratio, v)
-        return tables[n]
+    def _speed(self, lam: float, key: Hashable) -> ConstantSpeed:
+        return self._grid_at(lam).at(self.omega_h_at(lam), n=int(key))
+
+    def _blown_up(self, code: int, lam: float) -> ShootingError:
+        return ShootingError(f"integration blew up at step {-code - 1} of the period ({self.parameter} = {lam:.6g})",
+                             parameter=float(lam), iterations=0, residual=math.inf)
 
     def omega_h_at(self, lam: float) -> float:
         return float(lam) if self.parameter == "omega_h" else float(self.omega_h)
@@ -164,93 +159,67 @@ class TransmissionProblem:
         return self.common_periods * n * self.multiple
 
     def evaluate(self, y, lam, key, jacobian):
-        p, v, a0, bm, _ = self._model(lam)
-        n = int(key)
-        omega_m1 = self.omega_h_at(lam) * p.derived.omega_n_rad_s
-        h = 2.0 * math.pi / (n * omega_m1)
         out = np.array(y, dtype=float)
         sens = np.eye(self.dim) if jacobian else np.empty((self.dim, 0))
-        code = S.chain_period(out, self._table(lam, n), 0, self.steps_per_orbit(n), h, omega_m1,
-                              omega_m1 * self.mesh_ratio, a0, bm, v, sens, self.dim if jacobian else 0)
+        code = self._speed(lam, key).reduced_map(out, self.steps_per_orbit(int(key)), sens)
         if code < 0:
-            raise ShootingError(
-                f"integration blew up at step {-code - 1} of the period ({self.parameter} = {lam:.6g})",
-                parameter=float(lam), iterations=0, residual=math.inf)
+            raise self._blown_up(code, lam)
         return out, (sens if jacobian else None)
 
-    def _segment_run(self, lam: float, key: Hashable) -> tuple[float, float, int]:
-        p = self._model(lam)[0]
-        n = int(key)
-        omega_m1 = self.omega_h_at(lam) * p.derived.omega_n_rad_s
-        return omega_m1, 2.0 * math.pi / (n * omega_m1), self.steps_per_orbit(n) // self.segments
+    def _segment_steps(self, key: Hashable) -> int:
+        return self.steps_per_orbit(int(key)) // self.segments
 
     def evaluate_segments(self, ys, lam, key, jacobian):
-        _, v, a0, bm, _ = self._model(lam)
-        omega_m1, h, steps = self._segment_run(lam, key)
         out = np.array(ys, dtype=float)
         m = out.shape[0]
         sens = np.repeat(np.eye(self.dim)[None], m, axis=0) if jacobian else np.empty((m, self.dim, 0))
-        code = S.chain_segments(out, self._table(lam, int(key)), steps, h, omega_m1, omega_m1 * self.mesh_ratio,
-                                a0, bm, v, sens, self.dim if jacobian else 0)
+        code = self._speed(lam, key).reduced_segments(out, self._segment_steps(key), sens)
         if code < 0:
-            raise ShootingError(
-                f"integration blew up at step {-code - 1} of the period ({self.parameter} = {lam:.6g})",
-                parameter=float(lam), iterations=0, residual=math.inf)
+            raise self._blown_up(code, lam)
         return out, (sens if jacobian else None)
 
     def segment_starts(self, y, lam, key):
-        _, v, a0, bm, _ = self._model(lam)
-        omega_m1, h, steps = self._segment_run(lam, key)
+        speed = self._speed(lam, key)
+        steps = self._segment_steps(key)
         out = np.empty((self.segments, self.dim))
         out[0] = y
         cur = np.array(y, dtype=float)
         no_sens = np.empty((self.dim, 0))
-        tab = self._table(lam, int(key))
         for k in range(1, self.segments):
-            S.chain_period(cur, tab, (k - 1) * steps, steps, h, omega_m1, omega_m1 * self.mesh_ratio, a0, bm, v,
-                           no_sens, 0)
+            speed.reduced_map(cur, steps, no_sens, start_step=(k - 1) * steps)
             out[k] = cur
         return out
 
     def absolute_state(self, y: np.ndarray, lam: float) -> np.ndarray:
-        return to_absolute(y, self._model(lam)[1])
+        return to_absolute(y, self._grid_at(lam).vector)
 
     def metrics(self, y, lam, key):
-        p, v, _, _, _ = self._model(lam)
-        n = int(key)
-        omega_h = self.omega_h_at(lam)
-        omega_m1 = omega_h * p.derived.omega_n_rad_s
-        h = 2.0 * math.pi / (n * omega_m1)
-        x = to_absolute(y, v)
-        stats = new_statistics()
-        code = K.integrate_point(x, self._table(lam, n), 0, h, omega_m1, omega_m1 * self.mesh_ratio, 0,
-                                 self.steps_per_orbit(n), v[P_TD], v[P_TL], v, stats)
-        if code < 0:
+        speed = self._speed(lam, key)
+        carry = Carry(to_absolute(y, speed.grid.vector), 0)
+        try:
+            row = speed.record(carry, self.common_periods * self.multiple)
+        except IntegrationError as exc:
             raise ShootingError(f"integration blew up computing metrics ({self.parameter} = {lam:.6g})",
-                                parameter=float(lam), iterations=0, residual=math.inf)
-        row = point_metrics(stats, p, omega_h)
+                                parameter=float(lam), iterations=0, residual=math.inf) from exc
         if self.parameter != "omega_h":
             row[self.parameter] = float(lam)
-        row["steps_per_period"] = n
+        row["steps_per_period"] = row.pop("steps_per_period")  # the last column, after the parameter
         return row
 
     def history(self, y: np.ndarray, lam: float, key: Hashable | None = None, periods: int | None = None) -> np.ndarray:
         """Absolute states after every step of the orbit through y (rows), ``periods`` orbit periods."""
-        p, v, _, _, _ = self._model(lam)
-        n = int(self.grid_key(lam) if key is None else key)
-        omega_m1 = self.omega_h_at(lam) * p.derived.omega_n_rad_s
-        h = 2.0 * math.pi / (n * omega_m1)
-        steps = self.steps_per_orbit(n) * (1 if periods is None else periods)
-        out = np.empty((steps, 12))
-        x = to_absolute(y, v)
-        K.integrate_history(x, self._table(lam, n), 0, h, omega_m1, omega_m1 * self.mesh_ratio, steps,
-                            v[P_TD], v[P_TL], v, out)
-        return out
+        speed = self._speed(lam, self.grid_key(lam) if key is None else key)
+        carry = Carry(to_absolute(y, speed.grid.vector), 0)
+        try:
+            return speed.history(carry, self.common_periods * self.multiple * (1 if periods is None else periods))
+        except IntegrationError as exc:
+            raise ShootingError(f"integration blew up in the time history ({self.parameter} = {lam:.6g})",
+                                parameter=float(lam), iterations=0, residual=math.inf) from exc
 
     def initial_state(self, lam: float, transient_periods: int = 0) -> np.ndarray:
         """The reduced static state at lam, optionally after a transient of whole excitation periods."""
-        p, v, _, _, _ = self._model(lam)
-        y = to_reduced(static_state(p), v)
+        grid = self._grid_at(lam)
+        y = to_reduced(static_state(grid.params), grid.vector)
         if transient_periods > 0:
             one = self.with_multiple(1)
             key = self.grid_key(lam)

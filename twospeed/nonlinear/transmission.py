@@ -10,12 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _kernels as K
 from ..dofs import N_STATES
-from ..equations import P_TD, P_TL
-from ..metrics import new_statistics, point_metrics
+from ..equations import static_state
 from ..parameters import Parameters
-from ..sweep import Direction, IntegrationError, StepGrid, SweepSettings, _Carry, _initial_carry
+from ..point_runner import Carry, ConstantSpeed, IntegrationError, StepGrid, SweepPoint, sweep_loop
+from ..sweep import Direction, SweepSettings
 from .elastic import ElasticNorm, least_damped_decay_rate_per_s
 from .maps import Benettin, LyapunovEstimate, decide_kind, find_period
 from .results import BifurcationResult, Classification, PoincareSection, Section, TimeHistory
@@ -69,68 +68,21 @@ class SectionSettings:
             raise ValueError(f"lyapunov_tol_per_s = {self.lyapunov_tol_per_s} is out of range; allowed: > 0 or None")
 
 
-class _Speed:
-    """The step grid of one omega_h: advances a carry (state, period index) by whole mesh periods."""
-
-    def __init__(self, grid: StepGrid, omega_h: float):
-        self.grid = grid
-        self.omega_h = omega_h
-        self.n = grid.steps_per_period(omega_h)
-        self.omega_m1 = omega_h * grid.omega_n
-        self.period_s = 2.0 * math.pi / self.omega_m1
-        self.h = self.period_s / self.n
-        self.q = grid.common_periods
-        self.table = grid.table(self.n)
-        v = grid.vector
-        self._args = (self.h, self.omega_m1, self.omega_m1 * grid.mesh_ratio)
-        self._torques = (v[P_TD], v[P_TL])
-        self._scratch = new_statistics()
-
-    def advance(self, carry: _Carry, periods: int, stats: np.ndarray | None = None) -> None:
-        """Integrate whole mesh periods in place; stats (if given) accumulates the sweep metrics."""
-        if periods <= 0:
-            return
-        st = self._scratch if stats is None else stats
-        if stats is None:
-            st.fill(0.0)
-        v = self.grid.vector
-        code = K.integrate_point(carry.state, self.table, carry.period_index * self.n, *self._args,
-                                 0 if stats is not None else periods * self.n,
-                                 periods * self.n if stats is not None else 0, *self._torques, v, st)
-        self._check(code, carry)
-        carry.period_index = (carry.period_index + periods) % self.q
-
-    def history(self, carry: _Carry, periods: int) -> np.ndarray:
-        """Integrate whole mesh periods in place; returns the state after every step, (periods n, 12)."""
-        out = np.empty((periods * self.n, N_STATES))
-        v = self.grid.vector
-        code = K.integrate_history(carry.state, self.table, carry.period_index * self.n, *self._args,
-                                   periods * self.n, *self._torques, v, out)
-        self._check(code, carry)
-        carry.period_index = (carry.period_index + periods) % self.q
-        return out
-
-    def _check(self, code: int, carry: _Carry) -> None:
-        if code < 0:
-            raise IntegrationError(self.omega_h, (-code) * self.h, carry.state)
-
-
-def _carry_for(p: Parameters, state: np.ndarray | None, period_index: int) -> _Carry:
+def _carry_for(p: Parameters, state: np.ndarray | None, period_index: int) -> Carry:
     if state is None:
-        carry = _initial_carry(p)
-        carry.period_index = period_index
-        return carry
+        return Carry(state=static_state(p), period_index=int(period_index))
     x = np.array(state, dtype=float)
     if x.shape != (N_STATES,):
         raise ValueError(f"state has shape {x.shape}; allowed: ({N_STATES},)")
-    return _Carry(state=x, period_index=int(period_index))
+    return Carry(state=x, period_index=int(period_index))
 
 
 def _grid(p: Parameters | None, settings: SweepSettings | None) -> StepGrid:
     return StepGrid(Parameters() if p is None else p, SweepSettings() if settings is None else settings)
 
 
-def _classify(speed: _Speed, carry: _Carry, norm: ElasticNorm, s: SectionSettings, tol_lyap: float) -> Classification:
+def _classify(speed: ConstantSpeed, carry: Carry, norm: ElasticNorm, s: SectionSettings,
+              tol_lyap: float) -> Classification:
     """Settle, sample and classify the response from carry (advanced in place)."""
     q = speed.q
     w = s.window_common_periods
@@ -138,7 +90,7 @@ def _classify(speed: _Speed, carry: _Carry, norm: ElasticNorm, s: SectionSetting
     speed.advance(carry, settle_periods)
     rng = np.random.default_rng(s.seed)
     direction = norm.from_elastic(rng.standard_normal(10))
-    pert = _Carry(carry.state + direction * (s.separation_m / norm.norm(direction)), carry.period_index)
+    pert = Carry(carry.state + direction * (s.separation_m / norm.norm(direction)), carry.period_index)
     bench = Benettin(s.separation_m, s.lyapunov_align_s)
     dist = norm.norms
     budget_s = s.max_settle_s
@@ -212,7 +164,7 @@ def time_history(
     """
     p = Parameters() if p is None else p
     grid = _grid(p, settings)
-    speed = _Speed(grid, float(omega_h))
+    speed = grid.at(float(omega_h))
     carry = _carry_for(p, state, period_index)
     speed.advance(carry, transient_periods)
     start = carry.period_index
@@ -242,7 +194,7 @@ def poincare_section(
     if points < 1:
         raise ValueError(f"points = {points} is out of range; allowed: >= 1")
     p = Parameters() if p is None else p
-    speed = _Speed(_grid(p, settings), float(omega_h))
+    speed = _grid(p, settings).at(float(omega_h))
     carry = _carry_for(p, state, period_index)
     speed.advance(carry, transient_periods)
     stride = 1
@@ -281,7 +233,7 @@ def largest_lyapunov(
     common period); averaged over ``duration_s`` after ``align_s``.
     """
     p = Parameters() if p is None else p
-    speed = _Speed(_grid(p, settings), float(omega_h))
+    speed = _grid(p, settings).at(float(omega_h))
     norm = ElasticNorm(p)
     carry = _carry_for(p, state, period_index)
     speed.advance(carry, transient_periods)
@@ -289,7 +241,7 @@ def largest_lyapunov(
     if interval < 1:
         raise ValueError(f"interval_periods = {interval_periods} is out of range; allowed: >= 1")
     direction = norm.from_elastic(np.random.default_rng(seed).standard_normal(10))
-    pert = _Carry(carry.state + direction * (separation_m / norm.norm(direction)), carry.period_index)
+    pert = Carry(carry.state + direction * (separation_m / norm.norm(direction)), carry.period_index)
     bench = Benettin(separation_m, align_s)
     dt = interval * speed.period_s
     while bench.time < duration_s - 1e-12:
@@ -319,7 +271,7 @@ def classify_response(
     """
     p = Parameters() if p is None else p
     s = SectionSettings() if section is None else section
-    speed = _Speed(_grid(p, settings), float(omega_h))
+    speed = _grid(p, settings).at(float(omega_h))
     carry = _carry_for(p, state, period_index)
     speed.advance(carry, transient_periods)
     return _classify(speed, carry, ElasticNorm(p), s, _lyap_tol(p, s))
@@ -354,25 +306,23 @@ def bifurcation_diagram(
     tol = _lyap_tol(p, s)
     points = settings.grid(direction) if omega_h is None else np.asarray(omega_h, dtype=float)
     result = BifurcationResult(p, settings, s, direction, [], [])
-    carry = _initial_carry(p)
     from tqdm import tqdm
 
-    for i, wh in enumerate(tqdm(points, desc=f"bifurcation {direction}", disable=not progress, leave=False)):
-        speed = _Speed(grid, float(wh))
-        try:
-            speed.advance(carry, settings.first_transient_periods if i == 0 else settings.transient_periods)
-            c = _classify(speed, carry, norm, s, tol)
-            stats = new_statistics()
-            speed.advance(carry, settings.record_periods, stats)
-        except IntegrationError as exc:
-            result.wall_time_s = time.perf_counter() - t0
-            exc.partial = result  # type: ignore[assignment]
-            raise
-        row = point_metrics(stats, p, float(wh))
-        row["steps_per_period"] = speed.n
-        result.points.append(c)
-        result.metrics.append(row)
-        if on_point is not None:
-            on_point(c)
+    def classify_point(point: SweepPoint) -> tuple[Classification, dict[str, float]]:
+        point.speed.advance(point.carry, point.transient_periods)
+        c = _classify(point.speed, point.carry, norm, s, tol)
+        return c, point.speed.record(point.carry, point.record_periods)
+
+    run = tqdm(points, desc=f"bifurcation {direction}", disable=not progress, leave=False)
+    try:
+        for c, row in sweep_loop(grid, run, classify_point):
+            result.points.append(c)
+            result.metrics.append(row)
+            if on_point is not None:
+                on_point(c)
+    except IntegrationError as exc:
+        result.wall_time_s = time.perf_counter() - t0
+        exc.partial = result
+        raise
     result.wall_time_s = time.perf_counter() - t0
     return result

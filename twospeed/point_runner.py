@@ -1,0 +1,272 @@
+"""The constant-speed point runner and the sweep loop of docs/model.md: every library integration at one omega_h.
+
+A *point* is one dimensionless mesh frequency omega_h = omega_m1 / omega_n run
+on the step grid of the sweep procedure: an integer number n of RK4 steps per
+pair-12 mesh period (:func:`steps_per_mesh_period`) and the excitation table of
+:func:`twospeed._kernels.excitation_table`, which repeats after the *common
+period* of both meshes (q pair-12 periods, z_3/z_2 = p/q in lowest terms).
+A :class:`Carry` holds what one point hands the next: the absolute state and
+the pair-12 periods elapsed modulo q, so the mesh phases run on.
+
+:class:`ConstantSpeed` is the one place that calls the compiled kernels of the
+constant-speed model: whole mesh periods of transient and of recorded
+statistics (the sweep metrics), step-by-step time histories, and the
+reduced-coordinate period map with its Jacobian for shooting.
+:func:`sweep_loop` runs a list of points phase-continuously and hands each to
+a per-point hook, which decides what to do there: record the metrics
+(:func:`twospeed.sweep.sweep`), keep the state (the continuation's seeds) or
+sample sections and classify (:func:`twospeed.nonlinear.bifurcation_diagram`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import TYPE_CHECKING, TypeVar
+
+import numpy as np
+
+from . import _kernels as K
+from . import _shooting as S
+from .dofs import N_STATES, STATE_NAMES
+from .eigen import highest_frequency_rad_s
+from .equations import P_TD, P_TL, pack, static_state
+from .metrics import new_statistics, point_metrics
+from .parameters import Parameters
+
+if TYPE_CHECKING:
+    from .sweep import SweepSettings
+
+__all__ = [
+    "STEP_RULE_ROUNDING",
+    "steps_per_mesh_period",
+    "IntegrationError",
+    "StepGrid",
+    "Carry",
+    "ConstantSpeed",
+    "SweepPoint",
+    "sweep_loop",
+    "warm_kernels",
+]
+
+STEP_RULE_ROUNDING = 1e-9
+"""Subtracted before the ceiling of the step rule, so that a ratio that is an integer up to round-off stays it."""
+
+T = TypeVar("T")
+
+
+def steps_per_mesh_period(omega_m1_rad_s: float, w_max_rad_s: float, *, min_steps: int = 64,
+                          steps_per_wmax_period: float = 32.0) -> int:
+    """The step rule of docs/model.md: n = max(min_steps, ceil(steps_per_wmax_period * w_max / omega_m1)).
+
+    omega_m1_rad_s: pair-12 mesh frequency (rad/s, > 0); w_max_rad_s: highest natural frequency (rad/s).
+    """
+    if not (math.isfinite(omega_m1_rad_s) and omega_m1_rad_s > 0.0):
+        raise ValueError(f"omega_m1_rad_s = {omega_m1_rad_s} is out of range; allowed: finite and > 0")
+    return max(min_steps, math.ceil(steps_per_wmax_period * w_max_rad_s / omega_m1_rad_s - STEP_RULE_ROUNDING))
+
+
+class IntegrationError(RuntimeError):
+    """The integration blew up (non-finite state or a physical bound exceeded)."""
+
+    def __init__(self, omega_h: float, time_s: float, state: np.ndarray, partial: object | None = None):
+        self.omega_h = omega_h
+        self.time_s = time_s
+        self.state = np.array(state)
+        self.partial = partial
+        """The finished part of the run (a result object), set by the caller that knows it."""
+        pairs = ", ".join(f"{n}={s:.6g}" for n, s in zip(STATE_NAMES, self.state))
+        super().__init__(
+            f"integration blew up at omega_h = {omega_h:.6g}, t = {time_s:.6g} s into the point; state: {pairs}"
+        )
+
+
+class StepGrid:
+    """Step counts, excitation tables and shooting matrices of one parameter set, cached per steps-per-period n."""
+
+    def __init__(self, p: Parameters, settings: SweepSettings):
+        if p.clutch_law == "sprag":
+            raise ValueError("clutch_law = 'sprag' is not supported by constant-speed sweeps; allowed there: "
+                             "displacement, velocity, locked (the sprag ratchet is for torque-driven runs: the FMU)")
+        self.params = p
+        self.settings = settings
+        self.vector = pack(p)
+        self.omega_n = p.derived.omega_n_rad_s
+        self.w_max = highest_frequency_rad_s(p)
+        ratio = Fraction(p.teeth_3, p.teeth_2)
+        self.mesh_ratio = float(ratio)
+        self.common_periods = ratio.denominator
+        """Pair-12 periods after which both excitations repeat (16 for z_3/z_2 = 95/80)."""
+        self._tables: dict[int, np.ndarray] = {}
+        self._chain: tuple[np.ndarray, np.ndarray] | None = None
+
+    def steps_per_period(self, omega_h: float) -> int:
+        """n at omega_h: the settings' fixed count or the step rule, times the step refinement."""
+        s = self.settings
+        if s.steps_per_period is not None:
+            n = s.steps_per_period
+        else:
+            n = steps_per_mesh_period(omega_h * self.omega_n, self.w_max, min_steps=s.min_steps_per_period,
+                                      steps_per_wmax_period=s.steps_per_wmax_period)
+        return n * s.step_refinement
+
+    def table(self, n: int) -> np.ndarray:
+        """The excitation table of n steps per pair-12 period over one common period."""
+        if n not in self._tables:
+            self._tables[n] = K.excitation_table(n, self.common_periods, self.mesh_ratio, self.vector)
+        return self._tables[n]
+
+    def chain_matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """Constant accelerations and force-to-acceleration matrix of the reduced coordinates (shooting)."""
+        if self._chain is None:
+            v = self.vector
+            self._chain = S.chain_matrices(v, v[P_TD], v[P_TL])
+        return self._chain
+
+    def at(self, omega_h: float, n: int | None = None) -> ConstantSpeed:
+        """The runner at omega_h, on n steps per mesh period (default: :meth:`steps_per_period`)."""
+        return ConstantSpeed(self, omega_h, self.steps_per_period(omega_h) if n is None else int(n))
+
+    def initial_carry(self) -> Carry:
+        """The static state with both mesh phases 0."""
+        return Carry(state=static_state(self.params), period_index=0)
+
+
+@dataclass
+class Carry:
+    """What one point hands the next: the absolute state (12,) and the pair-12 periods elapsed modulo q."""
+
+    state: np.ndarray
+    period_index: int
+
+
+class ConstantSpeed:
+    """One omega_h on a step grid: advances a :class:`Carry` by whole pair-12 mesh periods (in place).
+
+    Raises :class:`IntegrationError` (time into the call, state after the failed step) on blow-up.
+    """
+
+    def __init__(self, grid: StepGrid, omega_h: float, n: int):
+        self.grid = grid
+        self.omega_h = omega_h
+        self.n = n
+        """RK4 steps per pair-12 mesh period."""
+        self.q = grid.common_periods
+        self.omega_m1 = omega_h * grid.omega_n
+        """Pair-12 mesh frequency (rad/s)."""
+        self.omega_m2 = self.omega_m1 * grid.mesh_ratio
+        """Pair-34 mesh frequency (rad/s)."""
+        self.h = 2.0 * math.pi / (n * self.omega_m1)
+        """RK4 step (s)."""
+        self.period_s = 2.0 * math.pi / self.omega_m1
+        """Pair-12 mesh period (s)."""
+        self.table = grid.table(n)
+        self._scratch = new_statistics()
+
+    def _integrate(self, carry: Carry, skip_periods: int, record_periods: int, stats: np.ndarray) -> None:
+        v = self.grid.vector
+        code = K.integrate_point(carry.state, self.table, carry.period_index * self.n, self.h, self.omega_m1,
+                                 self.omega_m2, skip_periods * self.n, record_periods * self.n, v[P_TD], v[P_TL],
+                                 v, stats)
+        self._check(code, carry)
+        carry.period_index = (carry.period_index + skip_periods + record_periods) % self.q
+
+    def advance(self, carry: Carry, periods: int) -> None:
+        """Integrate ``periods`` mesh periods (none when <= 0) without statistics."""
+        if periods <= 0:
+            return
+        self._scratch.fill(0.0)
+        self._integrate(carry, periods, 0, self._scratch)
+
+    def record(self, carry: Carry, periods: int, *, skip_periods: int = 0) -> dict[str, float]:
+        """``skip_periods`` of transient then ``periods`` recorded, in one kernel run; the point's metrics row."""
+        stats = new_statistics()
+        self._integrate(carry, skip_periods, periods, stats)
+        row = point_metrics(stats, self.grid.params, self.omega_h)
+        row["steps_per_period"] = self.n
+        return row
+
+    def to_common_boundary(self, carry: Carry) -> int:
+        """Advance to the next start of a common period (both mesh phases 0); returns the periods integrated."""
+        rest = (self.q - carry.period_index) % self.q
+        self.advance(carry, rest)
+        return rest
+
+    def history(self, carry: Carry, periods: int) -> np.ndarray:
+        """Integrate whole mesh periods; returns the state after every step, (periods n, 12)."""
+        out = np.empty((periods * self.n, N_STATES))
+        v = self.grid.vector
+        code = K.integrate_history(carry.state, self.table, carry.period_index * self.n, self.h, self.omega_m1,
+                                   self.omega_m2, periods * self.n, v[P_TD], v[P_TL], v, out)
+        self._check(code, carry)
+        carry.period_index = (carry.period_index + periods) % self.q
+        return out
+
+    def reduced_map(self, y: np.ndarray, steps: int, sens: np.ndarray, *, start_step: int = 0) -> int:
+        """Advance the reduced state y (10,) in place by ``steps`` RK4 steps from table step ``start_step``.
+
+        sens (10, ncol): the sensitivity of the first ncol columns is propagated in place (ncol = 0 skips it).
+        Returns 0, or -(1 + i) if step i blew up (the caller reports it in its own terms).
+        """
+        a0, bm = self.grid.chain_matrices()
+        return S.chain_period(y, self.table, start_step, steps, self.h, self.omega_m1, self.omega_m2, a0, bm,
+                              self.grid.vector, sens, sens.shape[1])
+
+    def reduced_segments(self, ys: np.ndarray, steps_per_segment: int, sens: np.ndarray) -> int:
+        """Advance every row ys[k] over its own segment k of an orbit (multiple shooting); as :meth:`reduced_map`."""
+        a0, bm = self.grid.chain_matrices()
+        return S.chain_segments(ys, self.table, steps_per_segment, self.h, self.omega_m1, self.omega_m2, a0, bm,
+                                self.grid.vector, sens, sens.shape[2])
+
+    def _check(self, code: int, carry: Carry) -> None:
+        if code < 0:
+            raise IntegrationError(self.omega_h, (-code) * self.h, carry.state)
+
+
+@dataclass
+class SweepPoint:
+    """One point of a sweep as the loop hands it to the hook: run it, then the carry goes on to the next point."""
+
+    index: int
+    """Position in the order run."""
+    speed: ConstantSpeed
+    carry: Carry
+    transient_periods: int
+    """Mesh periods to drop here (the settings' first_transient_periods at a start from the static state)."""
+    record_periods: int
+
+    @property
+    def omega_h(self) -> float:
+        return self.speed.omega_h
+
+    def record(self) -> dict[str, float]:
+        """The sweep's point: the transient then the recorded periods (one kernel run); the metrics row."""
+        return self.speed.record(self.carry, self.record_periods, skip_periods=self.transient_periods)
+
+
+def sweep_loop(grid: StepGrid, points: Iterable[float], hook: Callable[[SweepPoint], T], *,
+               fresh: bool = False) -> Iterator[T]:
+    """Run the points in order, phase-continuously (each from the carry the previous one left), yielding hook's value.
+
+    The first point (every point with ``fresh``) starts from the static state with both mesh phases 0 and
+    drops ``first_transient_periods``, later ones ``transient_periods`` (``grid.settings``). The hook does
+    the integration of its point (``point.record()`` for the sweep metrics) and may go on integrating the
+    carry (sections, classification) before the next point starts from it.
+    """
+    s = grid.settings
+    carry = grid.initial_carry()
+    for i, omega_h in enumerate(points):
+        if fresh:
+            carry = grid.initial_carry()
+        first = fresh or i == 0
+        yield hook(SweepPoint(index=i, speed=grid.at(float(omega_h)), carry=carry,
+                              transient_periods=s.first_transient_periods if first else s.transient_periods,
+                              record_periods=s.record_periods))
+
+
+def warm_kernels(p: Parameters, settings: SweepSettings) -> None:
+    """One mesh period of 4 RK4 steps, so that the constant-speed kernel is compiled (or loaded from the cache)."""
+    grid = StepGrid(p, settings)
+    grid.at(1.0, n=4).record(grid.initial_carry(), 1)
