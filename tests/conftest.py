@@ -10,6 +10,9 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# One BLAS thread: the shooting solves are small (161 unknowns), where OpenBLAS threads only wait for each other;
+# on a shared 2-core machine they made the continuation tests 20-30x slower. Set before numpy loads.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from twospeed import Parameters  # noqa: E402
 

@@ -186,7 +186,8 @@ def test_floquet_multiplier_predicts_perturbation_decay(standard):
     predicted = math.log(abs(orbit.multipliers[0]))
     sigma = pb.scale()
     rng = np.random.default_rng(6)
-    y = orbit.y + 1e-3 * sigma * rng.standard_normal(pb.dim)
+    y_start = orbit.y + 1e-3 * sigma * rng.standard_normal(pb.dim)
+    y = y_start
     periods = 400
     dev = []
     for _ in range(periods):
@@ -196,9 +197,17 @@ def test_floquet_multiplier_predicts_perturbation_decay(standard):
     sel = k >= 40
     measured = np.polyfit(k[sel], np.log(dev)[sel], 1)[0]
     assert measured == pytest.approx(predicted, rel=0.05), (measured, predicted)
-    # and the perturbation really decayed by the time-integration, in the absolute 12-state kernel too
-    hist = pb.history(orbit.y + 1e-3 * sigma, lam, orbit.key, periods=3)
-    assert np.all(np.isfinite(hist))
+    # the absolute 12-state sweep kernel shows the same decay: from the same start, its deviation after every
+    # period is the reduced map's (one RK4 map in two coordinate sets). Round-off of ~1e-14 of the state over
+    # deviations that stay above 1e-5 of the scale leaves ~1e-9 relative; rtol 1e-6 keeps a margin.
+    check = 40
+    hist = pb.history(y_start, lam, orbit.key, periods=check)
+    steps = hist.shape[0] // check
+    v = pack(standard)
+    dev_abs = [np.linalg.norm((to_reduced(hist[(k + 1) * steps - 1], v) - orbit.y) / sigma) for k in range(check)]
+    np.testing.assert_allclose(dev_abs, dev[:check], rtol=1e-6)
+    # and it decayed: at least at half the rate ln|mu_1| per period the multiplier predicts
+    assert dev_abs[-1] < dev_abs[0] * math.exp(0.5 * predicted * (check - 1)), (dev_abs[0], dev_abs[-1], predicted)
 
 
 # ---- the standard set against its sweeps ----------------------------------------------------------
@@ -214,6 +223,7 @@ def standard_response():
     return p, res, sweeps
 
 
+@pytest.mark.slow
 def test_standard_stable_branches_coincide_with_sweeps(standard_response):
     """At every sweep point that is periodic (1, 2 or 4 excitation periods), a stable orbit found by continuation
     reproduces the sweep's metrics within 1 %."""
@@ -233,11 +243,10 @@ def test_standard_stable_branches_coincide_with_sweeps(standard_response):
                     if not (a.stable or b.stable) or not min(a.lam, b.lam) <= st.omega_h <= max(a.lam, b.lam):
                         continue
                     frac = 0.0 if b.lam == a.lam else (st.omega_h - a.lam) / (b.lam - a.lam)
+                    # Newton from the orbit interpolated between two neighbours of the branch must converge
+                    # (a ShootingError fails the test: the branch would not be resolved where a sweep runs)
                     pb = res.problem.with_multiple(branch.multiple)
-                    try:
-                        orbit = solve_orbit(pb, a.y + frac * (b.y - a.y), st.omega_h)
-                    except Exception:
-                        continue
+                    orbit = solve_orbit(pb, a.y + frac * (b.y - a.y), st.omega_h)
                     if not orbit.stable:
                         continue
                     diff = max(abs(orbit.metrics[m] - st.row[m]) / abs(st.row[m]) for m in metrics)
@@ -247,24 +256,36 @@ def test_standard_stable_branches_coincide_with_sweeps(standard_response):
     assert compared >= 30
 
 
+@pytest.mark.slow
 def test_standard_sweep_jumps_lie_at_bifurcations(standard_response):
     """Every jump of the up and down sweeps (ODTE of either pair changes by > 15 % between points) lies within
-    0.02 in omega_h of a fold or other bifurcation found by continuation."""
+    0.005 in omega_h (half a sweep step) of a fold or other bifurcation found by continuation; and the jump that
+    closes the hysteresis loop in this window - the up sweep leaving its branch for the down sweep's - is
+    there, at a fold."""
     p, res, sweeps = standard_response
     places = np.array([b.lam for b in res.bifurcations])
+    folds = np.array([b.lam for b in res.bifurcations if b.kind == "fold"])
     kinds = {b.kind for b in res.bifurcations}
     assert "fold" in kinds and "period_doubling" in kinds
-    n_jumps = 0
+
+    def distance(lo: float, hi: float, where: np.ndarray) -> float:
+        return float(np.min(np.maximum(np.maximum(lo - where, where - hi), 0.0)))
+
+    up_jumps = set()
     for direction, states in sweeps.items():
         omegas = np.array([s.omega_h for s in states])
         for metric in ("odte1_um", "odte2_um"):
             values = np.array([s.row[metric] for s in states])
             for a, b in _jumps(omegas, values, rel=0.15):
-                lo, hi = min(a, b), max(a, b)
-                dist = np.maximum(np.maximum(lo - places, places - hi), 0.0)
-                assert dist.min() <= 0.02, (direction, metric, a, b, sorted(places))
-                n_jumps += 1
-    assert n_jumps >= 1
+                assert distance(min(a, b), max(a, b), places) <= 0.005, (direction, metric, a, b, sorted(places))
+                if direction == "up":
+                    up_jumps.add((a, b))
+    down = {round(s.omega_h, 6): s.row["odte2_um"] for s in sweeps["down"]}
+    up = {round(s.omega_h, 6): s.row["odte2_um"] for s in sweeps["up"]}
+    gap = {w: abs(up[w] - down[w]) / down[w] for w in up}
+    closing = [(a, b) for a, b in up_jumps if gap[round(a, 6)] > 0.15 and gap[round(b, 6)] < 0.01]
+    assert len(closing) == 1, (sorted(up_jumps), gap)
+    assert distance(*closing[0], folds) <= 0.005, (closing, sorted(folds))
 
 
 # ---- continuation in a parameter other than omega_h ------------------------------------------------
@@ -329,6 +350,7 @@ def test_multiple_shooting_finds_the_single_shooting_orbit(standard):
         TransmissionProblem(standard, segments_per_period=3)
 
 
+@pytest.mark.slow
 def test_unstable_middle_branch_of_the_main_resonance_joins_both_folds(standard):
     """From the up sweep's small orbit at 0.50 the branch turns at the fold near 0.72, runs back along the
     unstable middle branch (multipliers far beyond single shooting's reach) to the fold near 0.55 and up the

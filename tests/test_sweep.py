@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 from twospeed import IntegrationError, Parameters, SweepSettings, study, sweep
+from twospeed.dofs import ANGLE
 from twospeed.metrics import METRIC_COLUMNS
 from twospeed.sweep import clutch_stiffness_variants, module_variants
 
@@ -88,7 +89,12 @@ def test_blow_up_raises_with_time_frequency_and_state(tmp_path):
     message = str(info.value)
     assert "omega_h = 0.8" in message and "t = " in message and "theta_gear1=" in message
     assert info.value.partial is not None and info.value.partial.rows == []
-    assert np.all(np.isfinite(info.value.state)) or "nan" in message
+    # the run stopped at the deflection bound (the tooth depth), not at a NaN: the state is finite and its
+    # pair-12 mesh deflection beyond the bound, so the error shows where the model left its validity
+    state = info.value.state
+    assert np.all(np.isfinite(state)), message
+    rb = p.derived.base_radius_m
+    assert abs(rb[0] * state[ANGLE["gear1"]] - rb[1] * state[ANGLE["gear2"]]) > p.derived.mesh_deflection_bound_m[0]
 
 
 def test_direction_and_settings_validation(standard):
