@@ -1,4 +1,4 @@
-"""Benchmark: continue the whole standard range 0.1 <= omega_h <= 2.5 (issue 6 target: under 60 s on 2 cores).
+"""Benchmark: continue the whole standard range 0.1 <= omega_h <= 2.5 (target: under 60 s on 2 cores).
 
 Prints the wall time (after a JIT warm-up), the period-map evaluations, the branches, the bifurcations and
 the coverage of the range: the union of the omega_h intervals between consecutive orbits of every branch,

@@ -1,4 +1,4 @@
-"""Periodic-orbit continuation (issue 6): exact Jacobian, linear response, 1-DOF backlash folds, Floquet decay,
+"""Periodic-orbit continuation: exact Jacobian, linear response, 1-DOF backlash folds, Floquet decay,
 and the standard set's branches against its sweeps."""
 
 from __future__ import annotations

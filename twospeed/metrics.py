@@ -1,4 +1,4 @@
-"""Sweep-point metrics of MODEL.md (seed eqs. 11-13) from the kernels' running statistics.
+"""Sweep-point metrics of docs/model.md section 8 from the kernels' running statistics.
 
 DTE = R_ba th_a - R_bb th_b (reported in um); RMS DTE; ODTE = RMS of the DTE
 minus its mean; dynamic load factor Kv = max(F_mesh) / F_static; clutch

@@ -11,7 +11,7 @@ the pair-12 periods elapsed modulo q, so the mesh phases run on.
 :class:`ConstantSpeed` is the one place that calls the compiled kernels of the
 constant-speed model: whole mesh periods of transient and of recorded
 statistics (the sweep metrics), step-by-step time histories, and the
-reduced-coordinate period map with its Jacobian for shooting.
+reduced-coordinate period map with its Jacobian for shooting, Poincare sections.
 :func:`sweep_loop` runs a list of points phase-continuously and hands each to
 a per-point hook, which decides what to do there: record the metrics
 (:func:`twospeed.sweep.sweep`), keep the state (the continuation's seeds) or
@@ -193,6 +193,14 @@ class ConstantSpeed:
         rest = (self.q - carry.period_index) % self.q
         self.advance(carry, rest)
         return rest
+
+    def section(self, carry: Carry, points: int, *, stride: int = 1) -> np.ndarray:
+        """Poincare section: the state after every ``stride`` mesh periods, ``points`` times, (points, 12)."""
+        out = np.empty((points, N_STATES))
+        for i in range(points):
+            self.advance(carry, stride)
+            out[i] = carry.state
+        return out
 
     def history(self, carry: Carry, periods: int) -> np.ndarray:
         """Integrate whole mesh periods; returns the state after every step, (periods n, 12)."""

@@ -1,4 +1,4 @@
-"""Frequency sweeps of MODEL.md (the seed's acceleration / deceleration) and parameter studies.
+"""Frequency sweeps (docs/model.md section 7: the acceleration / deceleration runs) and parameter studies.
 
 A sweep steps the dimensionless mesh frequency omega_h = omega_m1 / omega_n
 up or down at constant speed per point. Each point starts from the state the
@@ -47,7 +47,7 @@ CLUTCH_STIFFNESS_FACTORS: tuple[float, ...] = (0.1, 1.0, 5.0, 10.0)
 
 @dataclass(frozen=True)
 class SweepSettings:
-    """Sweep procedure of MODEL.md; every default is its convention."""
+    """Sweep procedure of docs/model.md section 7; every default is its convention."""
 
     omega_h_start: float = 0.1
     omega_h_stop: float = 2.5
@@ -153,7 +153,7 @@ def _progress(total: int, label: str, enabled: bool):
 def module_variants(
     base: Parameters | None = None, modules_mm: Iterable[float] = MODULE_STUDY_MM
 ) -> dict[str, Parameters]:
-    """The seed's module study: one parameter set per module (mm)."""
+    """The module study of docs/model.md section 7.7: one parameter set per module (mm)."""
     base = Parameters() if base is None else base
     return {f"m = {m:g} mm": base.replace(module_m=m * 1e-3) for m in modules_mm}
 
@@ -161,7 +161,7 @@ def module_variants(
 def clutch_stiffness_variants(
     base: Parameters | None = None, factors: Iterable[float] = CLUTCH_STIFFNESS_FACTORS
 ) -> dict[str, Parameters]:
-    """The seed's clutch-stiffness study: K_c times each factor."""
+    """The clutch-stiffness study of docs/model.md section 7.7: K_c times each factor."""
     base = Parameters() if base is None else base
     return {f"K_c x {f:g}": base.scaled(clutch_stiffness_Nm_per_rad=f) for f in factors}
 

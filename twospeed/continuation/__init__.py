@@ -1,6 +1,6 @@
 """Periodic orbits of the discretized model: shooting, pseudo-arclength continuation, Floquet stability.
 
-The discretized model is the RK4 map of MODEL.md's step grid. A periodic
+The discretized model is the RK4 map of the step grid of docs/model.md (section 7.2). A periodic
 response is a fixed point y = P(y; lam) of that map over one excitation period
 - the common period of both meshes, ``q`` pair-12 mesh periods with
 z_3/z_2 = p/q in lowest terms (16 for the standard set) - or over ``k`` such

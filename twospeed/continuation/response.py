@@ -190,7 +190,7 @@ def continue_response(p: Parameters | None = None, *, omega_h_start: float = 0.1
 
     The primary branch starts at omega_h_start from the static state (after ``transient_periods`` excitation
     periods) and is continued to omega_h_stop through every fold. With ``seed_from_sweeps``, up and down
-    sweeps over the same range (MODEL.md procedure, ``grid``'s step) are run too; each of their points that
+    sweeps over the same range (docs/model.md section 7, ``grid``'s step) are run too; each of their points that
     is periodic (period 1, 2 or 4 excitation periods) but lies on no branch found so far seeds a new branch,
     continued both ways (at most ``max_seeds``). Period doublings start doubled-period branches.
     ``segments_per_period``: shooting segments per excitation period (default: one per mesh period).

@@ -57,7 +57,7 @@ def to_absolute(y: np.ndarray, v: np.ndarray, theta1: float = 0.0, omega1: float
 
 
 class TransmissionProblem:
-    """The six-body model of MODEL.md at constant speed; the parameter is omega_h or a field of Parameters.
+    """The six-body model of docs/model.md at constant speed; the parameter is omega_h or a field of Parameters.
 
     Parameters
     ----------

@@ -10,7 +10,7 @@ lowest terms (q = 16 for 95/80; :attr:`twospeed.sweep.StepGrid.common_periods`).
 The *common section* keeps the mesh-section samples taken where the period
 index (pair-12 periods since both mesh phases were 0, modulo q) is 0, so both
 mesh phases are 0 mod 2 pi there. A response synchronous with the excitation
-(the seed's "period-1") repeats after one common period: its common section is
+("period-1") repeats after one common period: its common section is
 one point, its mesh section up to q points (q = 16 distinct points when pair
 34's forcing is felt, fewer when it is not).
 

@@ -178,7 +178,7 @@ class BifurcationResult:
     direction: str
     points: list[Classification]
     metrics: list[dict[str, float]]
-    """The sweep metrics of MODEL.md over ``settings.record_periods`` after the decision, per point."""
+    """The sweep metrics of docs/model.md section 8 over ``settings.record_periods`` after the decision, per point."""
     wall_time_s: float = math.nan
 
     @property

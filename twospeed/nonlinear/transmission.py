@@ -98,9 +98,7 @@ def _classify(speed: ConstantSpeed, carry: Carry, norm: ElasticNorm, s: SectionS
         samples = np.empty((w * q, N_STATES))
         for c in range(w):
             if c < w - 1:
-                for k in range(q):
-                    speed.advance(carry, 1)
-                    samples[c * q + k] = carry.state
+                samples[c * q:(c + 1) * q] = speed.section(carry, q)
             else:
                 hist = speed.history(carry, q)
                 samples[c * q:(c + 1) * q] = hist[speed.n - 1::speed.n]
@@ -201,13 +199,8 @@ def poincare_section(
     if per == "common":
         speed.advance(carry, (speed.q - carry.period_index) % speed.q)
         stride = speed.q
-    x = np.empty((points, N_STATES))
-    first = 0
-    for i in range(points):
-        speed.advance(carry, stride)
-        x[i] = carry.state
-        if i == 0:
-            first = carry.period_index
+    first = (carry.period_index + stride) % speed.q
+    x = speed.section(carry, points, stride=stride)
     return PoincareSection(float(omega_h), per, x, ElasticNorm(p).coordinates(x), speed.period_s * stride, speed.q,
                            first)
 
