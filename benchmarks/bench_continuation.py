@@ -5,11 +5,14 @@ the coverage of the range: the union of the omega_h intervals between consecutiv
 by stable orbits (both ends stable), by unstable ones, in all, and the gaps no branch covers.
 With ``--compare-single`` the same range is continued by single shooting too (one segment per excitation
 period, the method before multiple shooting) and the ratios are printed.
+The BLAS thread setting is printed first: the bordered shooting systems are small (161 unknowns), and
+on a loaded machine OpenBLAS threads can make their solves 20-30x slower (``OPENBLAS_NUM_THREADS=1`` avoids it).
 Run: ``python benchmarks/bench_continuation.py [START STOP] [--compare-single]``.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -75,6 +78,7 @@ def main() -> None:
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
     start, stop = (float(args[0]), float(args[1])) if len(args) == 2 else (0.1, 2.5)
     p = Parameters()
+    print(f"OPENBLAS_NUM_THREADS = {os.environ.get('OPENBLAS_NUM_THREADS', 'unset (OpenBLAS default)')}")
     t0 = time.perf_counter()
     continue_response(p, omega_h_start=0.8, omega_h_stop=0.82, seed_from_sweeps=False)  # JIT warm-up
     print(f"warm-up (JIT, cache) {time.perf_counter() - t0:.2f} s")

@@ -97,13 +97,19 @@ def _classify(lo: OrbitPoint, hi: OrbitPoint, fold: bool, unit_tol: float) -> tu
 
 
 class BranchFollower:
+    """Follows branches of one run: their orbits, the bifurcations located on them, a shooting system per problem."""
+
     def __init__(self, settings: ContinuationSettings):
         self.s = settings
         self.cos_turn = math.cos(math.radians(settings.max_turn_deg))
         self.branches: list[Branch] = []
         self.bifurcations: list[Bifurcation] = []
         self.solvers: dict[int, ShootingSystem] = {}
-        self.evaluations = 0
+
+    @property
+    def evaluations(self) -> int:
+        """Period-map evaluations of every shooting system so far."""
+        return sum(sv.evaluations for sv in self.solvers.values())
 
     def solver(self, problem: PeriodicProblem) -> ShootingSystem:
         sid = id(problem)
@@ -379,10 +385,9 @@ def continue_branch(problem: PeriodicProblem, start: OrbitPoint | np.ndarray, la
     direction = 1.0 if lam_stop >= lam_start else -1.0
     runner.new_branch(problem, first, lam_range, direction=direction)
     follow_doublings(runner, problem, lam_range)
-    evaluations = sum(sv.evaluations for sv in runner.solvers.values())
     return ContinuationResult(problem=problem, settings=settings, branches=runner.branches,
                               bifurcations=runner.bifurcations, wall_time_s=time.perf_counter() - t0,
-                              evaluations=evaluations)
+                              evaluations=runner.evaluations)
 
 
 def follow_doublings(runner: BranchFollower, problem: PeriodicProblem, lam_range) -> None:

@@ -8,21 +8,18 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..parameters import Parameters
 from ..point_runner import Carry, StepGrid, SweepPoint, sweep_loop
+from ..sweep import SweepSettings
 from .branches import BranchFollower, follow_doublings, on_known_branch
 from .problem import PeriodicProblem, ShootingError
 from .results import Branch, ContinuationResult
 from .settings import ContinuationSettings
 from .shooting import solve_orbit
 from .transmission import TransmissionProblem, to_reduced
-
-if TYPE_CHECKING:
-    from ..sweep import SweepSettings
 
 __all__ = ["SweepState", "sweep_states", "continue_response"]
 
@@ -46,8 +43,6 @@ def sweep_states(p: Parameters | None = None, direction: str = "up", *, settings
     Each state is integrated on (a copy) to the next start of the excitation table so it is directly an
     initial guess of :func:`solve_orbit`; ``period_multiple`` tells whether the sweep point looks periodic.
     """
-    from ..sweep import SweepSettings
-
     p = Parameters() if p is None else p
     settings = SweepSettings() if settings is None else settings
     grid = StepGrid(p, settings)
@@ -195,8 +190,6 @@ def continue_response(p: Parameters | None = None, *, omega_h_start: float = 0.1
     continued both ways (at most ``max_seeds``). Period doublings start doubled-period branches.
     ``segments_per_period``: shooting segments per excitation period (default: one per mesh period).
     """
-    from ..sweep import SweepSettings
-
     p = Parameters() if p is None else p
     settings = ContinuationSettings() if settings is None else settings
     grid = SweepSettings(omega_h_start=omega_h_start, omega_h_stop=omega_h_stop) if grid is None else grid
@@ -230,7 +223,6 @@ def continue_response(p: Parameters | None = None, *, omega_h_start: float = 0.1
                 if len(runner.bifurcations) > n_bif:
                     follow_doublings(runner, problem, lam_range)
     _merge_duplicates(runner, problem.scale(), problem)
-    evaluations = sum(sv.evaluations for sv in runner.solvers.values())
     return ContinuationResult(problem=problem, settings=settings, branches=runner.branches,
                               bifurcations=runner.bifurcations, wall_time_s=time.perf_counter() - t0,
-                              evaluations=evaluations)
+                              evaluations=runner.evaluations)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Hashable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -16,10 +16,8 @@ from .. import _shooting as S
 from ..equations import P_RB1, P_RB2, P_RB3, P_RB4, static_state
 from ..parameters import FIELD_NAMES, Parameters
 from ..point_runner import Carry, ConstantSpeed, IntegrationError, StepGrid
+from ..sweep import SweepSettings
 from .problem import ShootingError
-
-if TYPE_CHECKING:
-    from ..sweep import SweepSettings
 
 __all__ = ["REDUCED_NAMES", "to_reduced", "to_absolute", "TransmissionProblem"]
 
@@ -75,8 +73,6 @@ class TransmissionProblem:
 
     def __init__(self, p: Parameters | None = None, *, parameter: str = "omega_h", omega_h: float | None = None,
                  settings: SweepSettings | None = None, multiple: int = 1, segments_per_period: int | None = None):
-        from ..sweep import SweepSettings
-
         p = Parameters() if p is None else p
         if parameter != "omega_h" and parameter not in FIELD_NAMES:
             raise ValueError(f"parameter = {parameter!r} is not allowed; allowed: omega_h, {', '.join(FIELD_NAMES)}")
