@@ -129,7 +129,7 @@ def _kernel_point(omega_h: float) -> tuple[float, int]:
     x0 = static_state(p)
     x0[6:] = D.rigid_speeds(v0, omega_1)
     weights = D.mean_speed_weights(v0)
-    acc, out, window = np.zeros(D.A_SIZE), np.zeros(D.O_SIZE), np.zeros(D.C_SIZE)
+    acc, out, window = np.zeros(D.S_SIZE), np.zeros(D.O_SIZE), np.zeros(D.C_SIZE)
     general = D.clutch_specialization(v0)
     best = math.inf
     for _ in range(4):  # the first run loads or compiles

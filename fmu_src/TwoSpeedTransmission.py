@@ -307,7 +307,7 @@ class _Model:
         self.weights = D.mean_speed_weights(self.v)
         self.state_names = STATE_NAMES
         self._static_state = static_state
-        self.acc = np.zeros(D.A_SIZE)
+        self.acc = np.zeros(D.S_SIZE)
         self.out = np.zeros(D.O_SIZE)
         self.window = np.zeros(D.C_SIZE)
         self.work = np.zeros(N_STATES)  # the state buffer of the next doStep (rolled back on blow-up)

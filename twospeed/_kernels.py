@@ -1,25 +1,44 @@
 """Compiled numba kernels: the one physics code path of the project.
 
+Every integrator of the project steps the same compiled equations: the
+element laws of :mod:`twospeed._laws`, the chain of :mod:`twospeed.dofs`, the
+RK4 step of this module (:func:`_rk4_step`, with its tangent
+:func:`_rk4_tangent` for the shooting method of :mod:`twospeed._shooting`) and
+one time-stepping loop (:func:`_integrate`). Its two users differ only in how
+the mesh phases of a stage are produced:
+
+- constant speed (the sweeps, :func:`integrate_point`,
+  :func:`integrate_history`): the excitation comes from a table built once per
+  step grid. With ``n`` RK4 steps per pair-12 mesh period and z_3/z_2 = p/q in
+  lowest terms, both excitations repeat after q pair-12 periods, so a table of
+  ``2 q n`` half-step samples holds every RK4 stage;
+- variable speed (torque-driven runs, the FMU, :mod:`twospeed._drive`): the
+  phases are the rotation angles of the stage, psi_1 = z_1 theta_1 and
+  psi_2 = z_3 theta_3 (rad), with mesh frequencies z_1 omega_1 and z_3 omega_3
+  (rad/s) in the STE rate; the sprag law's ratchet moves the clutch spring's
+  zero (v[P_WINDUP_REF]) after every step that ends overrunning.
+
 Conventions: float64 arrays and scalars only, no Python objects; the model is
 the packed vector ``v`` of :func:`twospeed.equations.pack` and the state is
 laid out as in :mod:`twospeed.dofs`. Every kernel is ``cache=True`` and runs
 unchanged (slowly) under ``NUMBA_DISABLE_JIT=1``; tests compare them with the
-plain-Python twins in :mod:`twospeed.equations` (tests/test_equations.py) and
-the sweep kernels with a straightforward RK4 on those twins
-(tests/test_fast_kernels.py).
+plain-Python oracle of :mod:`twospeed.equations` (tests/test_equations.py,
+tests/test_fast_kernels.py, tests/fmu/test_drive.py).
 
-Constant-speed runs (sweeps) read the mesh excitation from a table built once
-per step grid: with ``n`` RK4 steps per pair-12 mesh period and
-z_3/z_2 = p/q in lowest terms, both excitations repeat after q pair-12
-periods, so a table of ``2 q n`` half-step samples holds every RK4 stage.
-Torque-driven runs (the FMU) take the phases from the rotation angles instead:
-they live in :mod:`twospeed._drive`, which reuses this module's force laws.
+Relative coordinates. The loop integrates the element deflections ``G theta``
+of the incidence matrix G (mesh displacements u_12, u_34 in m, shaft twists
+s_1, s_2 and the clutch windup d in rad, measured from the spring's zero)
+plus theta_1 as the rigid-body coordinate, as 6-tuples ``(p, w)`` of
+positions and rates in the order of :data:`twospeed.dofs.ELEMENTS` then
+:data:`twospeed.dofs.RIGID`. With body accelerations M^-1 (tau - G^T phi)
+for element forces phi and external torques tau = (T_D, 0, 0, 0, 0, -T_L),
 
-The sweep kernels (:func:`integrate_point`, :func:`integrate_history`) take
-and return the absolute state, but step internally in relative coordinates
-(mesh displacements, shaft twists, clutch windup, plus gear 1 as the rigid-body
-coordinate; see the section below), held as tuples of scalars that stay in
-registers. They are written for speed, within these rules:
+    p'' = G M^-1 tau - (G M^-1 G^T) phi,   theta_1'' = (T_D - G_00 phi_0) / I_1
+
+and G M^-1 G^T is tridiagonal because each body joins neighbouring elements
+of the chain. The transformation is exact and invertible, so the kernels
+hold for any T_D and T_L, balanced or not. They are written for speed,
+within these rules:
 
 - Helpers of the inner loop are ``inline="always"`` and take scalars and
   tuples only: an array passed to an inlined helper costs atomic reference
@@ -30,7 +49,7 @@ registers. They are written for speed, within these rules:
   (about 1e-12 relative over a short run; 1e-9 is the tested bound).
 - The clutch law with the default exponents (a = b = 1, c = 0) compiles to a
   branch-free select; any other exponents compile a second specialisation
-  (``general`` not None) that evaluates the power law of :func:`clutch_torque`.
+  (``general`` not None) that evaluates the power law.
 - No division, modulo or array temporaries inside the loop; the blow-up
   test stays per step, so a failure still reports its step and state.
 """
@@ -42,10 +61,9 @@ import math
 import numpy as np
 from numba import njit
 
-from .dofs import N_STATES, TH1, TH2, TH3, TH4, THC1, THC2, W1, W2, W3, W4, WC1, WC2
+from ._laws import SPRAG, clutch_engaged, clutch_torque, mesh_excitation, mesh_force, shaft_torque
+from .dofs import E_CLUTCH, E_MESH12, E_MESH34, E_SHAFT1, E_SHAFT2, N_BODIES, N_ELEMENTS, N_STATES, RIGID
 from .equations import (
-    P_A1,
-    P_A2,
     P_B1,
     P_B2,
     P_BOUND1,
@@ -63,37 +81,28 @@ from .equations import (
     P_EXP_A,
     P_EXP_B,
     P_EXP_C,
+    P_G_NEXT,
+    P_G_OWN,
     P_HC1,
     P_HC2,
     P_HS1,
     P_HS2,
     P_I1,
-    P_I2,
-    P_I3,
-    P_I4,
-    P_IC1,
-    P_IC2,
     P_KA1,
     P_KA2,
     P_KC,
     P_KTP1,
     P_KTP2,
     P_LAW,
-    P_PHE1,
-    P_PHE2,
     P_PHE_CS1,
     P_PHE_CS2,
-    P_PHI1,
-    P_PHI2,
-    P_RB1,
-    P_RB2,
-    P_RB3,
-    P_RB4,
     P_WINDUP_REF,
+    P_Z1,
+    P_Z3,
 )
 from .parameters import N_HARMONICS
 
-# ---- excitation table columns ----
+# ---- excitation columns: table columns (STE rates per radian of phase) and stage tuples (rates per second) ----
 X_K1, X_E1, X_DE1, X_K2, X_E2, X_DE2 = range(6)
 N_EXC = 6
 
@@ -111,115 +120,206 @@ N_EXC = 6
 #: Return codes of the integrators (>= 0: finished; a negative code is -(1 + failing step)).
 OK = 0
 
+# ---- the model constants of a run, as one tuple of scalars (see model_constants) ----
+M_A0 = 0  # G M^-1 tau, one per element (m/s^2 or rad/s^2); nonzero for the end elements only (see _stage)
+M_DIAG = M_A0 + N_ELEMENTS  # diagonal of G M^-1 G^T
+M_COUPLING = M_DIAG + N_ELEMENTS  # -(G M^-1 G^T)[e, e + 1], one per neighbouring pair
+_M_SCALARS = M_COUPLING + N_ELEMENTS - 1
+(
+    M_RIGID_DRIVE, M_RIGID_FORCE,  # theta_1'' = M_RIGID_DRIVE - M_RIGID_FORCE F_12
+    M_B12, M_C12, M_KA1, M_CA1, M_LAW, M_KC, M_CC, M_EXP_A, M_EXP_B, M_EXP_C, M_KA2, M_CA2, M_B34, M_C34,
+    M_BOUND12, M_BOUND34, M_BOUND_WINDUP, M_Z1, M_Z3,
+) = range(_M_SCALARS, _M_SCALARS + 21)
+M_G_OWN = M_Z3 + 1  # G[e, e]
+M_G_NEXT = M_G_OWN + N_ELEMENTS  # G[e, e + 1]
+M_INV_G_NEXT = M_G_NEXT + N_ELEMENTS  # -1 / G[e, e + 1]
+M_SIZE = M_INV_G_NEXT + N_ELEMENTS
 
-@njit(cache=True)
-def backlash(q, b):
-    """Dead-zone f(q; b) = q - clip(q, -b, b) (m), branch-free."""
-    return q - min(max(q, -b), b)
-
-
-@njit(cache=True)
-def _power(x, e):
-    if e == 1.0:
-        return x
-    if e == 0.0:
-        return 1.0
-    return x**e
-
-
-@njit(cache=True)
-def clutch_engaged(d, dd, v):
-    """Whether the one-way clutch transmits torque for windup d (rad) and rate dd (rad/s)."""
-    return _engaged_law(d, dd, v[P_LAW])
+assert N_ELEMENTS == 5 and N_HARMONICS == 5, "the tuples below spell out five elements and five harmonics"
 
 
 @njit(cache=True)
-def _engaged_law(d, dd, law):
-    """:func:`clutch_engaged` with the law code (CLUTCH_LAW_CODE) as a scalar."""
-    if law == 0.0:
-        return d > 0.0
-    if law == 1.0:
-        return dd > 0.0
-    if law == 3.0:  # sprag: the displacement law on the ratcheted windup
-        return d > 0.0
-    return True
+def model_constants(v, torque_drive, torque_load):
+    """The constants of a run as a tuple indexed by the M_* constants (torques in N m)."""
+    i1 = v[P_I1]
+    inertia = (v[P_I1], v[P_I1 + 1], v[P_I1 + 2], v[P_I1 + 3], v[P_I1 + 4], v[P_I1 + 5])
+    tau = (torque_drive, 0.0, 0.0, 0.0, 0.0, -torque_load)
+    own = (v[P_G_OWN], v[P_G_OWN + 1], v[P_G_OWN + 2], v[P_G_OWN + 3], v[P_G_OWN + 4])
+    nxt = (v[P_G_NEXT], v[P_G_NEXT + 1], v[P_G_NEXT + 2], v[P_G_NEXT + 3], v[P_G_NEXT + 4])
+    a0 = (own[0] * tau[0] / inertia[0] + nxt[0] * tau[1] / inertia[1],
+          own[1] * tau[1] / inertia[1] + nxt[1] * tau[2] / inertia[2],
+          own[2] * tau[2] / inertia[2] + nxt[2] * tau[3] / inertia[3],
+          own[3] * tau[3] / inertia[3] + nxt[3] * tau[4] / inertia[4],
+          own[4] * tau[4] / inertia[4] + nxt[4] * tau[5] / inertia[5])
+    diag = (own[0] * own[0] / inertia[0] + nxt[0] * nxt[0] / inertia[1],
+            own[1] * own[1] / inertia[1] + nxt[1] * nxt[1] / inertia[2],
+            own[2] * own[2] / inertia[2] + nxt[2] * nxt[2] / inertia[3],
+            own[3] * own[3] / inertia[3] + nxt[3] * nxt[3] / inertia[4],
+            own[4] * own[4] / inertia[4] + nxt[4] * nxt[4] / inertia[5])
+    coupling = (-(nxt[0] * own[1] / inertia[1]), -(nxt[1] * own[2] / inertia[2]),
+                -(nxt[2] * own[3] / inertia[3]), -(nxt[3] * own[4] / inertia[4]))
+    return (
+        *a0, *diag, *coupling,
+        torque_drive / i1, own[0] / i1,
+        v[P_B1], v[P_C12], v[P_KA1], v[P_CA1], v[P_LAW], v[P_KC], v[P_CC], v[P_EXP_A], v[P_EXP_B], v[P_EXP_C],
+        v[P_KA2], v[P_CA2], v[P_B2], v[P_C34],
+        v[P_BOUND1], v[P_BOUND2], v[P_BOUND_WINDUP], v[P_Z1], v[P_Z3],
+        *own, *nxt, -1.0 / nxt[0], -1.0 / nxt[1], -1.0 / nxt[2], -1.0 / nxt[3], -1.0 / nxt[4],
+    )
 
 
 @njit(cache=True)
-def clutch_torque(d, dd, v):
-    """Clutch torque T_C (N m): K_c d^a + C_c sign(d')|d'|^b |d|^c while engaged, else 0."""
-    return _clutch_torque_law(d, dd, v[P_LAW], v[P_KC], v[P_CC], v[P_EXP_A], v[P_EXP_B], v[P_EXP_C])
+def mesh_constants(v, pair):
+    """Constants of mesh pair 0 (gears 1-2) or 1 (gears 3-4) for :func:`twospeed._laws.mesh_excitation`."""
+    ktp, eps, hc, hs, ea, cs = ((P_KTP1, P_EPS1, P_HC1, P_HS1, P_EA1, P_PHE_CS1) if pair == 0
+                                else (P_KTP2, P_EPS2, P_HC2, P_HS2, P_EA2, P_PHE_CS2))
+    return (v[ktp], v[eps], (v[hc], v[hc + 1], v[hc + 2], v[hc + 3], v[hc + 4]),
+            (v[hs], v[hs + 1], v[hs + 2], v[hs + 3], v[hs + 4]), v[ea], v[cs], v[cs + 1])
+
+
+def clutch_specialization(v: np.ndarray) -> bool | None:
+    """The ``general`` argument of the compiled loops for v: None for the linear clutch law (a = b = 1, c = 0)."""
+    return None if v[P_EXP_A] == 1.0 and v[P_EXP_B] == 1.0 and v[P_EXP_C] == 0.0 else True
 
 
 @njit(cache=True)
-def _clutch_torque_law(d, dd, law, kc, cc, exp_a, exp_b, exp_c):
-    """:func:`clutch_torque` with the law (CLUTCH_LAW_CODE) and its constants as scalars."""
-    if not _engaged_law(d, dd, law):
-        return 0.0
-    ad = abs(d)
-    spring = kc * math.copysign(_power(ad, exp_a), d)
-    damper = 0.0
-    if dd != 0.0:
-        damper = cc * math.copysign(_power(abs(dd), exp_b), dd) * _power(ad, exp_c)
-    return spring + damper
+def _is_linear_clutch(v):
+    """:func:`clutch_specialization` inside compiled code: whether a = b = 1, c = 0."""
+    return v[P_EXP_A] == 1.0 and v[P_EXP_B] == 1.0 and v[P_EXP_C] == 0.0
 
 
-@njit(cache=True)
-def _mesh_excitation(psi, omega_m, v, i_ktp, i_eps, i_cos, i_sin, i_ea, i_phe_cs):
-    """k = k_tp (eps + sum A_i cos(i psi - phi_i)) with cos(i psi), sin(i psi) by angle addition."""
-    c1 = math.cos(psi)
-    s1 = math.sin(psi)
-    ck = c1
-    sk = s1
-    s = v[i_eps]
-    for h in range(N_HARMONICS):
-        s += v[i_cos + h] * ck + v[i_sin + h] * sk  # A cos(phi) cos(k psi) + A sin(phi) sin(k psi)
-        ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
-    cp = v[i_phe_cs]
-    sp = v[i_phe_cs + 1]
-    ea = v[i_ea]
-    return v[i_ktp] * s, ea * (c1 * cp - s1 * sp), -ea * (s1 * cp + c1 * sp) * omega_m
-
+# ---- pointwise physics: excitation, element forces, accelerations ----
 
 @njit(cache=True)
 def excitation_12(psi, omega_m, v):
     """Pair 12: stiffness k (N/m), STE e (m), de/dt (m/s) at phase psi (rad), mesh frequency omega_m (rad/s)."""
-    return _mesh_excitation(psi, omega_m, v, P_KTP1, P_EPS1, P_HC1, P_HS1, P_EA1, P_PHE_CS1)
+    k, e, de = mesh_excitation(psi, mesh_constants(v, 0))
+    return k, e, de * omega_m
 
 
 @njit(cache=True)
 def excitation_34(psi, omega_m, v):
     """Pair 34: as :func:`excitation_12`."""
-    return _mesh_excitation(psi, omega_m, v, P_KTP2, P_EPS2, P_HC2, P_HS2, P_EA2, P_PHE_CS2)
+    k, e, de = mesh_excitation(psi, mesh_constants(v, 1))
+    return k, e, de * omega_m
 
 
-@njit(cache=True)
-def mesh_forces(x, k1, e1, de1, k2, e2, de2, v):
-    """Mesh forces F_12, F_34 (N) and deflections q_12, q_34 (m) of state x."""
-    q12 = v[P_RB1] * x[TH1] - v[P_RB2] * x[TH2] - e1
-    dq12 = v[P_RB1] * x[W1] - v[P_RB2] * x[W2] - de1
-    q34 = v[P_RB3] * x[TH3] - v[P_RB4] * x[TH4] - e2
-    dq34 = v[P_RB3] * x[W3] - v[P_RB4] * x[W4] - de2
-    f12 = k1 * backlash(q12, v[P_B1]) + v[P_C12] * dq12
-    f34 = k2 * backlash(q34, v[P_B2]) + v[P_C34] * dq34
-    return f12, f34, q12, q34
+@njit(cache=True, inline="always")
+def _element_forces(p, w, ex, c, general):
+    """Forces phi (N, N m; element order) at positions p, rates w, excitation ex, and their slopes kp, kw."""
+    f12, kp12, kw12 = mesh_force(p[E_MESH12] - ex[X_E1], w[E_MESH12] - ex[X_DE1], ex[X_K1], c[M_B12], c[M_C12])
+    ts1, kps1, kws1 = shaft_torque(p[E_SHAFT1], w[E_SHAFT1], c[M_KA1], c[M_CA1])
+    tc, kpc, kwc = clutch_torque(p[E_CLUTCH], w[E_CLUTCH], c[M_LAW], c[M_KC], c[M_CC],
+                                 c[M_EXP_A], c[M_EXP_B], c[M_EXP_C], general)
+    ts2, kps2, kws2 = shaft_torque(p[E_SHAFT2], w[E_SHAFT2], c[M_KA2], c[M_CA2])
+    f34, kp34, kw34 = mesh_force(p[E_MESH34] - ex[X_E2], w[E_MESH34] - ex[X_DE2], ex[X_K2], c[M_B34], c[M_C34])
+    return (f12, ts1, tc, ts2, f34), (kp12, kps1, kpc, kps2, kp34), (kw12, kws1, kwc, kws2, kw34)
+
+
+@njit(cache=True, inline="always")
+def _stage(p, w, ex, c, general):
+    """Accelerations (6-tuple: elements, then the rigid body) and the force slopes kp, kw of a stage.
+
+    The external torques act on the end bodies of the chain (gears 1 and 4),
+    so G M^-1 tau vanishes for the inner elements and is left out of their rows.
+    """
+    phi, kp, kw = _element_forces(p, w, ex, c, general)
+    d = M_DIAG
+    n = M_COUPLING
+    a = M_A0
+    acc = (
+        (c[a] + c[n] * phi[1]) - c[d] * phi[0],
+        (c[n + 1] * phi[2] - c[d + 1] * phi[1]) + c[n] * phi[0],
+        (c[n + 1] * phi[1] + c[n + 2] * phi[3]) - c[d + 2] * phi[2],
+        (c[n + 2] * phi[2] - c[d + 3] * phi[3]) + c[n + 3] * phi[4],
+        (c[a + 4] + c[n + 3] * phi[3]) - c[d + 4] * phi[4],
+        c[M_RIGID_DRIVE] - c[M_RIGID_FORCE] * phi[0],
+    )
+    return acc, kp, kw
 
 
 @njit(cache=True)
 def rhs(x, k1, e1, de1, k2, e2, de2, torque_drive, torque_load, v, out):
-    """Write dx/dt of the six-body model into out, for the given excitation values."""
-    f12, f34, _, _ = mesh_forces(x, k1, e1, de1, k2, e2, de2, v)
-    ts1 = v[P_KA1] * (x[TH2] - x[THC1]) + v[P_CA1] * (x[W2] - x[WC1])
-    ts2 = v[P_KA2] * (x[THC2] - x[TH3]) + v[P_CA2] * (x[WC2] - x[W3])
-    tc = clutch_torque(x[THC1] - x[THC2] - v[P_WINDUP_REF], x[WC1] - x[WC2], v)
-    for i in range(6):
-        out[i] = x[6 + i]
-    out[W1] = (torque_drive - v[P_RB1] * f12) / v[P_I1]
-    out[W2] = (v[P_RB2] * f12 - ts1) / v[P_I2]
-    out[WC1] = (ts1 - tc) / v[P_IC1]
-    out[WC2] = (tc - ts2) / v[P_IC2]
-    out[W3] = (ts2 - v[P_RB3] * f34) / v[P_I3]
-    out[W4] = (v[P_RB4] * f34 - torque_load) / v[P_I4]
+    """Write dx/dt of the six-body model into out for the given excitation: the stage the loops evaluate."""
+    c = model_constants(v, torque_drive, torque_load)
+    wref = v[P_WINDUP_REF]
+    p, w = _to_relative(x, wref, c)
+    general = None if _is_linear_clutch(v) else True
+    acc, _, _ = _stage(p, w, (k1, e1, de1, k2, e2, de2), c, general)
+    rates = _chain_to_bodies(w[RIGID], w, c)
+    accelerations = _chain_to_bodies(acc[RIGID], acc, c)
+    for i in range(N_BODIES):
+        out[i] = rates[i]
+        out[N_BODIES + i] = accelerations[i]
+
+
+# ---- coordinates ----
+
+@njit(cache=True, inline="always")
+def _chain_to_bodies(first, q, c):
+    """Body values (6-tuple) from the first body's value and element values q: inverse of G along the chain."""
+    b1 = (c[M_G_OWN] * first - q[0]) / (-c[M_G_NEXT])
+    b2 = (c[M_G_OWN + 1] * b1 - q[1]) / (-c[M_G_NEXT + 1])
+    b3 = (c[M_G_OWN + 2] * b2 - q[2]) / (-c[M_G_NEXT + 2])
+    b4 = (c[M_G_OWN + 3] * b3 - q[3]) / (-c[M_G_NEXT + 3])
+    b5 = (c[M_G_OWN + 4] * b4 - q[4]) / (-c[M_G_NEXT + 4])
+    return first, b1, b2, b3, b4, b5
+
+
+@njit(cache=True, inline="always")
+def _bodies_to_chain(b, c):
+    """Element values G b (5-tuple) of body values b."""
+    return (c[M_G_OWN] * b[0] + c[M_G_NEXT] * b[1], c[M_G_OWN + 1] * b[1] + c[M_G_NEXT + 1] * b[2],
+            c[M_G_OWN + 2] * b[2] + c[M_G_NEXT + 2] * b[3], c[M_G_OWN + 3] * b[3] + c[M_G_NEXT + 3] * b[4],
+            c[M_G_OWN + 4] * b[4] + c[M_G_NEXT + 4] * b[5])
+
+
+@njit(cache=True)
+def _to_relative(x, wref, c):
+    """Positions and rates (6-tuples) of the absolute state x; the windup is measured from wref (rad)."""
+    q = _bodies_to_chain((x[0], x[1], x[2], x[3], x[4], x[5]), c)
+    r = _bodies_to_chain((x[6], x[7], x[8], x[9], x[10], x[11]), c)
+    return (q[0], q[1], q[2] - wref, q[3], q[4], x[0]), (r[0], r[1], r[2], r[3], r[4], x[N_BODIES])
+
+
+@njit(cache=True)
+def _to_absolute(p, w, wref, c, x):
+    """Write the absolute state of relative positions p and rates w (windup from wref, rad) into x."""
+    th = _chain_to_bodies(p[RIGID], (p[0], p[1], p[2] + wref, p[3], p[4]), c)
+    om = _chain_to_bodies(w[RIGID], w, c)
+    for i in range(N_BODIES):
+        x[i] = th[i]
+        x[N_BODIES + i] = om[i]
+
+
+# ---- excitation of a stage ----
+
+@njit(cache=True, inline="always")
+def _row(tab, j, omega_m1, omega_m2):
+    """Excitation of table row j as a stage tuple (k1, e1, de1/dt, k2, e2, de2/dt)."""
+    return (tab[j, X_K1], tab[j, X_E1], tab[j, X_DE1] * omega_m1,
+            tab[j, X_K2], tab[j, X_E2], tab[j, X_DE2] * omega_m2)
+
+
+@njit(cache=True, inline="always")
+def _angle_excitation(p, w, wref, c, m12, m34):
+    """Excitation at the phases of the stage's rotation angles: psi_1 = z_1 theta_1, psi_2 = z_3 theta_3."""
+    th1 = p[RIGID]
+    om1 = w[RIGID]
+    inv = M_INV_G_NEXT
+    th2 = (c[M_G_OWN] * th1 - p[0]) * c[inv]
+    om2 = (c[M_G_OWN] * om1 - w[0]) * c[inv]
+    thc1 = (c[M_G_OWN + 1] * th2 - p[1]) * c[inv + 1]
+    omc1 = (c[M_G_OWN + 1] * om2 - w[1]) * c[inv + 1]
+    thc2 = (c[M_G_OWN + 2] * thc1 - (p[2] + wref)) * c[inv + 2]
+    omc2 = (c[M_G_OWN + 2] * omc1 - w[2]) * c[inv + 2]
+    th3 = (c[M_G_OWN + 3] * thc2 - p[3]) * c[inv + 3]
+    om3 = (c[M_G_OWN + 3] * omc2 - w[3]) * c[inv + 3]
+    z1 = c[M_Z1]
+    z3 = c[M_Z3]
+    k1, e1, de1 = mesh_excitation(z1 * th1, m12)
+    k2, e2, de2 = mesh_excitation(z3 * th3, m34)
+    return k1, e1, de1 * (z1 * om1), k2, e2, de2 * (z3 * om3)
 
 
 @njit(cache=True)
@@ -229,201 +329,28 @@ def excitation_table(n_per_period, n_periods, mesh_ratio, v):
     Columns X_K1, X_E1, X_DE1, X_K2, X_E2, X_DE2; the STE rates are stored per
     radian of mesh phase (de/dpsi, m/rad) so one table serves every speed.
     Row j holds phases psi_1 = j pi / n and psi_2 = mesh_ratio psi_1. Pair 12
-    is evaluated over one mesh period (2 n rows) and repeated; the harmonics
-    come from cos/sin of the phase by the angle-addition recurrence (equal to
-    :func:`excitation_12` / :func:`excitation_34` to a few ulp).
+    is evaluated over one mesh period (2 n rows) and repeated.
     """
     m = 2 * n_per_period * n_periods
     tab = np.empty((m, N_EXC))
     dpsi = math.pi / n_per_period  # half a step of pair 12, rad
     m1 = min(2 * n_per_period, m)
-    _fill_excitation(tab, X_K1, m1, dpsi, v, P_KTP1, P_EPS1, P_A1, P_PHI1, P_EA1, P_PHE1)
+    _fill_excitation(tab, X_K1, m1, dpsi, mesh_constants(v, 0))
     for j in range(m1, m):
         for col in range(X_K1, X_DE1 + 1):
             tab[j, col] = tab[j - m1, col]
-    _fill_excitation(tab, X_K2, m, mesh_ratio * dpsi, v, P_KTP2, P_EPS2, P_A2, P_PHI2, P_EA2, P_PHE2)
+    _fill_excitation(tab, X_K2, m, mesh_ratio * dpsi, mesh_constants(v, 1))
     return tab
 
 
 @njit(cache=True)
-def _fill_excitation(tab, col, rows, dpsi, v, i_ktp, i_eps, i_amp, i_phase, i_ea, i_phe):
+def _fill_excitation(tab, col, rows, dpsi, m):
     """Columns col .. col+2 (k, e, de/dpsi) of tab for phases psi = dpsi * j, j < rows."""
-    cp = np.empty(N_HARMONICS)
-    sp = np.empty(N_HARMONICS)
-    for i in range(N_HARMONICS):
-        cp[i] = math.cos(v[i_phase + i])
-        sp[i] = math.sin(v[i_phase + i])
-    ce = math.cos(v[i_phe])
-    se = math.sin(v[i_phe])
-    ktp, eps, ea = v[i_ktp], v[i_eps], v[i_ea]
     for j in range(rows):
-        psi = dpsi * j
-        c1 = math.cos(psi)
-        s1 = math.sin(psi)
-        ch, sh = c1, s1
-        k = eps
-        for i in range(N_HARMONICS):
-            # cos(h psi - phi_h) = cos(h psi) cos(phi_h) + sin(h psi) sin(phi_h)
-            k += v[i_amp + i] * (ch * cp[i] + sh * sp[i])
-            ch, sh = ch * c1 - sh * s1, sh * c1 + ch * s1
-        tab[j, col] = ktp * k
-        tab[j, col + 1] = ea * (c1 * ce - s1 * se)
-        tab[j, col + 2] = -ea * (s1 * ce + c1 * se)
+        tab[j, col], tab[j, col + 1], tab[j, col + 2] = mesh_excitation(dpsi * j, m)
 
 
-@njit(cache=True)
-def _blown_up(x, e1, e2, v):
-    """Whether x is non-finite or beyond the physical bounds (mesh deflections, windup)."""
-    q12 = v[P_RB1] * x[TH1] - v[P_RB2] * x[TH2] - e1
-    q34 = v[P_RB3] * x[TH3] - v[P_RB4] * x[TH4] - e2
-    if not (abs(q12) <= v[P_BOUND1] and abs(q34) <= v[P_BOUND2]):
-        return True
-    if not (x[THC1] - x[THC2] - v[P_WINDUP_REF] <= v[P_BOUND_WINDUP]):
-        return True
-    for i in range(N_STATES):
-        if not math.isfinite(x[i]):
-            return True
-    return False
-
-
-# ---- constant-speed kernels in relative coordinates ----
-#
-# The sweep kernels integrate the six bodies in the coordinates the forces
-# depend on: the two mesh displacements u_12 = R_b1 th1 - R_b2 th2 and
-# u_34 = R_b3 th3 - R_b4 th4 (m, the DTEs), the shaft twists s_1 = th2 - thc1
-# and s_2 = thc2 - th3 (rad) and the clutch windup d = thc1 - thc2 (rad),
-# plus th1 (rad) as the rigid-body coordinate. No force depends on th1 or its
-# rate, so it rides along off the critical path, but it is integrated all the
-# same: the transformation is exact and invertible, so the kernels hold for any
-# T_D and T_L, balanced or not. Positions and rates travel as 6-tuples
-# ``(u12, s1, d, s2, u34, th1)`` of scalars, which numba keeps in registers.
-
-R_U12, R_S1, R_D, R_S2, R_U34, R_TH1 = range(6)
-
-# Coefficients of the accelerations of the relative coordinates (see _relative_coefficients).
-(
-    C_U12_0, C_U12_TS1, C_U12_F12,
-    C_S1_TC, C_S1_TS1, C_S1_F12,
-    C_D_TS1, C_D_TS2, C_D_TC,
-    C_S2_TC, C_S2_TS2, C_S2_F34,
-    C_U34_0, C_U34_TS2, C_U34_F34,
-    C_TH1_0, C_TH1_F12,
-    C_KA1, C_CA1, C_KA2, C_CA2, C_KC, C_CC,
-    C_C12, C_C34, C_B1, C_B2,
-    C_LAW, C_EXP_A, C_EXP_B, C_EXP_C,
-    C_BOUND1, C_BOUND2, C_BOUND_WINDUP,
-    C_SIZE,
-) = range(35)
-
-
-@njit(cache=True)
-def _relative_coefficients(v, torque_drive, torque_load):
-    """Constants of the relative-coordinate accelerations, as a tuple indexed by the C_* constants.
-
-    From the body equations (a_i = body acceleration, rad/s^2):
-    u12'' = R_b1 a_1 - R_b2 a_2,  s_1'' = a_2 - a_c1,  d'' = a_c1 - a_c2,
-    s_2'' = a_c2 - a_3,  u34'' = R_b3 a_3 - R_b4 a_4,  th1'' = a_1.
-    """
-    rb1, rb2, rb3, rb4 = v[P_RB1], v[P_RB2], v[P_RB3], v[P_RB4]
-    i1, i2, ic1, ic2, i3, i4 = v[P_I1], v[P_I2], v[P_IC1], v[P_IC2], v[P_I3], v[P_I4]
-    return (
-        rb1 * torque_drive / i1, rb2 / i2, rb1 * rb1 / i1 + rb2 * rb2 / i2,
-        1.0 / ic1, 1.0 / i2 + 1.0 / ic1, rb2 / i2,
-        1.0 / ic1, 1.0 / ic2, 1.0 / ic1 + 1.0 / ic2,
-        1.0 / ic2, 1.0 / ic2 + 1.0 / i3, rb3 / i3,
-        rb4 * torque_load / i4, rb3 / i3, rb3 * rb3 / i3 + rb4 * rb4 / i4,
-        torque_drive / i1, rb1 / i1,
-        v[P_KA1], v[P_CA1], v[P_KA2], v[P_CA2], v[P_KC], v[P_CC],
-        v[P_C12], v[P_C34], v[P_B1], v[P_B2],
-        v[P_LAW], v[P_EXP_A], v[P_EXP_B], v[P_EXP_C],
-        v[P_BOUND1], v[P_BOUND2], v[P_BOUND_WINDUP],
-    )
-
-
-@njit(cache=True)
-def _linear_clutch(v):
-    """Whether the clutch law has the default exponents a = b = 1, c = 0 (spring and damper linear)."""
-    return v[P_EXP_A] == 1.0 and v[P_EXP_B] == 1.0 and v[P_EXP_C] == 0.0
-
-
-@njit(cache=True)
-def _to_relative(x, v):
-    """Positions and rates (6-tuples, R_* order) of the absolute state x."""
-    p = (
-        v[P_RB1] * x[TH1] - v[P_RB2] * x[TH2], x[TH2] - x[THC1], x[THC1] - x[THC2],
-        x[THC2] - x[TH3], v[P_RB3] * x[TH3] - v[P_RB4] * x[TH4], x[TH1],
-    )
-    w = (
-        v[P_RB1] * x[W1] - v[P_RB2] * x[W2], x[W2] - x[WC1], x[WC1] - x[WC2],
-        x[WC2] - x[W3], v[P_RB3] * x[W3] - v[P_RB4] * x[W4], x[W1],
-    )
-    return p, w
-
-
-@njit(cache=True)
-def _to_absolute(p, w, v, x):
-    """Write the absolute state of relative positions p and rates w into x."""
-    x[TH1] = p[R_TH1]
-    x[TH2] = (v[P_RB1] * x[TH1] - p[R_U12]) / v[P_RB2]
-    x[THC1] = x[TH2] - p[R_S1]
-    x[THC2] = x[THC1] - p[R_D]
-    x[TH3] = x[THC2] - p[R_S2]
-    x[TH4] = (v[P_RB3] * x[TH3] - p[R_U34]) / v[P_RB4]
-    x[W1] = w[R_TH1]
-    x[W2] = (v[P_RB1] * x[W1] - w[R_U12]) / v[P_RB2]
-    x[WC1] = x[W2] - w[R_S1]
-    x[WC2] = x[WC1] - w[R_D]
-    x[W3] = x[WC2] - w[R_S2]
-    x[W4] = (v[P_RB3] * x[W3] - w[R_U34]) / v[P_RB4]
-
-
-@njit(cache=True, inline="always")
-def _clutch_torque_rel(d, dd, c, general):
-    """T_C (N m) as :func:`clutch_torque`.
-
-    general is None for the linear law (a = b = 1, c = 0): compiled without the
-    power law's branches; otherwise any value, and the general law is evaluated.
-    """
-    if general is not None:
-        return _clutch_torque_law(d, dd, c[C_LAW], c[C_KC], c[C_CC], c[C_EXP_A], c[C_EXP_B], c[C_EXP_C])
-    law = c[C_LAW]
-    sel = d if law == 0.0 else (dd if law == 1.0 else 1.0)
-    return c[C_KC] * d + c[C_CC] * dd if sel > 0.0 else 0.0
-
-
-@njit(cache=True, inline="always")
-def _row(tab, j, omega_m1, omega_m2):
-    """Excitation of table row j as (k1, e1, de1/dt, k2, e2, de2/dt)."""
-    return (tab[j, X_K1], tab[j, X_E1], tab[j, X_DE1] * omega_m1,
-            tab[j, X_K2], tab[j, X_E2], tab[j, X_DE2] * omega_m2)
-
-
-@njit(cache=True, inline="always")
-def _mesh_rel(p, w, ex, c):
-    """Mesh forces F_12, F_34 (N) and deflections q_12, q_34 (m) at positions p, rates w, excitation ex."""
-    q12 = p[R_U12] - ex[1]
-    q34 = p[R_U34] - ex[4]
-    f12 = ex[0] * backlash(q12, c[C_B1]) + c[C_C12] * (w[R_U12] - ex[2])
-    f34 = ex[3] * backlash(q34, c[C_B2]) + c[C_C34] * (w[R_U34] - ex[5])
-    return f12, f34, q12, q34
-
-
-@njit(cache=True, inline="always")
-def _acc_rel(p, w, ex, c, general):
-    """Accelerations (6-tuple, R_* order) at positions p, rates w and excitation ex (see _row)."""
-    f12, f34, _, _ = _mesh_rel(p, w, ex, c)
-    ts1 = c[C_KA1] * p[R_S1] + c[C_CA1] * w[R_S1]
-    ts2 = c[C_KA2] * p[R_S2] + c[C_CA2] * w[R_S2]
-    tc = _clutch_torque_rel(p[R_D], w[R_D], c, general)
-    return (
-        (c[C_U12_0] + c[C_U12_TS1] * ts1) - c[C_U12_F12] * f12,
-        (c[C_S1_TC] * tc - c[C_S1_TS1] * ts1) + c[C_S1_F12] * f12,
-        (c[C_D_TS1] * ts1 + c[C_D_TS2] * ts2) - c[C_D_TC] * tc,
-        (c[C_S2_TC] * tc - c[C_S2_TS2] * ts2) + c[C_S2_F34] * f34,
-        (c[C_U34_0] + c[C_U34_TS2] * ts2) - c[C_U34_F34] * f34,
-        c[C_TH1_0] - c[C_TH1_F12] * f12,
-    )
-
+# ---- the RK4 step and its tangent ----
 
 @njit(cache=True, inline="always")
 def _axpy6(x, a, y):
@@ -444,29 +371,96 @@ def _rk4_sum6(x, a, k1, k2, k3, k4):
 
 
 @njit(cache=True, inline="always")
-def _rk4_rel(p, w, ex0, ex1, ex2, h, c, general):
-    """One RK4 step of the relative coordinates; stage excitations ex0, ex1 (twice), ex2."""
+def _rk4_step(p, w, ex1, ex_mid, ex_end, h, c, general, wref, m12, m34, by_angle):
+    """One classical RK4 step of (p, w) of size h (s).
+
+    ex1 is the excitation at the step's start. by_angle None (constant speed):
+    ex_mid serves stages 2 and 3, ex_end stage 4 and the step's end. Otherwise
+    every stage's excitation comes from its own angles (:func:`_angle_excitation`,
+    with the windup reference wref, rad) and ex_mid, ex_end are ignored.
+    Returns the new positions, rates, the excitation at the new state and the
+    force slopes of the four stages (kp1, kw1, ..., kp4, kw4) for :func:`_rk4_tangent`.
+    """
     hh = 0.5 * h
-    a1 = _acc_rel(p, w, ex0, c, general)
+    a1, kp1, kw1 = _stage(p, w, ex1, c, general)
     p2 = _axpy6(p, hh, w)
     w2 = _axpy6(w, hh, a1)
-    a2 = _acc_rel(p2, w2, ex1, c, general)
+    ex2 = ex_mid if by_angle is None else _angle_excitation(p2, w2, wref, c, m12, m34)
+    a2, kp2, kw2 = _stage(p2, w2, ex2, c, general)
     p3 = _axpy6(p, hh, w2)
     w3 = _axpy6(w, hh, a2)
-    a3 = _acc_rel(p3, w3, ex1, c, general)
+    ex3 = ex_mid if by_angle is None else _angle_excitation(p3, w3, wref, c, m12, m34)
+    a3, kp3, kw3 = _stage(p3, w3, ex3, c, general)
     p4 = _axpy6(p, h, w3)
     w4 = _axpy6(w, h, a3)
-    a4 = _acc_rel(p4, w4, ex2, c, general)
+    ex4 = ex_end if by_angle is None else _angle_excitation(p4, w4, wref, c, m12, m34)
+    a4, kp4, kw4 = _stage(p4, w4, ex4, c, general)
     h6 = h / 6.0
-    return _rk4_sum6(p, h6, w, w2, w3, w4), _rk4_sum6(w, h6, a1, a2, a3, a4)
+    p_new = _rk4_sum6(p, h6, w, w2, w3, w4)
+    w_new = _rk4_sum6(w, h6, a1, a2, a3, a4)
+    ex_new = ex_end if by_angle is None else _angle_excitation(p_new, w_new, wref, c, m12, m34)
+    return p_new, w_new, ex_new, (kp1, kw1, kp2, kw2, kp3, kw3, kp4, kw4)
 
 
 @njit(cache=True, inline="always")
-def _blown_up_rel(p, w, e1, e2, c):
-    """Whether the state is non-finite or beyond the physical bounds (as :func:`_blown_up`)."""
-    if not (abs(p[R_U12] - e1) <= c[C_BOUND1] and abs(p[R_U34] - e2) <= c[C_BOUND2]):
+def _stage_tangent(s, kp, kw, c, out, ncol):
+    """out = J s for the stage Jacobian J of the element coordinates (rows: 5 deflections, 5 rates).
+
+    d(p'') = -(G M^-1 G^T)(kp dp + kw dw): tridiagonal, see :func:`_stage`.
+    """
+    d = M_DIAG
+    n = M_COUPLING
+    for col in range(ncol):
+        f0 = kp[0] * s[0, col] + kw[0] * s[5, col]
+        f1 = kp[1] * s[1, col] + kw[1] * s[6, col]
+        f2 = kp[2] * s[2, col] + kw[2] * s[7, col]
+        f3 = kp[3] * s[3, col] + kw[3] * s[8, col]
+        f4 = kp[4] * s[4, col] + kw[4] * s[9, col]
+        for r in range(N_ELEMENTS):
+            out[r, col] = s[N_ELEMENTS + r, col]
+        out[5, col] = c[n] * f1 - c[d] * f0
+        out[6, col] = c[n] * f0 - c[d + 1] * f1 + c[n + 1] * f2
+        out[7, col] = c[n + 1] * f1 - c[d + 2] * f2 + c[n + 2] * f3
+        out[8, col] = c[n + 2] * f2 - c[d + 3] * f3 + c[n + 3] * f4
+        out[9, col] = c[n + 3] * f3 - c[d + 4] * f4
+
+
+@njit(cache=True, inline="always")
+def _rk4_tangent(sens, slopes, h, c, ncol, work):
+    """Advance the sensitivity sens (10 x >= ncol, element coordinates) through the RK4 step of slopes.
+
+    The exact derivative of the discrete map for constant-speed excitation
+    (the slopes are piecewise constant; see :mod:`twospeed._laws`). work is
+    a tuple of five arrays shaped like sens.
+    """
+    s2, d1, d2, d3, d4 = work
+    rows = 2 * N_ELEMENTS
+    hh = 0.5 * h
+    _stage_tangent(sens, slopes[0], slopes[1], c, d1, ncol)
+    for r in range(rows):
+        for col in range(ncol):
+            s2[r, col] = sens[r, col] + hh * d1[r, col]
+    _stage_tangent(s2, slopes[2], slopes[3], c, d2, ncol)
+    for r in range(rows):
+        for col in range(ncol):
+            s2[r, col] = sens[r, col] + hh * d2[r, col]
+    _stage_tangent(s2, slopes[4], slopes[5], c, d3, ncol)
+    for r in range(rows):
+        for col in range(ncol):
+            s2[r, col] = sens[r, col] + h * d3[r, col]
+    _stage_tangent(s2, slopes[6], slopes[7], c, d4, ncol)
+    h6 = h / 6.0
+    for r in range(rows):
+        for col in range(ncol):
+            sens[r, col] += h6 * (d1[r, col] + 2.0 * d2[r, col] + 2.0 * d3[r, col] + d4[r, col])
+
+
+@njit(cache=True, inline="always")
+def _blown_up(p, w, ex, c):
+    """Whether the state is non-finite or beyond the physical bounds (mesh deflections, windup)."""
+    if not (abs(p[E_MESH12] - ex[X_E1]) <= c[M_BOUND12] and abs(p[E_MESH34] - ex[X_E2]) <= c[M_BOUND34]):
         return True
-    if not (p[R_D] <= c[C_BOUND_WINDUP]):
+    if not (p[E_CLUTCH] <= c[M_BOUND_WINDUP]):
         return True
     # x * 0 is 0 for finite x and NaN otherwise: one test for all twelve.
     z = (p[0] * 0.0 + p[1] * 0.0 + p[2] * 0.0 + p[3] * 0.0 + p[4] * 0.0 + p[5] * 0.0
@@ -474,26 +468,44 @@ def _blown_up_rel(p, w, e1, e2, c):
     return z != 0.0
 
 
-@njit(cache=True, fastmath={"contract"})
-def _integrate_rel(x, tab, j_start, h, omega_m1, omega_m2, n_skip, n_record, torque_drive, torque_load, v,
-                   stats, history, general):
-    """The constant-speed loop behind :func:`integrate_point` and :func:`integrate_history`.
+# ---- the time-stepping loop ----
 
-    Steps n_skip + n_record times; the n_record last steps are accumulated into
-    stats (when stats has S_SIZE entries) and every step's absolute state is
-    written to history[i] (when history has rows). x holds the absolute state
-    after the last step taken, also on blow-up.
+@njit(cache=True, fastmath={"contract"})
+def _integrate(x, v, torque_drive, torque_load, h, n_skip, n_record, stats, history, tab, j_start,
+               omega_m1, omega_m2, by_angle, general):
+    """The loop behind every time integration: n_skip + n_record RK4 steps of size h (s) from x, in place.
+
+    by_angle None: constant speed, excitation from tab (rows at half steps,
+    wrapping; j_start the first step's index, omega_m1/2 the mesh frequencies
+    in rad/s). Otherwise the phases come from the rotation angles and tab,
+    j_start, omega_m1/2 are ignored. Under the sprag law the spring's zero
+    v[P_WINDUP_REF] is ratcheted down after every step that ends overrunning.
+    The n_record last steps are accumulated into stats (when it has S_SIZE
+    entries) and every step's absolute state is written to history[i] (when
+    history has rows). x holds the state after the last step taken, also on
+    blow-up. Returns the next table index (>= 0), or -(1 + i) if step i blew up.
     """
-    c = _relative_coefficients(v, torque_drive, torque_load)
-    p, w = _to_relative(x, v)
-    m = tab.shape[0]
-    steps_in_table = m // 2
-    j = j_start % steps_in_table
+    c = model_constants(v, torque_drive, torque_load)
+    m12 = mesh_constants(v, 0)
+    m34 = mesh_constants(v, 1)
+    wref = v[P_WINDUP_REF]
+    ratchet = v[P_LAW] == SPRAG
+    p, w = _to_relative(x, wref, c)
+    if by_angle is None:
+        m = tab.shape[0]
+        steps_in_table = m // 2
+        j = j_start % steps_in_table
+        ex = _row(tab, 2 * j, omega_m1, omega_m2)
+    else:
+        m = 0
+        steps_in_table = 1
+        j = 0
+        ex = _angle_excitation(p, w, wref, c, m12, m34)
     keep_history = history.shape[0] > 0
     keep_stats = stats.shape[0] == S_SIZE
-    b1 = v[P_B1]
-    b2 = v[P_B2]
-    law = v[P_LAW]
+    b1 = c[M_B12]
+    b2 = c[M_B34]
+    law = c[M_LAW]
     # running statistics as scalars, written back at the end
     count = stats[S_COUNT] if keep_stats else 0.0
     if keep_stats:
@@ -509,24 +521,33 @@ def _integrate_rel(x, tab, j_start, h, omega_m1, omega_m2, n_skip, n_record, tor
     code = OK
     n_total = n_skip + n_record
     for i in range(n_total):
-        j0 = 2 * j
-        j2 = j0 + 2
-        if j2 == m:
-            j2 = 0
-        ex0 = _row(tab, j0, omega_m1, omega_m2)
-        ex1 = _row(tab, j0 + 1, omega_m1, omega_m2)
-        ex2 = _row(tab, j2, omega_m1, omega_m2)
-        p, w = _rk4_rel(p, w, ex0, ex1, ex2, h, c, general)
-        if _blown_up_rel(p, w, ex2[1], ex2[4], c):
+        if by_angle is None:
+            j0 = 2 * j
+            j2 = j0 + 2
+            if j2 == m:
+                j2 = 0
+            ex_mid = _row(tab, j0 + 1, omega_m1, omega_m2)
+            ex_end = _row(tab, j2, omega_m1, omega_m2)
+        else:
+            ex_mid = ex
+            ex_end = ex
+        p, w, ex, _ = _rk4_step(p, w, ex, ex_mid, ex_end, h, c, general, wref, m12, m34, by_angle)
+        if ratchet and p[E_CLUTCH] < 0.0:  # overrunning: the sprags slip, the spring's zero follows
+            wref += p[E_CLUTCH]
+            p = (p[0], p[1], 0.0, p[3], p[4], p[5])
+        if _blown_up(p, w, ex, c):
             code = -(1 + i)
             break
         if keep_history:
-            _to_absolute(p, w, v, history[i])
+            _to_absolute(p, w, wref, c, history[i])
         if keep_stats and i >= n_skip:
-            f12, f34, q12, q34 = _mesh_rel(p, w, ex2, c)
-            dte1 = p[R_U12]
-            dte2 = p[R_U34]
-            windup = p[R_D]
+            q12 = p[E_MESH12] - ex[X_E1]
+            q34 = p[E_MESH34] - ex[X_E2]
+            f12, _, _ = mesh_force(q12, w[E_MESH12] - ex[X_DE1], ex[X_K1], b1, c[M_C12])
+            f34, _, _ = mesh_force(q34, w[E_MESH34] - ex[X_DE2], ex[X_K2], b2, c[M_C34])
+            dte1 = p[E_MESH12]
+            dte2 = p[E_MESH34]
+            windup = p[E_CLUTCH]
             if count == 0.0:
                 sh1, sh2, shw = dte1, dte2, windup
                 fmax1 = fmin1 = f12
@@ -553,12 +574,14 @@ def _integrate_rel(x, tab, j_start, h, omega_m1, omega_m2, n_skip, n_record, tor
                 back1 += 1.0
             if q34 < -b2:
                 back2 += 1.0
-            if not _engaged_law(windup, w[R_D], law):
+            if not clutch_engaged(windup, w[E_CLUTCH], law):
                 over += 1.0
         j += 1
         if j == steps_in_table:
             j = 0
-    _to_absolute(p, w, v, x)
+    _to_absolute(p, w, wref, c, x)
+    if ratchet:
+        v[P_WINDUP_REF] = wref
     if keep_stats:
         stats[S_COUNT] = count
         stats[S_SHIFT_DTE1], stats[S_SUM_DTE1], stats[S_SQ_DTE1] = sh1, sum1, sq1
@@ -580,20 +603,26 @@ def integrate_point(x, tab, j_start, h, omega_m1, omega_m2, n_skip, n_record, to
     x then holds the state right after that step.
     """
     history = np.empty((0, N_STATES))
-    if _linear_clutch(v):
-        return _integrate_rel(x, tab, j_start, h, omega_m1, omega_m2, n_skip, n_record, torque_drive, torque_load,
-                              v, stats, history, None)
-    return _integrate_rel(x, tab, j_start, h, omega_m1, omega_m2, n_skip, n_record, torque_drive, torque_load,
-                          v, stats, history, True)
+    if _is_linear_clutch(v):
+        return _integrate(x, v, torque_drive, torque_load, h, n_skip, n_record, stats, history, tab, j_start,
+                          omega_m1, omega_m2, None, None)
+    return _integrate(x, v, torque_drive, torque_load, h, n_skip, n_record, stats, history, tab, j_start,
+                      omega_m1, omega_m2, None, True)
 
 
 @njit(cache=True)
 def integrate_history(x, tab, j_start, h, omega_m1, omega_m2, n_steps, torque_drive, torque_load, v, out):
     """As :func:`integrate_point` but storing the state after every step in out[i, :] (no statistics)."""
     stats = np.empty(0)
-    if _linear_clutch(v):
-        return _integrate_rel(x, tab, j_start, h, omega_m1, omega_m2, n_steps, 0, torque_drive, torque_load,
-                              v, stats, out, None)
-    return _integrate_rel(x, tab, j_start, h, omega_m1, omega_m2, n_steps, 0, torque_drive, torque_load,
-                          v, stats, out, True)
+    if _is_linear_clutch(v):
+        return _integrate(x, v, torque_drive, torque_load, h, n_steps, 0, stats, out, tab, j_start,
+                          omega_m1, omega_m2, None, None)
+    return _integrate(x, v, torque_drive, torque_load, h, n_steps, 0, stats, out, tab, j_start,
+                      omega_m1, omega_m2, None, True)
 
+
+@njit(cache=True)
+def clutch_state(d, dd, v):
+    """(T_C in N m, engaged) of the clutch at windup d (rad) and rate dd (rad/s), any exponents."""
+    tc, _, _ = clutch_torque(d, dd, v[P_LAW], v[P_KC], v[P_CC], v[P_EXP_A], v[P_EXP_B], v[P_EXP_C], True)
+    return tc, clutch_engaged(d, dd, v[P_LAW])

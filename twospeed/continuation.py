@@ -246,12 +246,11 @@ class TransmissionProblem:
                 self._cache.clear()
             p = self.parameters_at(lam)
             v = pack(p)
-            a0, bm = S.chain_matrices(v, v[P_TD], v[P_TL])
-            self._cache[key] = (p, v, a0, bm, {})
+            self._cache[key] = (p, v, {})
         return self._cache[key]
 
     def _table(self, lam: float, n: int) -> np.ndarray:
-        p, v, _, _, tables = self._model(lam)
+        p, v, tables = self._model(lam)
         if n not in tables:
             tables[n] = K.excitation_table(n, self.common_periods, self.mesh_ratio, v)
         return tables[n]
@@ -286,14 +285,14 @@ class TransmissionProblem:
         return self.common_periods * n * self.multiple
 
     def evaluate(self, y, lam, key, jacobian):
-        p, v, a0, bm, _ = self._model(lam)
+        p, v, _ = self._model(lam)
         n = int(key)
         omega_m1 = self.omega_h_at(lam) * p.derived.omega_n_rad_s
         h = 2.0 * math.pi / (n * omega_m1)
         out = np.array(y, dtype=float)
         sens = np.eye(self.dim) if jacobian else np.empty((self.dim, 0))
         code = S.chain_period(out, self._table(lam, n), 0, self.steps_per_orbit(n), h, omega_m1,
-                              omega_m1 * self.mesh_ratio, a0, bm, v, sens, self.dim if jacobian else 0)
+                              omega_m1 * self.mesh_ratio, v, sens, self.dim if jacobian else 0)
         if code < 0:
             raise ShootingError(
                 f"integration blew up at step {-code - 1} of the period ({self.parameter} = {lam:.6g})",
@@ -307,13 +306,13 @@ class TransmissionProblem:
         return omega_m1, 2.0 * math.pi / (n * omega_m1), self.steps_per_orbit(n) // self.segments
 
     def evaluate_segments(self, ys, lam, key, jacobian):
-        _, v, a0, bm, _ = self._model(lam)
+        _, v, _ = self._model(lam)
         omega_m1, h, steps = self._segment_run(lam, key)
         out = np.array(ys, dtype=float)
         m = out.shape[0]
         sens = np.repeat(np.eye(self.dim)[None], m, axis=0) if jacobian else np.empty((m, self.dim, 0))
         code = S.chain_segments(out, self._table(lam, int(key)), steps, h, omega_m1, omega_m1 * self.mesh_ratio,
-                                a0, bm, v, sens, self.dim if jacobian else 0)
+                                v, sens, self.dim if jacobian else 0)
         if code < 0:
             raise ShootingError(
                 f"integration blew up at step {-code - 1} of the period ({self.parameter} = {lam:.6g})",
@@ -321,7 +320,7 @@ class TransmissionProblem:
         return out, (sens if jacobian else None)
 
     def segment_starts(self, y, lam, key):
-        _, v, a0, bm, _ = self._model(lam)
+        _, v, _ = self._model(lam)
         omega_m1, h, steps = self._segment_run(lam, key)
         out = np.empty((self.segments, self.dim))
         out[0] = y
@@ -329,8 +328,7 @@ class TransmissionProblem:
         no_sens = np.empty((self.dim, 0))
         tab = self._table(lam, int(key))
         for k in range(1, self.segments):
-            S.chain_period(cur, tab, (k - 1) * steps, steps, h, omega_m1, omega_m1 * self.mesh_ratio, a0, bm, v,
-                           no_sens, 0)
+            S.chain_period(cur, tab, (k - 1) * steps, steps, h, omega_m1, omega_m1 * self.mesh_ratio, v, no_sens, 0)
             out[k] = cur
         return out
 
@@ -338,7 +336,7 @@ class TransmissionProblem:
         return to_absolute(y, self._model(lam)[1])
 
     def metrics(self, y, lam, key):
-        p, v, _, _, _ = self._model(lam)
+        p, v, _ = self._model(lam)
         n = int(key)
         omega_h = self.omega_h_at(lam)
         omega_m1 = omega_h * p.derived.omega_n_rad_s
@@ -358,7 +356,7 @@ class TransmissionProblem:
 
     def history(self, y: np.ndarray, lam: float, key: Hashable | None = None, periods: int | None = None) -> np.ndarray:
         """Absolute states after every step of the orbit through y (rows), ``periods`` orbit periods."""
-        p, v, _, _, _ = self._model(lam)
+        p, v, _ = self._model(lam)
         n = int(self.grid_key(lam) if key is None else key)
         omega_m1 = self.omega_h_at(lam) * p.derived.omega_n_rad_s
         h = 2.0 * math.pi / (n * omega_m1)
@@ -371,7 +369,7 @@ class TransmissionProblem:
 
     def initial_state(self, lam: float, transient_periods: int = 0) -> np.ndarray:
         """The reduced static state at lam, optionally after a transient of whole excitation periods."""
-        p, v, _, _, _ = self._model(lam)
+        p, v, _ = self._model(lam)
         y = to_reduced(static_state(p), v)
         if transient_periods > 0:
             one = self.with_multiple(1)

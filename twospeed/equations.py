@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from .dofs import N_BODIES, N_STATES
+from .dofs import N_BODIES, N_ELEMENTS, N_STATES, incidence_matrix
 from .parameters import CLUTCH_LAWS, N_HARMONICS, Parameters
 
 __all__ = ["pack", "static_state", "excitation_py", "forces_py", "rhs_py", "energy_py", "CLUTCH_LAW_CODE"]
@@ -64,7 +64,11 @@ P_HS2 = P_HC2 + N_HARMONICS
 P_PHE_CS1 = P_HS2 + N_HARMONICS
 """cos, sin of phi_e1 at P_PHE_CS1, P_PHE_CS1 + 1."""
 P_PHE_CS2 = P_PHE_CS1 + 2
-P_SIZE = P_PHE_CS2 + 2
+# the chain's incidence matrix (dofs.incidence_matrix): element e's deflection is
+# v[P_G_OWN + e] theta_e + v[P_G_NEXT + e] theta_(e+1)
+P_G_OWN = P_PHE_CS2 + 2
+P_G_NEXT = P_G_OWN + N_ELEMENTS
+P_SIZE = P_G_NEXT + N_ELEMENTS
 
 CLUTCH_LAW_CODE = {name: float(i) for i, name in enumerate(CLUTCH_LAWS)}
 #: Largest positive windup (rad) before the integration counts as blown up.
@@ -104,6 +108,9 @@ def pack(p: Parameters) -> np.ndarray:
         v[cos_at:cos_at + N_HARMONICS] = a * np.cos(phi)
         v[sin_at:sin_at + N_HARMONICS] = a * np.sin(phi)
         v[cs_at], v[cs_at + 1] = math.cos(phe), math.sin(phe)
+    g = incidence_matrix(d.base_radius_m)
+    v[P_G_OWN:P_G_OWN + N_ELEMENTS] = np.diag(g)
+    v[P_G_NEXT:P_G_NEXT + N_ELEMENTS] = np.diag(g, 1)
     return v
 
 

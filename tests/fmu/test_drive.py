@@ -130,13 +130,13 @@ def test_advance_matches_the_python_oracle(model):
     h = 1e-5
     x = x0.copy()
     ref = x0.copy()
-    acc = np.zeros(D.A_SIZE)
+    acc = np.zeros(D.S_SIZE)
     out = np.zeros(D.O_SIZE)
     assert D.advance(x, h, 5, 1100.0, 1400.0, v, acc, out) == 0
     for _ in range(5):
         ref = _rk4_py(ref, h, v, 1100.0, 1400.0)
     np.testing.assert_allclose(x, ref, rtol=1e-12, atol=1e-15)
-    assert acc[D.A_COUNT] == 5
+    assert acc[D.S_COUNT] == 5
     assert out[D.O_DTE1] == pytest.approx(v[0] * x[0] - v[1] * x[1], rel=1e-12)
 
 
@@ -146,7 +146,7 @@ def test_rigid_speed_obeys_the_torque_imbalance_exactly(model):
     w = D.mean_speed_weights(v)
     i_eff = D.effective_inertia_kgm2(v)
     r4 = D.speed_ratios(v)[5]
-    acc, out = np.zeros(D.A_SIZE), np.zeros(D.O_SIZE)
+    acc, out = np.zeros(D.S_SIZE), np.zeros(D.O_SIZE)
     start = D.mean_speed_rad_s(x, w)
     h, n = 1e-5, 2000
     assert D.advance(x, h, n, 1200.0, 1300.0, v, acc, out) == 0
@@ -171,7 +171,7 @@ def test_blow_up_returns_the_failing_step(model):
     p, v, x0 = model
     x = x0.copy()
     out = np.full(D.O_SIZE, 7.0)
-    code = D.advance(x, 1e-5, 100, 1e10, 0.0, v, np.zeros(D.A_SIZE), out)
+    code = D.advance(x, 1e-5, 100, 1e10, 0.0, v, np.zeros(D.S_SIZE), out)
     assert code < 0 and (out == 7.0).all()
 
 
@@ -196,7 +196,7 @@ def test_advance_and_window_statistics_match_the_oracle(changes, torque_drive, l
     ref, v_ref, samples, failed = _run_py(x0, h, n, v, torque_drive, tl)
     assert failed is None
     x, vk = x0.copy(), v.copy()
-    acc, out = np.zeros(D.A_SIZE), np.zeros(D.O_SIZE)
+    acc, out = np.zeros(D.S_SIZE), np.zeros(D.O_SIZE)
     assert D.advance(x, h, n, torque_drive, tl, vk, acc, out) == 0
     scale = np.abs(np.concatenate([x0, ref])).reshape(2, -1).max(axis=0)
     np.testing.assert_allclose(x, ref, rtol=0, atol=1e-9 * scale.max())
@@ -205,18 +205,18 @@ def test_advance_and_window_statistics_match_the_oracle(changes, torque_drive, l
     if changes["clutch_law"] == "sprag" and torque_drive < 0:
         assert vk[P_WINDUP_REF] < 0.0  # the ratchet moved
     # counts exactly, statistics to rounding
-    assert acc[D.A_COUNT] == n
-    assert acc[D.A_LOSS1] == sum(abs(s["q1"]) <= v[P_B1] for s in samples)
-    assert acc[D.A_LOSS2] == sum(abs(s["q2"]) <= v[P_B2] for s in samples)
-    assert acc[D.A_OVERRUN] == sum(not s["engaged"] for s in samples)
+    assert acc[D.S_COUNT] == n
+    assert acc[D.S_LOSS1] == sum(abs(s["q1"]) <= v[P_B1] for s in samples)
+    assert acc[D.S_LOSS2] == sum(abs(s["q2"]) <= v[P_B2] for s in samples)
+    assert acc[D.S_OVERRUN] == sum(not s["engaged"] for s in samples)
     col = {k: np.array([s[k] for s in samples]) for k in samples[0]}
-    for a_max, a_min, k in ((D.A_MAX_F1, D.A_MIN_F1, "f1"), (D.A_MAX_F2, D.A_MIN_F2, "f2")):
+    for a_max, a_min, k in ((D.S_MAX_F1, D.S_MIN_F1, "f1"), (D.S_MAX_F2, D.S_MIN_F2, "f2")):
         tol = 1e-9 * np.abs(col[k]).max()
         assert acc[a_max] == pytest.approx(col[k].max(), abs=tol)
         assert acc[a_min] == pytest.approx(col[k].min(), abs=tol)
     window = np.zeros(D.C_SIZE)
     xc, vc = x0.copy(), v.copy()
-    code = D.communication_step(xc, h, n, torque_drive, tl, vc, np.zeros(D.A_SIZE), np.zeros(D.O_SIZE),
+    code = D.communication_step(xc, h, n, torque_drive, tl, vc, np.zeros(D.S_SIZE), np.zeros(D.O_SIZE),
                                 D.mean_speed_weights(v), window, D.clutch_specialization(v))
     assert code == 0 and (xc == x).all() and vc[P_WINDUP_REF] == vk[P_WINDUP_REF]
     for k, i_rms, i_mean in (("dte1", D.C_DTE1_RMS, D.C_DTE1_MEAN), ("dte2", D.C_DTE2_RMS, D.C_DTE2_MEAN),
@@ -224,8 +224,8 @@ def test_advance_and_window_statistics_match_the_oracle(changes, torque_drive, l
         tol = 1e-9 * np.abs(col[k]).max()
         assert window[i_rms] == pytest.approx(math.sqrt(np.mean(col[k] ** 2)), abs=tol)
         assert window[i_mean] == pytest.approx(np.mean(col[k]), abs=tol)
-    assert window[D.C_LOSS_FRACTION1] == acc[D.A_LOSS1] / n
-    assert window[D.C_OVERRUN_FRACTION] == acc[D.A_OVERRUN] / n
+    assert window[D.C_LOSS_FRACTION1] == acc[D.S_LOSS1] / n
+    assert window[D.C_OVERRUN_FRACTION] == acc[D.S_OVERRUN] / n
     last = samples[-1]
     assert out[D.O_F1] == pytest.approx(last["f1"], abs=1e-9 * np.abs(col["f1"]).max())
     assert out[D.O_ENGAGED] == float(last["engaged"])
@@ -252,10 +252,10 @@ def test_blow_up_reports_the_oracles_failing_step_and_state(law):
     ref, v_ref, samples, failed = _run_py(x0, 1e-5, 100, v, td, 0.0)
     assert failed is not None and failed > 0
     x, vk = x0.copy(), v.copy()
-    acc, out = np.zeros(D.A_SIZE), np.full(D.O_SIZE, 7.0)
+    acc, out = np.zeros(D.S_SIZE), np.full(D.O_SIZE, 7.0)
     assert D.advance(x, 1e-5, 100, td, 0.0, vk, acc, out) == -(1 + failed)
     np.testing.assert_allclose(x, ref, rtol=1e-9)
-    assert acc[D.A_COUNT] == failed and (out == 7.0).all()
+    assert acc[D.S_COUNT] == failed and (out == 7.0).all()
     assert vk[P_WINDUP_REF] == pytest.approx(v_ref[P_WINDUP_REF], rel=1e-9, abs=1e-15)
     window = np.full(D.C_SIZE, 5.0)
     code = D.communication_step(x0.copy(), 1e-5, 100, td, 0.0, v.copy(), acc, out, D.mean_speed_weights(v), window,
@@ -270,7 +270,7 @@ def test_communication_step_without_steps_gives_the_state_as_one_sample(model):
     weights = D.mean_speed_weights(v)
     window = np.zeros(D.C_SIZE)
     x = x0.copy()
-    assert D.communication_step(x, 0.0, 0, 0.0, 0.0, v.copy(), np.zeros(D.A_SIZE), np.zeros(D.O_SIZE), weights,
+    assert D.communication_step(x, 0.0, 0, 0.0, 0.0, v.copy(), np.zeros(D.S_SIZE), np.zeros(D.O_SIZE), weights,
                                 window, D.clutch_specialization(v)) == 0
     assert (x == x0).all()
     assert window[D.C_F1] == window[D.C_F1_MAX] == window[D.C_F1_MIN] == out[D.O_F1]
@@ -285,14 +285,14 @@ def test_communication_step_without_steps_gives_the_state_as_one_sample(model):
 
 def test_window_rms_and_mean_are_those_of_metrics(model):
     p, v, x0 = model
-    acc, window = np.zeros(D.A_SIZE), np.zeros(D.C_SIZE)
+    acc, window = np.zeros(D.S_SIZE), np.zeros(D.C_SIZE)
     x = x0.copy()
     assert D.communication_step(x, 1e-5, 300, 1100.0, 1400.0, v.copy(), acc, np.zeros(D.O_SIZE),
                                 D.mean_speed_weights(v), window, D.clutch_specialization(v)) == 0
     for shift, total, squares, i_rms, i_mean in (
-            (D.A_SHIFT_DTE1, D.A_SUM_DTE1, D.A_SQ_DTE1, D.C_DTE1_RMS, D.C_DTE1_MEAN),
-            (D.A_SHIFT_DTE2, D.A_SUM_DTE2, D.A_SQ_DTE2, D.C_DTE2_RMS, D.C_DTE2_MEAN),
-            (D.A_SHIFT_WINDUP, D.A_SUM_WINDUP, D.A_SQ_WINDUP, D.C_WINDUP_RMS, D.C_WINDUP_MEAN)):
-        rms, _, mean = rms_and_oscillating(acc[D.A_COUNT], acc[shift], acc[total], acc[squares])
+            (D.S_SHIFT_DTE1, D.S_SUM_DTE1, D.S_SQ_DTE1, D.C_DTE1_RMS, D.C_DTE1_MEAN),
+            (D.S_SHIFT_DTE2, D.S_SUM_DTE2, D.S_SQ_DTE2, D.C_DTE2_RMS, D.C_DTE2_MEAN),
+            (D.S_SHIFT_WINDUP, D.S_SUM_WINDUP, D.S_SQ_WINDUP, D.C_WINDUP_RMS, D.C_WINDUP_MEAN)):
+        rms, _, mean = rms_and_oscillating(acc[D.S_COUNT], acc[shift], acc[total], acc[squares])
         assert window[i_rms] == pytest.approx(rms, rel=1e-15) and window[i_mean] == pytest.approx(mean, rel=1e-15)
     assert window[D.C_OMEGA_RIGID] == D.mean_speed_rad_s(x, D.mean_speed_weights(v))

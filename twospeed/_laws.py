@@ -1,0 +1,152 @@
+"""Element laws of the transmission, written once: every compiled integrator calls these.
+
+Each law maps an element's deflection and deflection rate to its force (N) or
+torque (N m) and returns the two local slopes with it, ``(force, dF/dq, dF/dq')``;
+the time-stepping loops use the force, the shooting tangent (the Jacobian of
+the RK4 map) uses the slopes. The equations and symbols are those of
+docs/model.md ("Equations of motion", "Excitation").
+
+Conventions of the compiled kernels (see :mod:`twospeed._kernels`): float64
+scalars and tuples of scalars only, every law ``inline="always"`` (an array
+argument to an inlined helper costs reference counting on every call), no
+Python objects; the same code runs uncompiled under ``NUMBA_DISABLE_JIT=1``.
+
+Slopes at a switching point (the dead-zone edge ``|q| = b``, a clutch
+engagement surface) are those of the branch the law evaluates there; a power
+law whose slope is infinite at zero deflection (exponent below 1) reports 0
+there. Both are sets of measure zero that no step lands on in practice.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .equations import CLUTCH_LAW_CODE
+from .parameters import N_HARMONICS
+
+__all__ = [
+    "DISPLACEMENT", "VELOCITY", "LOCKED", "SPRAG",
+    "dead_zone", "mesh_force", "mesh_excitation", "shaft_torque", "clutch_engaged", "clutch_torque",
+]
+
+#: Clutch law codes (CLUTCH_LAW_CODE), as module constants numba folds into the code.
+DISPLACEMENT = CLUTCH_LAW_CODE["displacement"]
+VELOCITY = CLUTCH_LAW_CODE["velocity"]
+LOCKED = CLUTCH_LAW_CODE["locked"]
+SPRAG = CLUTCH_LAW_CODE["sprag"]
+
+assert N_HARMONICS == 5, "mesh_excitation spells out five harmonics"
+
+
+@njit(cache=True, inline="always")
+def dead_zone(q, b):
+    """Backlash f(q; b) = q - clip(q, -b, b) (m) for deflection q and half backlash b (m), branch-free."""
+    return q - min(max(q, -b), b)
+
+
+@njit(cache=True, inline="always")
+def mesh_force(q, dq, k, b, c):
+    """Mesh force F = k f(q; b) + c q' (N) and its slopes dF/dq (N/m), dF/dq' (N s/m).
+
+    q: mesh deflection (m) including the STE, dq its rate (m/s), k the mesh
+    stiffness at this instant (N/m), b the half backlash (m), c the mesh
+    damping (N s/m; it acts in the dead zone too, docs/model.md).
+    """
+    return k * dead_zone(q, b) + c * dq, (k if abs(q) > b else 0.0), c
+
+
+@njit(cache=True, inline="always")
+def mesh_excitation(psi, m):
+    """Mesh stiffness k (N/m), STE e (m) and its phase derivative de/dpsi (m/rad) at mesh phase psi (rad).
+
+    k = k_tp (eps + sum_i A_i cos(i psi - phi_i)), e = e_a cos(psi + phi_e);
+    m = (k_tp, eps, (A_i cos phi_i), (A_i sin phi_i), e_a, cos phi_e, sin phi_e)
+    (see :func:`twospeed._kernels.mesh_constants`). One cos and one sin: the
+    harmonics come by angle addition, cos(i psi - phi_i) expanded.
+    """
+    c1 = math.cos(psi)
+    s1 = math.sin(psi)
+    ck = c1
+    sk = s1
+    s = m[1]
+    hc = m[2]
+    hs = m[3]
+    for i in range(N_HARMONICS):
+        s += hc[i] * ck + hs[i] * sk
+        ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
+    ea = m[4]
+    cp = m[5]
+    sp = m[6]
+    return m[0] * s, ea * (c1 * cp - s1 * sp), -ea * (s1 * cp + c1 * sp)
+
+
+@njit(cache=True, inline="always")
+def shaft_torque(s, ds, k, c):
+    """Shaft torque T = k s + c s' (N m) of twist s (rad) and rate ds (rad/s), and its slopes k, c."""
+    return k * s + c * ds, k, c
+
+
+@njit(cache=True, inline="always")
+def clutch_engaged(d, dd, law):
+    """Whether the one-way clutch transmits torque at windup d (rad), windup rate dd (rad/s).
+
+    displacement: d > 0 (docs/model.md); velocity: d' > 0 (the printed
+    reading); locked: always; sprag: d > 0 on the ratcheted windup (the
+    displacement law; the loop moves the spring's zero while overrunning).
+    """
+    if law == VELOCITY:
+        return dd > 0.0
+    if law == LOCKED:
+        return True
+    return d > 0.0
+
+
+@njit(cache=True, inline="always")
+def _power(x, e):
+    """x**e for x >= 0, exact for the exponents 1 and 0 (0**0 = 1)."""
+    if e == 1.0:
+        return x
+    if e == 0.0:
+        return 1.0
+    return x**e
+
+
+@njit(cache=True, inline="always")
+def _power_slope(x, e):
+    """d(x**e)/dx = e x**(e-1) for x >= 0; 0 where it is infinite (x = 0, e < 1)."""
+    if e == 1.0:
+        return 1.0
+    if e == 0.0 or (x == 0.0 and e < 1.0):
+        return 0.0
+    return e * x ** (e - 1.0)
+
+
+@njit(cache=True, inline="always")
+def clutch_torque(d, dd, law, kc, cc, exp_a, exp_b, exp_c, general):
+    """Clutch torque T_C (N m) and its slopes dT/dd (N m/rad), dT/dd' (N m s/rad).
+
+    While engaged (:func:`clutch_engaged`) T_C = K_c sign(d)|d|^a +
+    C_c sign(d')|d'|^b |d|^c, else 0. general is None for the linear law
+    (a = b = 1, c = 0): that specialisation compiles to a branch-free select;
+    any other value evaluates the power law.
+    """
+    if general is None:
+        on = clutch_engaged(d, dd, law)
+        return (kc * d + cc * dd if on else 0.0), (kc if on else 0.0), (cc if on else 0.0)
+    if not clutch_engaged(d, dd, law):
+        return 0.0, 0.0, 0.0
+    ad = abs(d)
+    add = abs(dd)
+    spring = kc * math.copysign(_power(ad, exp_a), d)
+    k_spring = kc * _power_slope(ad, exp_a)
+    damper = 0.0
+    k_damper_d = 0.0
+    gain = _power(ad, exp_c)
+    k_damper_w = cc * _power_slope(add, exp_b) * gain
+    if dd != 0.0:
+        rate = math.copysign(_power(add, exp_b), dd)
+        damper = cc * rate * gain
+        k_damper_d = cc * rate * math.copysign(_power_slope(ad, exp_c), d)
+    return spring + damper, k_spring + k_damper_d, k_damper_w
