@@ -100,7 +100,6 @@ class StepGrid:
         self.common_periods = ratio.denominator
         """Pair-12 periods after which both excitations repeat (16 for z_3/z_2 = 95/80)."""
         self._tables: dict[int, np.ndarray] = {}
-        self._chain: tuple[np.ndarray, np.ndarray] | None = None
 
     def steps_per_period(self, omega_h: float) -> int:
         """n at omega_h: the settings' fixed count or the step rule, times the step refinement."""
@@ -117,13 +116,6 @@ class StepGrid:
         if n not in self._tables:
             self._tables[n] = K.excitation_table(n, self.common_periods, self.mesh_ratio, self.vector)
         return self._tables[n]
-
-    def chain_matrices(self) -> tuple[np.ndarray, np.ndarray]:
-        """Constant accelerations and force-to-acceleration matrix of the reduced coordinates (shooting)."""
-        if self._chain is None:
-            v = self.vector
-            self._chain = S.chain_matrices(v, v[P_TD], v[P_TL])
-        return self._chain
 
     def at(self, omega_h: float, n: int | None = None) -> ConstantSpeed:
         """The runner at omega_h, on n steps per mesh period (default: :meth:`steps_per_period`)."""
@@ -218,14 +210,12 @@ class ConstantSpeed:
         sens (10, ncol): the sensitivity of the first ncol columns is propagated in place (ncol = 0 skips it).
         Returns 0, or -(1 + i) if step i blew up (the caller reports it in its own terms).
         """
-        a0, bm = self.grid.chain_matrices()
-        return S.chain_period(y, self.table, start_step, steps, self.h, self.omega_m1, self.omega_m2, a0, bm,
+        return S.chain_period(y, self.table, start_step, steps, self.h, self.omega_m1, self.omega_m2,
                               self.grid.vector, sens, sens.shape[1])
 
     def reduced_segments(self, ys: np.ndarray, steps_per_segment: int, sens: np.ndarray) -> int:
         """Advance every row ys[k] over its own segment k of an orbit (multiple shooting); as :meth:`reduced_map`."""
-        a0, bm = self.grid.chain_matrices()
-        return S.chain_segments(ys, self.table, steps_per_segment, self.h, self.omega_m1, self.omega_m2, a0, bm,
+        return S.chain_segments(ys, self.table, steps_per_segment, self.h, self.omega_m1, self.omega_m2,
                                 self.grid.vector, sens, sens.shape[2])
 
     def _check(self, code: int, carry: Carry) -> None:
