@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import subprocess
 import sys
 
 import pandas as pd
 import pytest
+
+from twospeed.cli import build_parser, main
 
 SHORT = ["--omega-h", "0.9", "1.0", "0.05", "--quiet"]
 
@@ -67,27 +70,59 @@ def test_continue_writes_branches_bifurcations_and_figures(tmp_path):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (("sweep", "--module", "0"), "--module = 0.0 is out of range"),
+        (("sweep", "--module", "0"), "--module = 0 is out of range; allowed: 1 to 50 (mm)"),
+        (("sweep", "--module", "1e6"), "--module = 1e+06 is out of range; allowed: 1 to 50 (mm)"),
         (("sweep", "--set", "clutch_stifness=1"), "unknown parameter 'clutch_stifness'"),
         (("sweep", "--set", "backlash_half_1_m=-1"), "backlash_half_1_m = -1.0 is out of range"),
-        (("sweep", "--set", "teeth_1=abc"), "teeth_1 = 'abc' is not a number"),
+        (("sweep", "--set", "teeth_1=abc"), "teeth_1 = 'abc' is not an integer"),
+        (("sweep", "--set", "teeth_1=2.5"), "teeth_1 = '2.5' is not an integer"),
+        (("sweep", "--set", "ste_amplitude_1_m=x"), "ste_amplitude_1_m = 'x' is not a number"),
         (("study", "module_m="), "give at least one value"),
         (("sweep", "--omega-h", "1", "0.5", "0.1"), "omega_h_stop = 0.5 is out of range"),
-        (("params", "--params", "/nonexistent.toml"), "No such file"),
+        (("params", "--params", "/nonexistent.toml"), "--params = '/nonexistent.toml': no such file"),
         (("continue", "--segments", "3"), "segments_per_period = 3 is out of range"),
+        (("run", "/nonexistent.toml"), "cannot read"),
     ],
 )
-def test_bad_input_exits_nonzero_with_one_line(args, message):
-    r = run(*args)
-    assert r.returncode == 2
-    lines = r.stderr.strip().splitlines()
+def test_bad_input_exits_2_with_one_line(args, message, capsys):
+    assert main(list(args)) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and message in lines[0] and lines[0].startswith("twospeed: error:")
 
 
-@pytest.mark.parametrize("command", ["params", "eigen", "sweep", "study", "run", "continue"])
-def test_help_for_every_command(command):
-    r = run(command, "--help")
-    assert r.returncode == 0 and "usage: twospeed" in r.stdout
+def _subcommands() -> dict[str, argparse.ArgumentParser]:
+    action = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(action.choices)
+
+
+def test_top_level_help_lists_every_command_in_plain_text(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["--help"])
+    text = capsys.readouterr().out
+    assert stop.value.code == 0
+    assert "``" not in text
+    for command in _subcommands():
+        assert f"\n    {command} " in text, command  # listed with its one-line help
+
+
+@pytest.mark.parametrize("command", sorted(_subcommands()))
+def test_every_option_of_every_command_is_described(command, capsys):
+    parser = _subcommands()[command]
+    undescribed = [a.dest for a in parser._actions if not a.help]
+    assert not undescribed, f"{command}: options without help: {undescribed}"
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    assert capsys.readouterr().out.startswith(f"usage: twospeed {command}")
+
+
+def test_import_is_not_shadowed_by_a_folder_named_like_the_package(tmp_path):
+    """Python started in the folder that holds a clone named twospeed/ (with its results/) still imports the
+    installed package, not the clone folder as a namespace package."""
+    (tmp_path / "twospeed" / "results").mkdir(parents=True)
+    code = "import twospeed.results as r; print(r.StudyResult.__name__, r.__file__)"
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("StudyResult ") and str(tmp_path) not in proc.stdout
 
 
 def test_same_code_runs_without_jit():

@@ -1,9 +1,13 @@
-"""Command line: ``twospeed params | eigen | sweep | study`` - thin adapters over the library."""
+"""The twospeed command: a helicopter two-speed transmission model, one subcommand per task.
+
+The subcommands are thin adapters over the library: params, eigen, sweep, study,
+run and continue ('twospeed COMMAND --help' describes each). Bad input exits with code 2 and a one-line message naming the
+option or parameter, its value and what is allowed.
+"""
 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -13,6 +17,13 @@ from .parameters import FIELD_NAMES, Parameters, load_toml, parameter_field
 __all__ = ["main"]
 
 
+#: Gear modules ``--module`` accepts (mm): the range of ISO 54's module series; any positive value in metres
+#: can still be set with ``--set module_m=...``.
+MODULE_RANGE_MM = (1.0, 50.0)
+#: The README's way to build the FMUs, named in hints.
+BUILD_FMU_COMMAND = ".venv/bin/python build_fmu.py"
+
+
 class CliError(Exception):
     """Bad command-line input: printed as one line, exit code 2."""
 
@@ -20,13 +31,16 @@ class CliError(Exception):
 def _coerce(name: str, text: str) -> Any:
     f = parameter_field(name)
     kind = str(f.type)
-    try:
-        if name == "clutch_law":
-            return text
-        if "int" in kind and "float" not in kind:
+    if name == "clutch_law":
+        return text
+    if "int" in kind and "float" not in kind:
+        try:
             return int(text)
-        if text.lower() == "none" and "None" in kind:
-            return None
+        except ValueError:
+            raise CliError(f"{name} = {text!r} is not an integer (a tooth count)") from None
+    if text.lower() == "none" and "None" in kind:
+        return None
+    try:
         return float(text)
     except ValueError:
         raise CliError(f"{name} = {text!r} is not a number") from None
@@ -42,8 +56,21 @@ def _parse_assignment(text: str) -> tuple[str, str]:
     return name, value.strip()
 
 
+def _load_params_file(path: str) -> Parameters:
+    import tomllib
+
+    try:
+        return load_toml(path)
+    except FileNotFoundError:
+        raise CliError(f"--params = {path!r}: no such file") from None
+    except OSError as exc:
+        raise CliError(f"--params = {path!r}: cannot read it ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CliError(f"--params = {path!r}: not valid TOML ({exc})") from None
+
+
 def _parameters(args: argparse.Namespace) -> Parameters:
-    p = load_toml(args.params) if args.params else Parameters()
+    p = _load_params_file(args.params) if args.params else Parameters()
     changes: dict[str, Any] = {}
     if args.module is not None:
         changes["module_m"] = args.module * 1e-3
@@ -65,14 +92,19 @@ def _settings(args: argparse.Namespace):
 
 
 def _add_model_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--params", metavar="FILE.toml", help="parameter set to start from (default: MODEL.md's)")
-    parser.add_argument("--module", type=float, metavar="MM", help="gear module in mm (all gears)")
+    parser.add_argument("--params", metavar="FILE.toml",
+                        help="parameter set to start from, as written by 'twospeed params --save' "
+                             "(default: the standard set of docs/model.md)")
+    parser.add_argument("--module", type=float, metavar="MM",
+                        help=f"gear module of all four gears in mm, {MODULE_RANGE_MM[0]:g} to {MODULE_RANGE_MM[1]:g}")
     parser.add_argument("--set", action="append", metavar="NAME=VALUE",
-                        help="override one parameter in SI units, e.g. --set backlash_half_1_m=2e-5 (repeatable)")
+                        help="override one parameter in SI units, e.g. --set backlash_half_1_m=2e-5 (repeatable; "
+                             "'twospeed params' lists the names)")
 
 
 def _add_sweep_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--direction", choices=("up", "down", "both"), default="both")
+    parser.add_argument("--direction", choices=("up", "down", "both"), default="both",
+                        help="sweep omega_h upward, downward or both, each from the static state (default both)")
     parser.add_argument("--fresh", action="store_true", help="start every point from the static state")
     parser.add_argument("--omega-h", type=float, nargs=3, metavar=("START", "STOP", "STEP"),
                         help="omega_h grid (default 0.1 2.5 0.01)")
@@ -80,6 +112,11 @@ def _add_sweep_options(parser: argparse.ArgumentParser) -> None:
                         help="multiply the RK4 steps per mesh period by K (convergence checks)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _add_out_option(parser: argparse.ArgumentParser, default: str | None, what: str) -> None:
+    shown = default or "results/<name>"
+    parser.add_argument("--out", default=default, metavar="DIR", help=f"output folder for {what} (default {shown})")
 
 
 def _cmd_params(args: argparse.Namespace) -> int:
@@ -171,6 +208,7 @@ def _study_variants(spec: str, base: Parameters) -> tuple[str, dict[str, Paramet
 
 def _cmd_study(args: argparse.Namespace) -> int:
     from . import plotting
+    from .results import file_stem
     from .sweep import study
 
     base = _parameters(args)
@@ -180,8 +218,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     out = Path(args.out)
     csv_path = result.to_csv(out / f"{name}.csv")
     for label, direction, res in result.ordered():
-        safe = "".join(c if c.isalnum() or c in "._-" else "_" for c in label).strip("_")
-        res.to_csv(out / "sweeps" / f"{safe}_{direction}.csv")
+        res.to_csv(out / "sweeps" / f"{file_stem(label)}_{direction}.csv")
     print(f"{len(result.results)} sweeps in {result.wall_time_s:.2f} s -> {csv_path}")
     for key, error in result.errors.items():
         print(f"twospeed: warning: {key[0]} {key[1]} stopped early: {error}", file=sys.stderr)
@@ -247,43 +284,65 @@ def _cmd_continue(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="twospeed", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+_EPILOG = """examples (from the README):
+  twospeed sweep --module 4 --out results/sweep
+  twospeed study module --workers 2
+  twospeed run scenarios/module_study.toml --out results/module_study_fmu
+  twospeed continue --omega-h 0.8 1.0 0.01
 
-    p = sub.add_parser("params", help="print the primary inputs and every derived value")
+'twospeed COMMAND --help' describes the options of each command."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="twospeed", description=__doc__.split("\n\n")[0], epilog=_EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("params", help="print the primary inputs and every derived value",
+                       description="Print the primary inputs (SI units) and every derived value of a parameter set.")
     _add_model_options(p)
-    p.add_argument("--save", metavar="FILE.toml", help="also write the parameter set as TOML")
+    p.add_argument("--save", metavar="FILE.toml", help="also write the parameter set as TOML (read by --params)")
     p.set_defaults(func=_cmd_params)
 
-    p = sub.add_parser("eigen", help="linear natural frequencies, damping and dominant element of each mode")
+    p = sub.add_parser("eigen", help="linear natural frequencies, damping and dominant element of each mode",
+                       description="Linear modes about the static state: natural frequency, modal damping ratio "
+                                   "and the strain-energy share of each elastic element.")
     _add_model_options(p)
     p.set_defaults(func=_cmd_eigen)
 
-    p = sub.add_parser("sweep", help="frequency sweep(s) of omega_h: DIR/sweep_up.csv, sweep_down.csv, JSON, PNG")
+    p = sub.add_parser("sweep", help="frequency sweeps of omega_h: DIR/sweep_up.csv, sweep_down.csv, JSON, PNG",
+                       description="Phase-continuous frequency sweeps of omega_h (the procedure of docs/model.md); "
+                                   "points are appended to the CSV as they finish.")
     _add_model_options(p)
     _add_sweep_options(p)
-    p.add_argument("--out", default="results/sweep", metavar="DIR")
+    _add_out_option(p, "results/sweep", "the tables and figures")
     p.set_defaults(func=_cmd_sweep)
 
-    p = sub.add_parser("study", help="one sweep per variant: module | clutch-stiffness | PARAM=V1,V2,...")
-    p.add_argument("which", metavar="module|clutch-stiffness|PARAM=V1,V2,...")
+    p = sub.add_parser("study", help="one sweep per variant: module | clutch-stiffness | PARAM=V1,V2,...",
+                       description="Sweeps of several parameter variants in parallel worker processes.")
+    p.add_argument("which", metavar="module|clutch-stiffness|PARAM=V1,V2,...",
+                   help="module: the seed's modules 2-8 mm; clutch-stiffness: K_c x 0.1-10; PARAM=V1,V2,...: any "
+                        "parameter of 'twospeed params' at the listed values (SI units)")
     _add_model_options(p)
     _add_sweep_options(p)
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
-    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default results/<study>)")
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="worker processes (default: all cores)")
+    _add_out_option(p, None, "the study table, per-sweep tables and figures")
     p.set_defaults(func=_cmd_study)
 
-    p = sub.add_parser("run", help="run a scenario file (sweep, runup, study, system) through the FMU")
-    p.add_argument("scenario", metavar="SCENARIO.toml")
-    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default results/<scenario name>)")
+    p = sub.add_parser("run", help="run a scenario file (sweep, runup, study, system) through the FMUs",
+                       description="Run a scenario file through the FMUs (build them first with "
+                                   f"{BUILD_FMU_COMMAND}); see scenarios/README.md.")
+    p.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file, e.g. scenarios/runup.toml")
+    _add_out_option(p, None, "tables, figures and run.json")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler for study variants")
-    p.add_argument("--workers", type=int, default=None, help="local worker processes for study variants")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local worker processes for study variants (default: the scenario's [study] workers)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_run)
 
-    p = sub.add_parser("continue", help="periodic-orbit continuation in omega_h: every branch, stability, "
-                                        "bifurcations: DIR/continuation.csv, JSON, PNG")
+    p = sub.add_parser("continue", help="periodic-orbit continuation in omega_h: branches, stability, bifurcations",
+                       description="Periodic orbits by multiple shooting, continued in omega_h: every branch, its "
+                                   "Floquet stability and bifurcations -> DIR/continuation.csv, JSON, PNG.")
     _add_model_options(p)
     p.add_argument("--omega-h", type=float, nargs=3, metavar=("START", "STOP", "STEP"),
                    help="omega_h range, and the step of the seeding sweeps (default 0.1 2.5 0.01)")
@@ -294,7 +353,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="shooting segments per excitation period, a divisor of its mesh periods (default: one "
                         "per mesh period, 16 for the standard set; 1 = single shooting)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
-    p.add_argument("--out", default="results/continuation", metavar="DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    _add_out_option(p, "results/continuation", "the tables and figures")
     p.set_defaults(func=_cmd_continue)
     return parser
 
@@ -309,8 +369,9 @@ def main(argv: list[str] | None = None) -> int:
             raise CliError(f"--workers = {args.workers} is out of range; allowed: >= 1")
         if getattr(args, "step_refinement", 1) < 1:
             raise CliError(f"--step-refinement = {args.step_refinement} is out of range; allowed: >= 1")
-        if getattr(args, "module", None) is not None and not (math.isfinite(args.module) and args.module > 0):
-            raise CliError(f"--module = {args.module} is out of range; allowed: > 0 (mm)")
+        low, high = MODULE_RANGE_MM
+        if getattr(args, "module", None) is not None and not low <= args.module <= high:
+            raise CliError(f"--module = {args.module:g} is out of range; allowed: {low:g} to {high:g} (mm)")
         return args.func(args)
     except (CliError, ValueError, OSError) as exc:
         print(f"twospeed: error: {exc}", file=sys.stderr)

@@ -7,6 +7,7 @@ import dataclasses
 import json
 import math
 import platform
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,7 +23,7 @@ if TYPE_CHECKING:
 
     from .sweep import SweepSettings
 
-__all__ = ["SweepResult", "StudyResult", "library_version", "write_table"]
+__all__ = ["SweepResult", "StudyResult", "library_version", "write_table", "file_stem"]
 
 
 def library_version() -> str:
@@ -30,6 +31,12 @@ def library_version() -> str:
     from . import __version__
 
     return __version__
+
+
+def file_stem(label: str) -> str:
+    """A file-name stem for a variant label: its words and numbers joined by '_' ("m = 2 mm" -> "m_2_mm")."""
+    words = re.findall(r"[A-Za-z0-9_.+-]+", label)
+    return "_".join(w.strip("_") for w in words if w.strip("_")) or "variant"
 
 
 def write_table(frame: pd.DataFrame, path: str | Path) -> Path:

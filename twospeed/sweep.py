@@ -230,10 +230,12 @@ def sweep_both(p: Parameters | None = None, **kwargs) -> tuple[SweepResult, Swee
     return sweep(p, "up", **kwargs), sweep(p, "down", **kwargs)
 
 
-def _progress(total: int, label: str, enabled: bool):
+def _progress(total: int, label: str, enabled: bool, *, unit: str = "point"):
+    """A progress bar counting ``unit`` (points of a sweep, sweeps of a study), with elapsed time and estimate."""
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=label, disable=not enabled, leave=False, unit="pt")
+    return tqdm(total=total, desc=label, disable=not enabled, leave=False, unit=f" {unit}s", unit_scale=False,
+                bar_format="{desc}: {n_fmt}/{total_fmt}{unit} [{elapsed} elapsed, {remaining} left]{postfix}")
 
 
 def module_variants(
@@ -284,7 +286,7 @@ def study(
     workers = min(len(jobs), workers or multiprocessing.cpu_count())
     t0 = time.perf_counter()
     result = StudyResult(name=name, variants=dict(variants), settings=settings)
-    bar = _progress(len(jobs), name, progress)
+    bar = _progress(len(jobs), name.replace("_", " "), progress, unit="sweep")
     try:
         if workers <= 1:
             for label, p, d in jobs:
@@ -299,7 +301,7 @@ def study(
                 futures = [pool.submit(_study_job, label, p, d, settings, fresh) for label, p, d in jobs]
                 for fut in as_completed(futures):
                     result.add(*fut.result())
-                    bar.set_postfix_str(f"{result.last_label}")
+                    bar.set_postfix_str(f"last done: {result.last_label}")
                     bar.update(1)
     finally:
         bar.close()

@@ -114,7 +114,7 @@ def test_a_dying_worker_fails_only_its_variant(write_scenario, tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen(_cli("run", str(scenario), "--out", str(out), "--quiet"), stderr=subprocess.PIPE,
                             text=True)
-    victim = out / "variants" / "module_m___0.004" / "up"  # one job per variant and direction
+    victim = out / "variants" / "module_m_0.004" / "up"  # one job per variant and direction
     pid_file = victim / "pid"
     start = time.monotonic()
     while not pid_file.exists() or not (victim / "sweep_up.csv").exists():

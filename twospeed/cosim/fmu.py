@@ -29,7 +29,7 @@ def extract_once(fmu_path: str | Path, root: Path | None = None) -> Path:
     """Unzip an FMU into ``root/<name>-<sha256 prefix>`` unless that folder exists; returns the folder."""
     fmu_path = Path(fmu_path)
     if not fmu_path.is_file():
-        raise FileNotFoundError(f"FMU not found: {fmu_path} (build it with: python build_fmu.py)")
+        raise FileNotFoundError(f"FMU not found: {fmu_path} (build it with: .venv/bin/python build_fmu.py)")
     digest = hashlib.sha256(fmu_path.read_bytes()).hexdigest()[:16]
     target = (root or EXTRACT_ROOT) / f"{fmu_path.stem}-{digest}"
     if not (target / "modelDescription.xml").exists():

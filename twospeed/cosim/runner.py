@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..parameters import Parameters
+from ..results import file_stem
 from .scenario import Scenario, load_scenario
 
 __all__ = ["VariantJob", "run_variant", "run_scenario", "RunReport"]
@@ -60,10 +61,6 @@ class RunReport:
     wall_time_s: float = 0.0
 
 
-def _safe(label: str) -> str:
-    return "".join(c if c.isalnum() or c in "._-" else "_" for c in label).strip("_") or "variant"
-
-
 def _sweep_points(settings: dict[str, Any], direction: str) -> np.ndarray:
     from ..sweep import SweepSettings
 
@@ -81,7 +78,7 @@ def run_variant(job: VariantJob, progress_file: str | None = None) -> dict[str, 
     out = Path(job.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tables: dict[str, str] = {}
-    with FmuInstance(job.fmu_path, _safe(job.label), unzip_dir=Path(job.unzip_dir)) as fmu:
+    with FmuInstance(job.fmu_path, file_stem(job.label), unzip_dir=Path(job.unzip_dir)) as fmu:
         if job.kind == "sweep":
             for direction in job.settings["directions"]:
                 cp = Checkpoint(out, f"sweep_{direction}", SWEEP_COLUMNS)
@@ -185,7 +182,7 @@ def _run_dask(jobs: list[VariantJob], address: str, progress: bool) -> tuple[dic
     results: dict[str, dict] = {}
     failures: dict[str, str] = {}
     with Client(address) as client:
-        futures = {client.submit(run_variant, job, pure=False, key=f"twospeed-{_safe(job.key)}-{time.time_ns()}"):
+        futures = {client.submit(run_variant, job, pure=False, key=f"twospeed-{file_stem(job.key)}-{time.time_ns()}"):
                    job for job in jobs}
         bar = tqdm(total=len(jobs), desc="variants (dask)", disable=not progress, unit="variant")
         for fut in as_completed(futures):
@@ -218,7 +215,7 @@ def _jobs(scenario: Scenario, out: Path, unzip_dir: Path) -> list[VariantJob]:
 
     jobs = []
     for label, p in variants.items():
-        folder = out / "variants" / _safe(label)
+        folder = out / "variants" / file_stem(label)
         if scenario.kind == "study" and kind == "sweep":
             # each direction starts from the static state: separate jobs balance the workers better
             jobs += [job(label, p, {**settings, "directions": [d]}, folder / d) for d in settings["directions"]]

@@ -223,7 +223,7 @@ def export_ssp(scenario: Scenario, path: str | Path) -> Path:
     for ref in scenario.fmus:
         if not ref.path.is_file():
             raise SspError(f"{scenario.path}: [system].fmus[{ref.name}].path = {ref.path} does not exist "
-                           "(build the FMUs with: python build_fmu.py)")
+                           "(build the FMUs with: .venv/bin/python build_fmu.py)")
     variables = {ref.name: _variables(ref.path) for ref in scenario.fmus}
     _check_names(scenario, variables)
     # one resource per distinct FMU file; a different file of an already used name gets the instance name in front
