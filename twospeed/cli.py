@@ -1,8 +1,9 @@
 """The twospeed command: a helicopter two-speed transmission model, one subcommand per task.
 
 The subcommands are thin adapters over the library: params, eigen, sweep, study,
-run and continue ('twospeed COMMAND --help' describes each). Bad input exits with code 2 and a one-line message naming the
-option or parameter, its value and what is allowed.
+run and continue ('twospeed COMMAND --help' describes each). Bad input exits
+with code 2 and a one-line message naming the option or parameter, its value
+and what is allowed.
 """
 
 from __future__ import annotations
