@@ -14,7 +14,7 @@ dashed, bifurcations marked, sweeps overlaid).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -32,24 +32,57 @@ if TYPE_CHECKING:
     from .results import StudyResult, SweepResult
 
 __all__ = [
-    "METRIC_LABELS", "plot_metric", "plot_study", "plot_sweeps", "plot_campbell", "plot_time_history",
-    "frame_curves", "save",
+    "METRIC_LABELS", "RELATIVE_LABELS", "OMEGA_H_LABEL", "plot_metric", "plot_study", "plot_sweeps", "plot_campbell",
+    "plot_time_history", "frame_curves", "save", "add_sweep_legend", "parameter_set_text", "static_windup_mrad",
     "COORDINATES", "KIND_COLORS", "plot_bifurcation", "plot_phase_portrait",
     "BIFURCATION_MARKERS", "plot_response", "plot_multipliers",
 ]
 
 #: Metric column -> axis label with unit (the seed's figures 3-16).
 METRIC_LABELS: dict[str, str] = {
-    "rms_dte1_um": "RMS DTE, pair 12 (um)",
-    "odte1_um": "ODTE, pair 12 (um)",
+    "rms_dte1_um": "RMS DTE, pair 12 (µm)",
+    "odte1_um": "ODTE, pair 12 (µm)",
     "kv1": "dynamic load factor Kv, pair 12 (-)",
-    "rms_dte2_um": "RMS DTE, pair 34 (um)",
-    "odte2_um": "ODTE, pair 34 (um)",
+    "rms_dte2_um": "RMS DTE, pair 34 (µm)",
+    "odte2_um": "ODTE, pair 34 (µm)",
     "kv2": "dynamic load factor Kv, pair 34 (-)",
     "rms_windup_mrad": "RMS clutch windup (mrad)",
-    "osc_windup_mrad": "oscillating clutch windup (mrad)",
+    "osc_windup_mrad": "oscillating clutch windup, RMS (mrad)",
 }
+#: Axis label of the metrics drawn relative to the static state, when the variants' parameters are known: the
+#: static windup (T_c / K_c) dominates the RMS windup, so its dynamic part is shown.
+RELATIVE_LABELS: dict[str, str] = {"rms_windup_mrad": "RMS clutch windup minus static windup (mrad)"}
+OMEGA_H_LABEL = r"dimensionless mesh frequency $\omega_h = \omega_{m1} / \omega_n$ (-)"
 _LINESTYLE = {"up": "-", "down": "--"}
+_DIRECTION_TEXT = {"up": "up sweep", "down": "down sweep"}
+_LEGEND_OUTSIDE = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0}
+
+
+def parameter_set_text(variants: Iterable[Parameters], *, omit: Iterable[str] = ()) -> str:
+    """What a set of variants shares, for a title: "standard parameter set" or "... with NAME = VALUE, ..."
+
+    Fields in ``omit`` are left out (a caller that states them in its own words).
+    """
+    tables = [v.to_dict() for v in variants]
+    changed = []
+    skipped = set(omit)
+    for name, value in Parameters().to_dict().items():
+        if name in skipped:
+            continue
+        shared = {repr(t[name]) for t in tables}
+        if len(shared) == 1 and shared != {repr(value)}:
+            v = tables[0][name]
+            changed.append(f"{name} = {v:g}" if isinstance(v, float) else f"{name} = {v}")
+    return "standard parameter set" + (f" with {', '.join(changed)}" if changed else "")
+
+
+def static_windup_mrad(p: Parameters) -> float:
+    """Clutch windup of the static state (mrad): the value about which the RMS windup of a sweep point sits."""
+    from .dofs import ANGLE
+    from .equations import static_state
+
+    x = static_state(p)
+    return float(x[ANGLE["clutch1"]] - x[ANGLE["clutch2"]]) * 1e3
 
 
 def _pyplot():
@@ -97,116 +130,164 @@ def save(fig: Figure, path: str | Path, *, dpi: int = 120) -> Path:
 
 
 def plot_time_history(frame, panels: Sequence[tuple[Sequence[str], str]], *, x: str = "time_s",
-                      x_label: str = "time (s)", title: str = "", group: str | None = None) -> Figure:
-    """Stacked panels of time series: each panel (columns, y label with unit); one line style per group."""
+                      x_label: str = "time (s)", title: str = "", group: str | None = None,
+                      labels: Mapping[str, str] | None = None, scales: Mapping[str, float] | None = None) -> Figure:
+    """Stacked panels of time series: each panel (columns, y label with unit); legends beside the panels.
+
+    ``labels`` names the columns in the legends (default: the column names), ``scales`` multiplies a column
+    (unit conversion); with ``group``, one colour per group and one line style per column.
+    """
     plt = _pyplot()
-    fig, axes = plt.subplots(len(panels), 1, figsize=(9.0, 2.3 * len(panels) + 0.8), sharex=True,
+    labels = labels or {}
+    scales = scales or {}
+    fig, axes = plt.subplots(len(panels), 1, figsize=(10.0, 1.9 * len(panels) + 1.0), sharex=True,
                              constrained_layout=True, squeeze=False)
     groups = [(None, frame)] if group is None else list(frame.groupby(group, sort=False))
+    styles = ("-", "--", ":", "-.")
     for ax, (columns, ylabel) in zip(axes[:, 0], panels):
         for gi, (name, g) in enumerate(groups):
             for ci, col in enumerate(columns):
-                tag = col if name is None else f"{name}: {col}"
-                ax.plot(g[x].to_numpy(), g[col].to_numpy(), lw=0.9, color=f"C{(ci + gi * len(columns)) % 10}",
-                        label=tag)
+                text = labels.get(col, col)
+                if name is None:
+                    color, style = f"C{ci % 10}", "-"
+                else:
+                    color, style = f"C{gi % 10}", styles[ci % len(styles)]
+                    text = f"{name}: {text}" if len(columns) > 1 else str(name)
+                ax.plot(g[x].to_numpy(), g[col].to_numpy() * scales.get(col, 1.0), style, lw=0.9, color=color,
+                        label=text)
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
+        ax.legend(fontsize=7, **_LEGEND_OUTSIDE)
+    fig.align_ylabels(axes[:, 0])
     axes[-1, 0].set_xlabel(x_label)
     if title:
         fig.suptitle(title)
     return fig
 
 
-def plot_metric(ax: Axes, curves: Sequence[Curve], metric: str) -> None:
-    """Draw metric against omega_h for each (label, direction, result) on ax."""
+def plot_metric(ax: Axes, curves: Sequence[Curve], metric: str, *,
+                variants: Mapping[str, Parameters] | None = None) -> None:
+    """Draw metric against omega_h for each (label, direction, result): colour = variant, line style = direction.
+
+    With the variants' parameters, a metric of :data:`RELATIVE_LABELS` is drawn relative to its static value.
+    Lines are labelled once per variant; :func:`add_sweep_legend` adds the line-style key.
+    """
     colors: dict[str, str] = {}
     cycle = iter(_color_cycle())
+    relative = variants is not None and metric in RELATIVE_LABELS
     for label, direction, result in curves:
-        if label not in colors:
+        first = label not in colors
+        if first:
             colors[label] = next(cycle)
         order = np.argsort(result.column("omega_h"))
-        ax.plot(result.column("omega_h")[order], result.column(metric)[order],
-                _LINESTYLE.get(direction, "-"), color=colors[label], lw=1.2, label=f"{label} ({direction})")
-    ax.set_xlabel("dimensionless mesh frequency omega_h = omega_m1 / omega_n (-)")
-    ax.set_ylabel(METRIC_LABELS.get(metric, metric))
+        y = result.column(metric)[order]
+        if relative:
+            y = y - static_windup_mrad(variants[label])
+        ax.plot(result.column("omega_h")[order], y, _LINESTYLE.get(direction, "-"), color=colors[label], lw=1.2,
+                label=label if first else "_nolegend_")
+    ax.set_xlabel(OMEGA_H_LABEL)
+    ax.set_ylabel(RELATIVE_LABELS[metric] if relative else METRIC_LABELS.get(metric, metric))
     ax.grid(True, alpha=0.3)
+
+
+def add_sweep_legend(ax: Axes, curves: Sequence[Curve], *, fontsize: float = 7, outside: bool = True) -> None:
+    """Legend of the variants (colours) and of the sweep directions (line styles), beside the axes."""
+    from matplotlib.lines import Line2D
+
+    handles, texts = ax.get_legend_handles_labels()
+    directions = list(dict.fromkeys(d for _, d, _ in curves))
+    if len(directions) > 1 or len(texts) > 1:
+        for d in directions:
+            handles.append(Line2D([], [], color="0.3", ls=_LINESTYLE.get(d, "-"), lw=1.2))
+            texts.append(_DIRECTION_TEXT.get(d, d))
+    ax.legend(handles, texts, fontsize=fontsize, **(_LEGEND_OUTSIDE if outside else {"loc": "best"}))
 
 
 def _color_cycle() -> list[str]:
     return [f"C{i}" for i in range(10)] + ["black", "olive", "navy", "maroon"]
 
 
-def plot_sweeps(curves: Sequence[Curve], metric: str, *, title: str = "") -> Figure:
-    """One figure of one metric over all curves, with a legend (up solid, down dashed)."""
+def plot_sweeps(curves: Sequence[Curve], metric: str, *, title: str = "",
+                variants: Mapping[str, Parameters] | None = None) -> Figure:
+    """One figure of one metric over all curves, the legend beside the axes (colour variant, style direction)."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8.0, 4.8), constrained_layout=True)
-    plot_metric(ax, curves, metric)
-    ax.set_title(title or METRIC_LABELS.get(metric, metric))
-    ax.legend(fontsize=7, ncol=2 if len(curves) > 6 else 1, title="solid: up, dashed: down", title_fontsize=7)
+    fig, ax = plt.subplots(figsize=(9.0, 4.8), constrained_layout=True)
+    plot_metric(ax, curves, metric, variants=variants)
+    ax.set_title(title or METRIC_LABELS.get(metric, metric), fontsize=10)
+    add_sweep_legend(ax, curves)
     return fig
 
 
-def plot_study(study: StudyResult, out_dir: str | Path, *, metrics: Sequence[str] = tuple(METRIC_LABELS)) -> list[Path]:
-    """Write one PNG per metric and an overview grid for a study; returns the paths."""
+def plot_study(study: StudyResult, out_dir: str | Path, *, metrics: Sequence[str] = tuple(METRIC_LABELS),
+               title: str = "") -> list[Path]:
+    """Write one PNG per metric and an overview grid for a study; returns the paths.
+
+    ``title`` names the study (default: its name in words); the parameter set the variants share is added.
+    """
     plt = _pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     curves = study.ordered()
+    heading = f"{title or study.name.replace('_', ' ')}, {parameter_set_text(study.variants.values())}"
     paths = []
     for metric in metrics:
-        fig = plot_sweeps(curves, metric, title=f"{study.name}: {METRIC_LABELS.get(metric, metric)}")
-        path = out / f"{study.name}_{metric}.png"
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        paths.append(path)
-    fig, axes = plt.subplots(4, 2, figsize=(13, 14), constrained_layout=True)
+        fig = plot_sweeps(curves, metric, variants=study.variants,
+                          title=f"{heading}\n{METRIC_LABELS.get(metric, metric)}")
+        paths.append(save(fig, out / f"{study.name}_{metric}.png"))
+    fig, axes = plt.subplots(4, 2, figsize=(13, 13), sharex=True, constrained_layout=True)
     for ax, metric in zip(axes.ravel(), METRIC_LABELS):
-        plot_metric(ax, curves, metric)
-    axes[0, 0].legend(fontsize=6, ncol=2, title="solid: up, dashed: down", title_fontsize=6)
-    fig.suptitle(f"{study.name}: sweeps of omega_h (MODEL.md procedure)")
-    path = out / f"{study.name}_overview.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    paths.append(path)
+        plot_metric(ax, curves, metric, variants=study.variants)
+        ax.set_title(RELATIVE_LABELS.get(metric, METRIC_LABELS[metric]), fontsize=9)
+        ax.set_xlabel("")
+    for ax in axes[-1]:
+        ax.set_xlabel(OMEGA_H_LABEL)
+    add_sweep_legend(axes[0, 1], curves, fontsize=7)
+    fig.suptitle(f"{heading}: sweeps of omega_h (procedure of docs/model.md)")
+    paths.append(save(fig, out / f"{study.name}_overview.png", dpi=100))
     return paths
 
 
-def plot_campbell(p: Parameters, *, omega_h_max: float = 2.5, harmonics: int = 3) -> Figure:
-    """Mesh-frequency harmonics of both pairs against omega_h, with the linear natural frequencies."""
+def plot_campbell(p: Parameters, *, omega_h_max: float = 2.5, harmonics: int = 3, title: str = "") -> Figure:
+    """Mesh-frequency harmonics of both pairs against omega_h, with the linear natural frequencies.
+
+    A dot marks each crossing (a possible resonance). The omega_h axis ends where the lowest harmonic leaves
+    the frequency axis (no crossing beyond), at most at ``omega_h_max``; the title names the parameter set.
+    """
     plt = _pyplot()
     m = modes(p)
     wn = m.omega_n_rad_s
-    ratio = p.teeth_3 / p.teeth_2
-    x = np.linspace(0.0, omega_h_max, 200)
-    fig, ax = plt.subplots(figsize=(8.0, 5.5), constrained_layout=True)
-    top = 0.0
-    for i in range(1, harmonics + 1):
-        ax.plot(x, i * x, "-", color="C0", lw=1.0, label="pair 12 harmonics i omega_m1" if i == 1 else None)
-        ax.plot(x, i * ratio * x, "--", color="C1", lw=1.0, label="pair 34 harmonics i omega_m2" if i == 1 else None)
-        top = max(top, i * ratio * omega_h_max)
+    pairs = ((1.0, "C0", "-", "pair 12"), (p.teeth_3 / p.teeth_2, "C1", "--", "pair 34"))
+    label_height = {"pair 12": 0.95, "pair 34": 0.88}  # fractions of the axis: staggered, so labels do not overlap
+    y_top = 1.2 * max(md.omega_rad_s for md in m.modes) / wn
+    x_max = min(omega_h_max, y_top / min(slope for slope, *_ in pairs))
+    x = np.linspace(0.0, x_max, 200)
+    fig, ax = plt.subplots(figsize=(9.0, 5.5), constrained_layout=True)
+    for slope, color, style, name in pairs:
+        height = label_height[name]
+        for i in range(1, harmonics + 1):
+            ax.plot(x, i * slope * x, style, color=color, lw=1.0,
+                    label=f"{name}: mesh frequency x 1 to {harmonics}" if i == 1 else None)
+            x_label = min(x_max, height * y_top / (i * slope))
+            ax.annotate(f"{i}x {name}", (x_label, i * slope * x_label), fontsize=7, color=color, ha="right",
+                        va="center", bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
+    box = {"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8}
     for k, mode in enumerate(m.modes, start=1):
         y = mode.omega_rad_s / wn
         ax.axhline(y, color="grey", lw=0.8)
-        ax.annotate(f"mode {k}: {mode.frequency_hz:.0f} Hz ({mode.dominant_element})", (0.02, y),
-                    fontsize=7, va="bottom")
-        for i in range(1, harmonics + 1):
-            for slope, color in ((1.0, "C0"), (ratio, "C1")):
+        ax.annotate(f"mode {k}: {mode.frequency_hz:.0f} Hz ({mode.dominant_element})", (0.99 * x_max, y),
+                    fontsize=7, ha="right", va="bottom", bbox=box)
+        for slope, color, *_ in pairs:
+            for i in range(1, harmonics + 1):
                 xc = y / (i * slope)
-                if 0.0 < xc <= omega_h_max:
+                if 0.0 < xc <= x_max:
                     ax.plot([xc], [y], "o", color=color, ms=4)
-    y_top = min(top, 1.25 * max(md.omega_rad_s for md in m.modes) / wn)
-    for i in range(1, harmonics + 1):
-        for slope, color, name in ((1.0, "C0", "12"), (ratio, "C1", "34")):
-            x_end = min(omega_h_max, 0.96 * y_top / (i * slope))
-            ax.annotate(f" {i}x ({name})", (x_end, i * slope * x_end), fontsize=7, color=color,
-                        ha="left", va="top", rotation=60)
-    ax.set_xlim(0.0, omega_h_max)
+    ax.set_xlim(0.0, x_max)
     ax.set_ylim(0.0, y_top)
-    ax.set_xlabel("dimensionless mesh frequency omega_h = omega_m1 / omega_n (-)")
-    ax.set_ylabel(f"frequency / omega_n (-), omega_n = {wn:.4g} rad/s")
-    ax.set_title("Campbell diagram: mesh harmonics against linear natural frequencies")
-    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(0.0, 0.93))
+    ax.set_xlabel(OMEGA_H_LABEL)
+    ax.set_ylabel(rf"frequency / $\omega_n$ (-), $\omega_n$ = {wn:.0f} rad/s")
+    ax.set_title(title or f"Campbell diagram: mesh harmonics against linear natural frequencies\n"
+                          f"{parameter_set_text([p], omit=['module_m'])}, module {p.module_m * 1e3:g} mm", fontsize=10)
+    ax.legend(fontsize=8, loc="lower right", bbox_to_anchor=(1.0, 0.08))  # below the lowest harmonic
     ax.grid(True, alpha=0.3)
     return fig
 
@@ -292,7 +373,7 @@ def plot_bifurcation(
             ax2.set_ylabel("largest Lyapunov exponent (1/s)")
             ax2.grid(True, alpha=0.3)
             ax2.legend(fontsize=7, loc="upper left")
-        axes[-1, j].set_xlabel("dimensionless mesh frequency omega_h = omega_m1 / omega_n (-)")
+        axes[-1, j].set_xlabel(OMEGA_H_LABEL)
     if title:
         fig.suptitle(title)
     return fig
@@ -379,7 +460,7 @@ def plot_response(result: ContinuationResult, metric: str = "odte1_um", *,
     for sw in sweeps:
         ax.plot(sw.column("omega_h"), sw.column(metric), "." if sw.direction == "up" else "+",
                 color="grey" if sw.direction == "up" else "black", ms=3, label=f"sweep {sw.direction}")
-    ax.set_xlabel("dimensionless mesh frequency omega_h = omega_m1 / omega_n (-)" if par == "omega_h" else par)
+    ax.set_xlabel(OMEGA_H_LABEL if par == "omega_h" else par)
     ax.set_ylabel(METRIC_LABELS.get(metric, metric))
     ax.set_title(title or f"continuation: {METRIC_LABELS.get(metric, metric)} (solid stable, dashed unstable)")
     ax.grid(True, alpha=0.3)
@@ -387,17 +468,19 @@ def plot_response(result: ContinuationResult, metric: str = "odte1_um", *,
     return fig
 
 
-def plot_multipliers(result: ContinuationResult) -> Figure:
-    """Largest Floquet-multiplier modulus along every branch (log scale), with the unit circle's 1."""
+def plot_multipliers(result: ContinuationResult, *, title: str = "") -> Figure:
+    """Largest Floquet-multiplier modulus along every branch (log scale), with the stability limit 1."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9.0, 4.5), constrained_layout=True)
     for b in result.branches:
         if b.points:
             ax.semilogy(b.lam, [pt.max_multiplier for pt in b.points], ".-", ms=2, lw=0.8, color=f"C{b.index % 10}",
-                        label=f"branch {b.index} (x{b.multiple})")
-    ax.axhline(1.0, color="black", lw=0.8)
-    ax.set_xlabel(result.parameter)
-    ax.set_ylabel("max |Floquet multiplier| (-)")
+                        label=f"branch {b.index} (period x{b.multiple})")
+    ax.axhline(1.0, color="black", lw=0.8, label="|multiplier| = 1: stability limit")
+    ax.set_xlabel(OMEGA_H_LABEL if result.parameter == "omega_h" else result.parameter)
+    ax.set_ylabel("largest |Floquet multiplier| (-)")
+    ax.set_title(title or "Stability of the periodic orbits: an orbit is stable while its largest multiplier "
+                          "is below 1", fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, **_LEGEND_OUTSIDE)
     return fig

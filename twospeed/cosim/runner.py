@@ -231,14 +231,14 @@ def run_scenario(path: str | Path, out: str | Path, *, scheduler: str | None = N
 
     scenario = load_scenario(path)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     report = RunReport(scenario=scenario, out=out)
     if scenario.kind == "system":
         from .system import run_system
 
-        run_system(scenario, out, report, progress=progress)
+        run_system(scenario, out, report, progress=progress)  # creates out only once the simulation succeeded
     else:
+        out.mkdir(parents=True, exist_ok=True)
         unzip_dir = extract_once(scenario.fmu_path)
         jobs = _jobs(scenario, out, unzip_dir)
         if scenario.kind == "study":

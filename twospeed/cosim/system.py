@@ -15,7 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .fmu import FmuInstance
+from .fmu import FmuCallError, FmuInstance
+from .scenario import FmuRef, ScenarioError
 
 if TYPE_CHECKING:
     from .runner import RunReport
@@ -72,14 +73,14 @@ def simulate_system(scenario: Scenario, *, progress: bool = False) -> SystemRun:
     order = [ref.name for ref in scenario.fmus]
     instances: dict[str, FmuInstance] = {}
     try:
-        for ref in scenario.fmus:
-            instances[ref.name] = FmuInstance(ref.path, ref.name)
+        for ref in scenario.fmus:  # logging on: an FMU that rejects its start values says why
+            instances[ref.name] = FmuInstance(ref.path, ref.name, logging_on=True)
         where = str(scenario.path)
         _check_variables(instances, [(c.src_fmu, c.src_var) for c in connections]
                          + [(c.dst_fmu, c.dst_var) for c in connections] + outputs, where)
         _check_variables(instances, [tuple(k.split(".", 1)) for e in events for k in e["set"]], where)
         for ref in scenario.fmus:
-            instances[ref.name].initialize(dict(ref.parameters))
+            _initialize(instances[ref.name], ref, where)
         columns: dict[str, list[float]] = {"time_s": []}
         columns.update({f"{f}.{v}": [] for f, v in outputs})
         inbound = {name: [c for c in connections if c.dst_fmu == name] for name in order}
@@ -129,25 +130,34 @@ def simulate_system(scenario: Scenario, *, progress: bool = False) -> SystemRun:
             inst.close()
 
 
+def _initialize(instance: FmuInstance, ref: FmuRef, where: str) -> None:
+    """Initialize with the scenario's start values; a rejection is a scenario error naming the FMU and the reason."""
+    try:
+        instance.initialize(dict(ref.parameters))
+    except FmuCallError as exc:
+        reason = instance.log[0] if instance.log else str(exc)
+        raise ScenarioError(f"{where}: [[system.fmus]] {ref.name} ({ref.path.name}) rejected its parameters: "
+                            f"{reason}") from None
+
+
 def _value(instance: FmuInstance, name: str) -> Any:
     return instance.get([name])[name]
 
 
 def run_system(scenario: Scenario, out: Path, report: RunReport, *, progress: bool = True) -> None:
-    """Simulate; write system.csv, the time-history figure and the system as SSP (system.ssp) into out.
+    """Simulate; then write system.csv, the time-history figure and the system as SSP (system.ssp) into out.
 
-    The SSP file (FMUs, start values, connections, step) runs in other masters, e.g. libcosimpy
-    (:func:`twospeed.cosim.ssp.run_ssp_libcosim`).
+    Nothing is written when the simulation fails. The SSP file (FMUs, start values, connections, step) runs in
+    other masters, e.g. libcosimpy (:func:`twospeed.cosim.ssp.run_ssp_libcosim`).
     """
-    from .. import plotting
+    from . import figures
     from .ssp import export_ssp
 
-    report.tables["ssp"] = export_ssp(scenario, out / "system.ssp")
     run = simulate_system(scenario, progress=progress)
     df = run.to_dataframe()
+    out.mkdir(parents=True, exist_ok=True)
+    report.tables["ssp"] = export_ssp(scenario, out / "system.ssp")
     path = out / "system.csv"
     df.to_csv(path, index=False, float_format="%.12g")
     report.tables["system"] = path
-    panels = [((name,), name.split(".", 1)[1]) for name in df.columns if name != "time_s"]
-    fig = plotting.plot_time_history(df, panels, title=scenario.title)
-    report.figures.append(plotting.save(fig, out / "system.png"))
+    report.figures.append(figures.system_figure(scenario, df, out / "system.png"))
