@@ -17,6 +17,7 @@ import platform
 import sys
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -69,8 +70,13 @@ def _sweep_points(settings: dict[str, Any], direction: str) -> np.ndarray:
     return grid
 
 
-def run_variant(job: VariantJob, progress_file: str | None = None) -> dict[str, str]:
-    """Run one variant in this process (a worker): returns {table name: CSV path}. Resumes from checkpoints."""
+def run_variant(job: VariantJob, progress_file: str | None = None, *,
+                on_progress: Callable[[float, float], None] | None = None) -> dict[str, str]:
+    """Run one variant in this process (a worker): returns {table name: CSV path}. Resumes from checkpoints.
+
+    Progress goes to ``on_progress`` (omega_h and point index of a sweep, simulated time in s and omega_h of a
+    run-up) or, without it, as JSON to ``progress_file`` for the parent process.
+    """
     from .driver import RUNUP_COLUMNS, SWEEP_COLUMNS, Checkpoint, runup, stepped_sweep
     from .fmu import FmuInstance
 
@@ -83,11 +89,11 @@ def run_variant(job: VariantJob, progress_file: str | None = None) -> dict[str, 
             for direction in job.settings["directions"]:
                 cp = Checkpoint(out, f"sweep_{direction}", SWEEP_COLUMNS)
                 stepped_sweep(fmu, p, _sweep_points(job.settings, direction), job.settings, cp,
-                              on_point=_progress_writer(progress_file, f"{job.label} {direction}"))
+                              on_point=on_progress or _progress_writer(progress_file, f"{job.label} {direction}"))
                 tables[f"sweep_{direction}"] = str(cp.csv)
         else:
             cp = Checkpoint(out, "runup", RUNUP_COLUMNS)
-            runup(fmu, p, job.settings, cp, on_chunk=_progress_writer(progress_file, job.label))
+            runup(fmu, p, job.settings, cp, on_chunk=on_progress or _progress_writer(progress_file, job.label))
             tables["runup"] = str(cp.csv)
     return tables
 
@@ -100,6 +106,30 @@ def _progress_writer(path: str | None, label: str):
         Path(path).write_text(json.dumps({"label": label, "value": value, "index": index}))
 
     return write
+
+
+def _progress_bar(job: VariantJob, enabled: bool):
+    """A progress bar for a variant run in this process, and its ``on_progress`` callback: sweep points, or
+    simulated seconds of a run-up (with the current omega_h)."""
+    from tqdm import tqdm
+
+    fmt = "{desc}: {n:.4g}/{total:.4g}{unit} [{elapsed} elapsed, {remaining} left]{postfix}"
+    if job.kind == "sweep":
+        total = sum(len(_sweep_points(job.settings, d)) for d in job.settings["directions"])
+        bar = tqdm(total=total, desc=f"{job.label} sweep", unit=" points", disable=not enabled, bar_format=fmt)
+
+        def update(omega_h: float, index: float) -> None:
+            bar.update(1)
+            bar.set_postfix_str(f"omega_h = {omega_h:.3f}")
+    else:
+        bar = tqdm(total=job.settings["duration_s"], desc=job.label, unit=" s simulated", disable=not enabled,
+                   bar_format=fmt)
+
+        def update(time_s: float, omega_h: float) -> None:
+            bar.update(time_s - bar.n)
+            bar.set_postfix_str(f"omega_h = {omega_h:.3f}")
+
+    return bar, update
 
 
 def _child_main(job: VariantJob, result_file: str, log_file: str, progress_file: str) -> None:
@@ -248,10 +278,13 @@ def run_scenario(path: str | Path, out: str | Path, *, scheduler: str | None = N
         else:
             results, failures = {}, {}
             for job in jobs:
+                bar, update = _progress_bar(job, progress)
                 try:
-                    results[job.key] = run_variant(job)
+                    results[job.key] = run_variant(job, on_progress=update)
                 except Exception as exc:
                     failures[job.key] = f"{type(exc).__name__}: {exc}"
+                finally:
+                    bar.close()
         report.failures.update(failures)
         _collect(report, jobs, results)
     report.wall_time_s = time.perf_counter() - t0
@@ -279,7 +312,8 @@ def _collect(report: RunReport, jobs: list[VariantJob], results: dict[str, dict]
     path = report.out / f"{name}.csv"
     combined.to_csv(path, index=False, float_format="%.12g")
     report.tables[name] = path
-    report.figures.extend(figures.scenario_figures(report.scenario, combined, report.out))
+    variants = {job.label: Parameters(**job.params) for job in jobs}
+    report.figures.extend(figures.scenario_figures(report.scenario, combined, report.out, variants=variants))
 
 
 def _versions() -> dict[str, str]:

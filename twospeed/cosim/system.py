@@ -80,7 +80,7 @@ def simulate_system(scenario: Scenario, *, progress: bool = False) -> SystemRun:
                          + [(c.dst_fmu, c.dst_var) for c in connections] + outputs, where)
         _check_variables(instances, [tuple(k.split(".", 1)) for e in events for k in e["set"]], where)
         for ref in scenario.fmus:
-            _initialize(instances[ref.name], ref, where)
+            _initialize(instances, ref, where)
         columns: dict[str, list[float]] = {"time_s": []}
         columns.update({f"{f}.{v}": [] for f, v in outputs})
         inbound = {name: [c for c in connections if c.dst_fmu == name] for name in order}
@@ -130,12 +130,17 @@ def simulate_system(scenario: Scenario, *, progress: bool = False) -> SystemRun:
             inst.close()
 
 
-def _initialize(instance: FmuInstance, ref: FmuRef, where: str) -> None:
-    """Initialize with the scenario's start values; a rejection is a scenario error naming the FMU and the reason."""
+def _initialize(instances: dict[str, FmuInstance], ref: FmuRef, where: str) -> None:
+    """Initialize with the scenario's start values; a rejection is a scenario error naming the FMU and the reason.
+
+    fmpy's logger proxy hands every instance's messages to the logger registered last, so the reason is looked
+    for in the logs of all instances (they are empty until an FMU reports an error).
+    """
     try:
-        instance.initialize(dict(ref.parameters))
+        instances[ref.name].initialize(dict(ref.parameters))
     except FmuCallError as exc:
-        reason = instance.log[0] if instance.log else str(exc)
+        messages = [m for inst in instances.values() for m in inst.log]
+        reason = messages[0] if messages else str(exc)
         raise ScenarioError(f"{where}: [[system.fmus]] {ref.name} ({ref.path.name}) rejected its parameters: "
                             f"{reason}") from None
 
