@@ -9,7 +9,9 @@ and what is allowed.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -247,6 +249,32 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 1 if report.failures else 0
 
 
+@contextlib.contextmanager
+def _elapsed(label: str, enabled: bool):
+    """A status line for a wait without a known length: the label and the time elapsed, refreshed each second."""
+    if not enabled:
+        yield
+        return
+    from tqdm import tqdm
+
+    bar = tqdm(total=None, desc=label, bar_format="{desc}: {elapsed} elapsed", leave=True)
+    stop = threading.Event()
+
+    def tick() -> None:
+        while not stop.wait(1.0):
+            bar.refresh()
+
+    ticker = threading.Thread(target=tick, daemon=True)
+    ticker.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        ticker.join()
+        bar.refresh()
+        bar.close()
+
+
 def _cmd_continue(args: argparse.Namespace) -> int:
     from . import plotting
     from .continuation import ShootingError, continue_response
@@ -257,9 +285,12 @@ def _cmd_continue(args: argparse.Namespace) -> int:
     grid = SweepSettings(omega_h_start=start, omega_h_stop=stop, omega_h_step=step,
                          step_refinement=args.step_refinement)
     out = Path(args.out)
+    stage = f"continuation over omega_h {start:g}-{stop:g}" + ("" if args.no_seeds else
+                                                                " (branches, then seeds from up and down sweeps)")
     try:
-        result = continue_response(p, omega_h_start=start, omega_h_stop=stop, grid=grid,
-                                   seed_from_sweeps=not args.no_seeds, segments_per_period=args.segments)
+        with _elapsed(stage, not args.quiet):
+            result = continue_response(p, omega_h_start=start, omega_h_stop=stop, grid=grid,
+                                       seed_from_sweeps=not args.no_seeds, segments_per_period=args.segments)
     except ShootingError as exc:
         print(f"twospeed: error: {exc}", file=sys.stderr)
         return 1
@@ -272,7 +303,7 @@ def _cmd_continue(args: argparse.Namespace) -> int:
               f"  ODTE2 = {m['odte2_um']:.3f} um  |mu| = {abs(b.critical_multiplier):.4f}"
               f"{'' if b.changes_stability else '  (between unstable orbits)'}")
     if not args.no_plots:
-        sweeps = [sweep(p, d, settings=grid) for d in ("up", "down")]
+        sweeps = [sweep(p, d, settings=grid, progress=not args.quiet) for d in ("up", "down")]  # drawn as dots
         plt = plotting._pyplot()
         for metric in plotting.METRIC_LABELS:
             fig = plotting.plot_response(result, metric, sweeps=sweeps)
