@@ -184,29 +184,29 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _plot_curves(curves, out: Path, name: str, p: Parameters) -> None:
     from . import plotting
 
-    plt = plotting._pyplot()
+    heading = f"Frequency sweeps, {plotting.parameter_set_text([p])}"
     for metric in plotting.METRIC_LABELS:
-        fig = plotting.plot_sweeps(curves, metric)
-        fig.savefig(out / f"{name}_{metric}.png", dpi=120)
-        plt.close(fig)
-    fig = plotting.plot_campbell(p)
-    fig.savefig(out / "campbell.png", dpi=120)
-    plt.close(fig)
+        label = plotting.RELATIVE_LABELS.get(metric, plotting.METRIC_LABELS[metric])
+        fig = plotting.plot_sweeps(curves, metric, title=f"{heading}\n{label}", variants={name: p})
+        plotting.save(fig, out / f"{name}_{metric}.png")
+    plotting.save(plotting.plot_campbell(p), out / "campbell.png")
     print(f"figures in {out}/")
 
 
-def _study_variants(spec: str, base: Parameters) -> tuple[str, dict[str, Parameters]]:
+def _study_variants(spec: str, base: Parameters) -> tuple[str, str, dict[str, Parameters]]:
+    """(file name, title, variants) of a study given as module | clutch-stiffness | PARAM=V1,V2,..."""
     from .sweep import clutch_stiffness_variants, module_variants
 
     if spec == "module":
-        return "module_study", module_variants(base)
+        return "module_study", "Module study", module_variants(base)
     if spec == "clutch-stiffness":
-        return "clutch_stiffness_study", clutch_stiffness_variants(base)
+        return "clutch_stiffness_study", "Clutch-stiffness study", clutch_stiffness_variants(base)
     name, values = _parse_assignment(spec)
     items = [v for v in values.split(",") if v.strip()]
     if not items:
         raise CliError(f"study {spec!r}: give at least one value, e.g. {name}=V1,V2")
-    return f"{name}_study", {f"{name} = {v}": base.replace(**{name: _coerce(name, v)}) for v in items}
+    variants = {f"{name} = {v}": base.replace(**{name: _coerce(name, v)}) for v in items}
+    return f"{name}_study", f"Study of {name}", variants
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
@@ -215,7 +215,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from .sweep import study
 
     base = _parameters(args)
-    name, variants = _study_variants(args.which, base)
+    name, title, variants = _study_variants(args.which, base)
     result = study(variants, name=name, directions=_directions(args), settings=_settings(args), fresh=args.fresh,
                    workers=args.workers, progress=not args.quiet)
     out = Path(args.out)
@@ -226,11 +226,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
     for key, error in result.errors.items():
         print(f"twospeed: warning: {key[0]} {key[1]} stopped early: {error}", file=sys.stderr)
     if not args.no_plots:
-        paths = plotting.plot_study(result, out)
-        plt = plotting._pyplot()
-        fig = plotting.plot_campbell(base)
-        fig.savefig(out / "campbell.png", dpi=120)
-        plt.close(fig)
+        paths = plotting.plot_study(result, out, title=title)
+        plotting.save(plotting.plot_campbell(base), out / "campbell.png")
         print(f"{len(paths) + 1} figures in {out}/")
     return 1 if result.errors else 0
 
@@ -304,14 +301,9 @@ def _cmd_continue(args: argparse.Namespace) -> int:
               f"{'' if b.changes_stability else '  (between unstable orbits)'}")
     if not args.no_plots:
         sweeps = [sweep(p, d, settings=grid, progress=not args.quiet) for d in ("up", "down")]  # drawn as dots
-        plt = plotting._pyplot()
         for metric in plotting.METRIC_LABELS:
-            fig = plotting.plot_response(result, metric, sweeps=sweeps)
-            fig.savefig(out / f"continuation_{metric}.png", dpi=120)
-            plt.close(fig)
-        fig = plotting.plot_multipliers(result)
-        fig.savefig(out / "continuation_multipliers.png", dpi=120)
-        plt.close(fig)
+            plotting.save(plotting.plot_response(result, metric, sweeps=sweeps), out / f"continuation_{metric}.png")
+        plotting.save(plotting.plot_multipliers(result), out / "continuation_multipliers.png")
         print(f"figures in {out}/")
     return 0
 

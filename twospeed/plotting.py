@@ -195,8 +195,10 @@ def add_sweep_legend(ax: Axes, curves: Sequence[Curve], *, fontsize: float = 7, 
     from matplotlib.lines import Line2D
 
     handles, texts = ax.get_legend_handles_labels()
+    if len(texts) == 1:  # one variant: the title names it, the legend keys the directions only
+        handles, texts = [], []
     directions = list(dict.fromkeys(d for _, d, _ in curves))
-    if len(directions) > 1 or len(texts) > 1:
+    if len(directions) > 1 or not texts:
         for d in directions:
             handles.append(Line2D([], [], color="0.3", ls=_LINESTYLE.get(d, "-"), lw=1.2))
             texts.append(_DIRECTION_TEXT.get(d, d))
@@ -232,13 +234,14 @@ def plot_study(study: StudyResult, out_dir: str | Path, *, metrics: Sequence[str
     paths = []
     for metric in metrics:
         fig = plot_sweeps(curves, metric, variants=study.variants,
-                          title=f"{heading}\n{METRIC_LABELS.get(metric, metric)}")
+                          title=f"{heading}\n{RELATIVE_LABELS.get(metric, METRIC_LABELS.get(metric, metric))}")
         paths.append(save(fig, out / f"{study.name}_{metric}.png"))
     fig, axes = plt.subplots(4, 2, figsize=(13, 13), sharex=True, constrained_layout=True)
     for ax, metric in zip(axes.ravel(), METRIC_LABELS):
         plot_metric(ax, curves, metric, variants=study.variants)
         ax.set_title(RELATIVE_LABELS.get(metric, METRIC_LABELS[metric]), fontsize=9)
         ax.set_xlabel("")
+        ax.set_ylabel("")  # the panel title says it
     for ax in axes[-1]:
         ax.set_xlabel(OMEGA_H_LABEL)
     add_sweep_legend(axes[0, 1], curves, fontsize=7)
