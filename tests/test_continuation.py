@@ -26,6 +26,7 @@ from twospeed.equations import pack
 # ---- the discrete map and its Jacobian -------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_period_map_equals_sweep_kernel_and_jacobian_matches_finite_differences(standard):
     """The reduced RK4 map is the sweep kernel's map (round-off), and its Jacobian is exact (central FD)."""
     pb = TransmissionProblem(standard)
@@ -100,6 +101,7 @@ def _linear_reference(p: Parameters, omega_h: float, n: int) -> np.ndarray:
     return defl
 
 
+@pytest.mark.slow
 def test_linear_configuration_matches_analytic_discrete_response():
     """Backlash 0, clutch locked, constant stiffness, STE on: the continued curve is the analytic RK4 response.
 
@@ -177,6 +179,7 @@ def test_backlash_oscillator_softening_folds_bracket_sweep_jumps():
 # ---- Floquet multipliers against a perturbed time integration -----------------------------------
 
 
+@pytest.mark.slow
 def test_floquet_multiplier_predicts_perturbation_decay(standard):
     """A stable orbit of the standard set (contact loss on): ln|mu_1| is the decay rate per period within 5 %."""
     pb = TransmissionProblem(standard)
@@ -214,6 +217,7 @@ def standard_response():
     return p, res, sweeps
 
 
+@pytest.mark.slow
 def test_standard_stable_branches_coincide_with_sweeps(standard_response):
     """At every sweep point that is periodic (1, 2 or 4 excitation periods), a stable orbit found by continuation
     reproduces the sweep's metrics within 1 %."""
@@ -247,6 +251,7 @@ def test_standard_stable_branches_coincide_with_sweeps(standard_response):
     assert compared >= 30
 
 
+@pytest.mark.slow
 def test_standard_sweep_jumps_lie_at_bifurcations(standard_response):
     """Every jump of the up and down sweeps (ODTE of either pair changes by > 15 % between points) lies within
     0.02 in omega_h of a fold or other bifurcation found by continuation."""
@@ -270,6 +275,7 @@ def test_standard_sweep_jumps_lie_at_bifurcations(standard_response):
 # ---- continuation in a parameter other than omega_h ------------------------------------------------
 
 
+@pytest.mark.slow
 def test_continuation_in_torque_matches_direct_shooting_and_time_integration(standard):
     """Continuation in torque_drive_Nm at omega_h = 0.8 with the default settings (steps relative to the start
     torque): at a few torques its orbit is the one direct shooting finds from the static state of that
@@ -329,6 +335,7 @@ def test_multiple_shooting_finds_the_single_shooting_orbit(standard):
         TransmissionProblem(standard, segments_per_period=3)
 
 
+@pytest.mark.slow
 def test_unstable_middle_branch_of_the_main_resonance_joins_both_folds(standard):
     """From the up sweep's small orbit at 0.50 the branch turns at the fold near 0.72, runs back along the
     unstable middle branch (multipliers far beyond single shooting's reach) to the fold near 0.55 and up the

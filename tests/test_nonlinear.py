@@ -234,6 +234,7 @@ def short_up(standard):
     return bifurcation_diagram(standard, "up", SHORT)
 
 
+@pytest.mark.slow
 def test_short_standard_sweep_classification_is_consistent(short_up):
     s = short_up.section_settings
     df = short_up.to_dataframe().set_index("omega_h")
@@ -265,6 +266,7 @@ def test_short_standard_sweep_classification_is_consistent(short_up):
     assert kinds[1.05] == "chaotic" and kinds[1.1] == "chaotic"
 
 
+@pytest.mark.slow
 def test_chaotic_exponent_is_robust_to_separation_interval_and_step(short_up, standard):
     c = next(c for c in short_up.points if c.omega_h == pytest.approx(1.1))
     kwargs = dict(state=c.final_state, period_index=c.final_period_index, transient_periods=0, duration_s=1.0)
@@ -275,6 +277,7 @@ def test_chaotic_exponent_is_robust_to_separation_interval_and_step(short_up, st
         assert e.exponent_per_s == pytest.approx(base, rel=0.15)
 
 
+@pytest.mark.slow
 def test_bifurcation_result_tables_and_files(short_up, tmp_path):
     counts = short_up.counts()
     assert sum(counts.values()) == len(short_up.points) == 9
@@ -293,6 +296,7 @@ def test_bifurcation_result_tables_and_files(short_up, tmp_path):
     assert len(pd.read_csv(tmp_path / "mesh_sections.csv")) == 9 * short_up.section_settings.window_common_periods * 16
 
 
+@pytest.mark.slow
 def test_figures(short_up, standard, tmp_path):
     from twospeed.plotting import plot_bifurcation, plot_phase_portrait
 

@@ -187,6 +187,7 @@ def test_two_instances_in_one_process_are_independent(scenario):
     assert res["inter_a"] != res["inter_b"]
 
 
+@pytest.mark.slow
 def test_libcosimpy_runs_the_fmu_with_the_same_results_as_fmpy(scenario, fmu_build, run_scenario):
     args = {"fmu": fmu_build["fmu"], "unzip": fmu_build["unzip"], "step": 1e-3, "steps": 20, "torque_drive": 1050.0}
     cosim = run_scenario("cosim_libcosimpy", args)["rows"]
@@ -248,6 +249,7 @@ def test_errors_reach_the_log_with_logging_off(scenario):
 
 # ---- every process that loads the FMU exits with 0 ----
 
+@pytest.mark.slow
 def test_twenty_processes_exit_with_code_zero(fmu_build, record_property):
     def one(i: int) -> int:
         proc = subprocess.run([sys.executable, str(Path(__file__).with_name("fmu_runner.py")), "smoke",

@@ -70,6 +70,7 @@ def test_install_is_idempotent_and_rejects_foreign_fmus(export_module, fixed_lib
 # ----------------------------------------------------------------------------- exit crash
 
 
+@pytest.mark.slow
 def test_process_exit_is_clean_20_runs(probe, probe_fmus):
     """20 fresh processes simulate the FMU and exit normally; every other one JITs and runs a
     numba kernel inside do_step (the case where the stock binary's exit crash showed up)."""
@@ -97,6 +98,7 @@ def _export_library_errors(valgrind_stderr: str) -> list[str]:
     ]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
 def test_process_exit_has_no_invalid_access_in_export_library(probe, probe_fmus):
     """Deterministic check of the exit fix: memcheck reports no error inside the FMU binary.

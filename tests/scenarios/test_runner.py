@@ -40,6 +40,7 @@ PERIODIC_POINT_AGREEMENT = 0.005
 BRANCH_MATCH = 1e-3
 
 
+@pytest.mark.slow
 def test_fmu_stepped_sweep_reproduces_the_library_sweep(write_scenario, tmp_path):
     report = run_scenario(write_scenario(SHORT_SWEEP), tmp_path / "out", progress=False)
     assert not report.failures
@@ -74,6 +75,7 @@ def _wait_for_rows(csv_path: Path, rows: int, proc: subprocess.Popen, timeout: f
     raise AssertionError(f"{csv_path} never reached {rows} rows")
 
 
+@pytest.mark.slow
 def test_interrupted_run_resumes_to_the_same_table(write_scenario, tmp_path):
     scenario = write_scenario(NINE_POINTS_UP)
     reference = tmp_path / "reference"
@@ -109,6 +111,7 @@ transient_periods = 2000
 """
 
 
+@pytest.mark.slow
 def test_a_dying_worker_fails_only_its_variant(write_scenario, tmp_path):
     scenario = write_scenario(STUDY)
     out = tmp_path / "out"
@@ -129,6 +132,7 @@ def test_a_dying_worker_fails_only_its_variant(write_scenario, tmp_path):
     assert "module_m = 0.004" in (out / "run.json").read_text()
 
 
+@pytest.mark.slow
 def test_dask_cluster_runs_the_same_study(write_scenario, tmp_path):
     distributed = pytest.importorskip("distributed")
     scenario = write_scenario(STUDY.replace("transient_periods = 2000", "transient_periods = 50"))

@@ -166,6 +166,7 @@ def _max_scaled_difference(lib, ours, column: str, skip_first: bool = False) -> 
 
 # ---- tests --------------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SYSTEMS)
 def test_the_exported_ssd_validates_and_reads_back(runs, name):
     from twospeed.cosim.scenario import load_scenario
@@ -185,6 +186,7 @@ def test_the_exported_ssd_validates_and_reads_back(runs, name):
         assert {f"resources/{r.path.name}" for r in scenario.fmus} <= set(z.namelist())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SYSTEMS)
 def test_libcosim_and_our_jacobi_master_are_bit_identical_at_a_dyadic_step(runs, name):
     """At h = 1/512 s both masters hand the FMUs the same doubles: every output agrees exactly, events included."""
@@ -199,6 +201,7 @@ def test_libcosim_and_our_jacobi_master_are_bit_identical_at_a_dyadic_step(runs,
             assert lib[column].isna().tolist() == [True] + [False] * (len(lib) - 1)  # not observable at t = 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SYSTEMS)
 def test_libcosim_and_our_jacobi_master_agree_at_the_scenario_step(runs, name):
     """The scenario's step: libcosim's step sizes differ from ours in the last bit; 1e-8 of scale over 0.1 s."""
@@ -213,6 +216,7 @@ def test_libcosim_and_our_jacobi_master_agree_at_the_scenario_step(runs, name):
             assert first == ours[column].iloc[0], column
 
 
+@pytest.mark.slow
 def test_events_on_connected_inputs_and_unknown_outputs_are_refused_by_name(runs):
     errors = runs[(SYSTEMS[0], "own_step")]["info"]["errors"]
     assert "is not an unconnected input" in errors["connected_event"]
@@ -233,6 +237,7 @@ def test_an_unknown_variable_in_a_connection_fails_with_its_name(tmp_path, fmu_d
     assert not (tmp_path / "bad.ssp").exists()
 
 
+@pytest.mark.slow
 def test_validation_reports_a_broken_ssd(runs, tmp_path):
     from twospeed.cosim.ssp import SSD_NAME, validate_ssd
 
