@@ -12,6 +12,7 @@ import argparse
 import contextlib
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -246,20 +247,30 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 1 if report.failures else 0
 
 
+#: A wait shorter than this (s) shows no status line: errors found at once stay one-line messages.
+STATUS_DELAY_S = 2.0
+
+
 @contextlib.contextmanager
 def _elapsed(label: str, enabled: bool):
-    """A status line for a wait without a known length: the label and the time elapsed, refreshed each second."""
+    """A status line for a wait of unknown length: the label and the time elapsed, refreshed each second,
+    shown once the wait has lasted STATUS_DELAY_S."""
     if not enabled:
         yield
         return
     from tqdm import tqdm
 
-    bar = tqdm(total=None, desc=label, bar_format="{desc}: {elapsed} elapsed", leave=True)
     stop = threading.Event()
+    bars = []
+    start = time.time()  # tqdm's clock
 
     def tick() -> None:
+        if stop.wait(STATUS_DELAY_S):
+            return
+        bars.append(tqdm(total=None, desc=label, bar_format="{desc}: {elapsed} elapsed"))
+        bars[0].start_t = start
         while not stop.wait(1.0):
-            bar.refresh()
+            bars[0].refresh()
 
     ticker = threading.Thread(target=tick, daemon=True)
     ticker.start()
@@ -268,8 +279,8 @@ def _elapsed(label: str, enabled: bool):
     finally:
         stop.set()
         ticker.join()
-        bar.refresh()
-        bar.close()
+        for bar in bars:
+            bar.close()
 
 
 def _cmd_continue(args: argparse.Namespace) -> int:
