@@ -262,15 +262,17 @@ def _elapsed(label: str, enabled: bool):
 
     stop = threading.Event()
     bars = []
-    start = time.time()  # tqdm's clock
+    start = time.time()
 
     def tick() -> None:
         if stop.wait(STATUS_DELAY_S):
             return
-        bars.append(tqdm(total=None, desc=label, bar_format="{desc}: {elapsed} elapsed"))
-        bars[0].start_t = start
+        def text() -> str:
+            return f"{label}: {tqdm.format_interval(time.time() - start)} elapsed"
+
+        bars.append(tqdm(total=None, desc=text(), bar_format="{desc}"))
         while not stop.wait(1.0):
-            bars[0].refresh()
+            bars[0].set_description_str(text())
 
     ticker = threading.Thread(target=tick, daemon=True)
     ticker.start()
