@@ -37,6 +37,7 @@ def test_eigen_lists_five_elastic_modes():
     assert len(rows) == 5 and "mesh12" in rows[-1]
 
 
+@pytest.mark.slow
 def test_sweep_writes_tables_sidecars_and_figures(tmp_path):
     r = run("sweep", *SHORT, "--module", "4", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
@@ -47,6 +48,7 @@ def test_sweep_writes_tables_sidecars_and_figures(tmp_path):
         assert (tmp_path / name).stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_study_of_any_parameter(tmp_path):
     r = run("study", "backlash_half_1_m=2e-5,5e-5", *SHORT, "--direction", "up", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
@@ -55,6 +57,7 @@ def test_study_of_any_parameter(tmp_path):
     assert (tmp_path / "backlash_half_1_m_study_kv1.png").exists()
 
 
+@pytest.mark.slow
 def test_continue_writes_branches_bifurcations_and_figures(tmp_path):
     r = run("continue", "--omega-h", "0.84", "0.87", "0.01", "--no-seeds", "--segments", "4", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
