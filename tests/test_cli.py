@@ -6,11 +6,14 @@ import argparse
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from twospeed.cli import build_parser, main
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
 
 SHORT = ["--omega-h", "0.9", "1.0", "0.05", "--quiet"]
 
@@ -138,3 +141,20 @@ def test_same_code_runs_without_jit():
     nojit = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                            env={**os.environ, "NUMBA_DISABLE_JIT": "1"})
     assert float(nojit.stdout) == pytest.approx(float(jit.stdout), rel=1e-12)
+
+
+def test_system_scenario_with_an_out_of_range_fmu_parameter_is_one_line_and_writes_nothing(tmp_path, fmu_dist,
+                                                                                          capsys):
+    """The transmission FMU rejects module_m = -1 at initialization: exit 2, one line naming the FMU, the
+    parameter and its range, and no output folder (no system.ssp, no CSV)."""
+    text = (REPO_ROOT / "scenarios" / "system_runup.toml").read_text().replace("../dist", str(fmu_dist))
+    marker = 'clutch_law = "sprag" }'
+    assert marker in text
+    scenario = tmp_path / "bad.toml"
+    scenario.write_text(text.replace(marker, 'clutch_law = "sprag", module_m = -1.0 }'))
+    out = tmp_path / "out"
+    assert main(["run", str(scenario), "--out", str(out), "--quiet"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("twospeed: error:")
+    assert "transmission" in lines[0] and "module_m = -1.0 is out of range; allowed: > 0" in lines[0]
+    assert not out.exists()
