@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pandas as pd
 import pytest
+
+from twospeed.cli import build_parser, main
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
 
 SHORT = ["--omega-h", "0.9", "1.0", "0.05", "--quiet"]
 
@@ -34,6 +40,7 @@ def test_eigen_lists_five_elastic_modes():
     assert len(rows) == 5 and "mesh12" in rows[-1]
 
 
+@pytest.mark.slow
 def test_sweep_writes_tables_sidecars_and_figures(tmp_path):
     r = run("sweep", *SHORT, "--module", "4", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
@@ -44,6 +51,7 @@ def test_sweep_writes_tables_sidecars_and_figures(tmp_path):
         assert (tmp_path / name).stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_study_of_any_parameter(tmp_path):
     r = run("study", "backlash_half_1_m=2e-5,5e-5", *SHORT, "--direction", "up", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
@@ -52,6 +60,7 @@ def test_study_of_any_parameter(tmp_path):
     assert (tmp_path / "backlash_half_1_m_study_kv1.png").exists()
 
 
+@pytest.mark.slow
 def test_continue_writes_branches_bifurcations_and_figures(tmp_path):
     r = run("continue", "--omega-h", "0.84", "0.87", "0.01", "--no-seeds", "--segments", "4", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
@@ -67,27 +76,59 @@ def test_continue_writes_branches_bifurcations_and_figures(tmp_path):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (("sweep", "--module", "0"), "--module = 0.0 is out of range"),
+        (("sweep", "--module", "0"), "--module = 0 is out of range; allowed: 1 to 50 (mm)"),
+        (("sweep", "--module", "1e6"), "--module = 1e+06 is out of range; allowed: 1 to 50 (mm)"),
         (("sweep", "--set", "clutch_stifness=1"), "unknown parameter 'clutch_stifness'"),
         (("sweep", "--set", "backlash_half_1_m=-1"), "backlash_half_1_m = -1.0 is out of range"),
-        (("sweep", "--set", "teeth_1=abc"), "teeth_1 = 'abc' is not a number"),
+        (("sweep", "--set", "teeth_1=abc"), "teeth_1 = 'abc' is not an integer"),
+        (("sweep", "--set", "teeth_1=2.5"), "teeth_1 = '2.5' is not an integer"),
+        (("sweep", "--set", "ste_amplitude_1_m=x"), "ste_amplitude_1_m = 'x' is not a number"),
         (("study", "module_m="), "give at least one value"),
         (("sweep", "--omega-h", "1", "0.5", "0.1"), "omega_h_stop = 0.5 is out of range"),
-        (("params", "--params", "/nonexistent.toml"), "No such file"),
+        (("params", "--params", "/nonexistent.toml"), "--params = '/nonexistent.toml': no such file"),
         (("continue", "--segments", "3"), "segments_per_period = 3 is out of range"),
+        (("run", "/nonexistent.toml"), "cannot read"),
     ],
 )
-def test_bad_input_exits_nonzero_with_one_line(args, message):
-    r = run(*args)
-    assert r.returncode == 2
-    lines = r.stderr.strip().splitlines()
+def test_bad_input_exits_2_with_one_line(args, message, capsys):
+    assert main(list(args)) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and message in lines[0] and lines[0].startswith("twospeed: error:")
 
 
-@pytest.mark.parametrize("command", ["params", "eigen", "sweep", "study", "run", "continue"])
-def test_help_for_every_command(command):
-    r = run(command, "--help")
-    assert r.returncode == 0 and "usage: twospeed" in r.stdout
+def _subcommands() -> dict[str, argparse.ArgumentParser]:
+    action = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(action.choices)
+
+
+def test_top_level_help_lists_every_command_in_plain_text(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["--help"])
+    text = capsys.readouterr().out
+    assert stop.value.code == 0
+    assert "``" not in text
+    for command in _subcommands():
+        assert f"\n    {command} " in text, command  # listed with its one-line help
+
+
+@pytest.mark.parametrize("command", sorted(_subcommands()))
+def test_every_option_of_every_command_is_described(command, capsys):
+    parser = _subcommands()[command]
+    undescribed = [a.dest for a in parser._actions if not a.help]
+    assert not undescribed, f"{command}: options without help: {undescribed}"
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    assert capsys.readouterr().out.startswith(f"usage: twospeed {command}")
+
+
+def test_import_is_not_shadowed_by_a_folder_named_like_the_package(tmp_path):
+    """Python started in the folder that holds a clone named twospeed/ (with its results/) still imports the
+    installed package, not the clone folder as a namespace package."""
+    (tmp_path / "twospeed" / "results").mkdir(parents=True)
+    code = "import twospeed.results as r; print(r.StudyResult.__name__, r.__file__)"
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("StudyResult ") and str(tmp_path) not in proc.stdout
 
 
 def test_same_code_runs_without_jit():
@@ -100,3 +141,20 @@ def test_same_code_runs_without_jit():
     nojit = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                            env={**os.environ, "NUMBA_DISABLE_JIT": "1"})
     assert float(nojit.stdout) == pytest.approx(float(jit.stdout), rel=1e-12)
+
+
+def test_system_scenario_with_an_out_of_range_fmu_parameter_is_one_line_and_writes_nothing(tmp_path, fmu_dist,
+                                                                                          capsys):
+    """The transmission FMU rejects module_m = -1 at initialization: exit 2, one line naming the FMU, the
+    parameter and its range, and no output folder (no system.ssp, no CSV)."""
+    text = (REPO_ROOT / "scenarios" / "system_runup.toml").read_text().replace("../dist", str(fmu_dist))
+    marker = 'clutch_law = "sprag" }'
+    assert marker in text
+    scenario = tmp_path / "bad.toml"
+    scenario.write_text(text.replace(marker, 'clutch_law = "sprag", module_m = -1.0 }'))
+    out = tmp_path / "out"
+    assert main(["run", str(scenario), "--out", str(out), "--quiet"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("twospeed: error:")
+    assert "transmission" in lines[0] and "module_m = -1.0 is out of range; allowed: > 0" in lines[0]
+    assert not out.exists()

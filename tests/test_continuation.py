@@ -26,6 +26,7 @@ from twospeed.equations import pack
 # ---- the discrete map and its Jacobian -------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_period_map_equals_sweep_kernel_and_jacobian_matches_finite_differences(standard):
     """The reduced RK4 map is the sweep kernel's map (round-off), and its Jacobian is exact (central FD)."""
     pb = TransmissionProblem(standard)
@@ -100,6 +101,7 @@ def _linear_reference(p: Parameters, omega_h: float, n: int) -> np.ndarray:
     return defl
 
 
+@pytest.mark.slow
 def test_linear_configuration_matches_analytic_discrete_response():
     """Backlash 0, clutch locked, constant stiffness, STE on: the continued curve is the analytic RK4 response.
 
@@ -177,6 +179,7 @@ def test_backlash_oscillator_softening_folds_bracket_sweep_jumps():
 # ---- Floquet multipliers against a perturbed time integration -----------------------------------
 
 
+@pytest.mark.slow
 def test_floquet_multiplier_predicts_perturbation_decay(standard):
     """A stable orbit of the standard set (contact loss on): ln|mu_1| is the decay rate per period within 5 %."""
     pb = TransmissionProblem(standard)
@@ -291,6 +294,7 @@ def test_standard_sweep_jumps_lie_at_bifurcations(standard_response):
 # ---- continuation in a parameter other than omega_h ------------------------------------------------
 
 
+@pytest.mark.slow
 def test_continuation_in_torque_matches_direct_shooting_and_time_integration(standard):
     """Continuation in torque_drive_Nm at omega_h = 0.8 with the default settings (steps relative to the start
     torque): at a few torques its orbit is the one direct shooting finds from the static state of that

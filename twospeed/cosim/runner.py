@@ -17,6 +17,7 @@ import platform
 import sys
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..parameters import Parameters
+from ..results import file_stem
 from .scenario import Scenario, load_scenario
 
 __all__ = ["VariantJob", "run_variant", "run_scenario", "RunReport"]
@@ -60,10 +62,6 @@ class RunReport:
     wall_time_s: float = 0.0
 
 
-def _safe(label: str) -> str:
-    return "".join(c if c.isalnum() or c in "._-" else "_" for c in label).strip("_") or "variant"
-
-
 def _sweep_points(settings: dict[str, Any], direction: str) -> np.ndarray:
     from ..sweep import SweepSettings
 
@@ -72,8 +70,13 @@ def _sweep_points(settings: dict[str, Any], direction: str) -> np.ndarray:
     return grid
 
 
-def run_variant(job: VariantJob, progress_file: str | None = None) -> dict[str, str]:
-    """Run one variant in this process (a worker): returns {table name: CSV path}. Resumes from checkpoints."""
+def run_variant(job: VariantJob, progress_file: str | None = None, *,
+                on_progress: Callable[[float, float], None] | None = None) -> dict[str, str]:
+    """Run one variant in this process (a worker): returns {table name: CSV path}. Resumes from checkpoints.
+
+    Progress goes to ``on_progress`` (omega_h and point index of a sweep, simulated time in s and omega_h of a
+    run-up) or, without it, as JSON to ``progress_file`` for the parent process.
+    """
     from .driver import RUNUP_COLUMNS, SWEEP_COLUMNS, Checkpoint, runup, stepped_sweep
     from .fmu import FmuInstance
 
@@ -81,16 +84,16 @@ def run_variant(job: VariantJob, progress_file: str | None = None) -> dict[str, 
     out = Path(job.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tables: dict[str, str] = {}
-    with FmuInstance(job.fmu_path, _safe(job.label), unzip_dir=Path(job.unzip_dir)) as fmu:
+    with FmuInstance(job.fmu_path, file_stem(job.label), unzip_dir=Path(job.unzip_dir)) as fmu:
         if job.kind == "sweep":
             for direction in job.settings["directions"]:
                 cp = Checkpoint(out, f"sweep_{direction}", SWEEP_COLUMNS)
                 stepped_sweep(fmu, p, _sweep_points(job.settings, direction), job.settings, cp,
-                              on_point=_progress_writer(progress_file, f"{job.label} {direction}"))
+                              on_point=on_progress or _progress_writer(progress_file, f"{job.label} {direction}"))
                 tables[f"sweep_{direction}"] = str(cp.csv)
         else:
             cp = Checkpoint(out, "runup", RUNUP_COLUMNS)
-            runup(fmu, p, job.settings, cp, on_chunk=_progress_writer(progress_file, job.label))
+            runup(fmu, p, job.settings, cp, on_chunk=on_progress or _progress_writer(progress_file, job.label))
             tables["runup"] = str(cp.csv)
     return tables
 
@@ -103,6 +106,30 @@ def _progress_writer(path: str | None, label: str):
         Path(path).write_text(json.dumps({"label": label, "value": value, "index": index}))
 
     return write
+
+
+def _progress_bar(job: VariantJob, enabled: bool):
+    """A progress bar for a variant run in this process, and its ``on_progress`` callback: sweep points, or
+    simulated seconds of a run-up (with the current omega_h)."""
+    from tqdm import tqdm
+
+    fmt = "{desc}: {n:.4g}/{total:.4g}{unit} [{elapsed} elapsed, {remaining} left]{postfix}"
+    if job.kind == "sweep":
+        total = sum(len(_sweep_points(job.settings, d)) for d in job.settings["directions"])
+        bar = tqdm(total=total, desc=f"{job.label} sweep", unit=" points", disable=not enabled, bar_format=fmt)
+
+        def update(omega_h: float, index: float) -> None:
+            bar.update(1)
+            bar.set_postfix_str(f"omega_h = {omega_h:.3f}")
+    else:
+        bar = tqdm(total=job.settings["duration_s"], desc=job.label, unit=" s simulated", disable=not enabled,
+                   bar_format=fmt)
+
+        def update(time_s: float, omega_h: float) -> None:
+            bar.update(time_s - bar.n)
+            bar.set_postfix_str(f"omega_h = {omega_h:.3f}")
+
+    return bar, update
 
 
 def _child_main(job: VariantJob, result_file: str, log_file: str, progress_file: str) -> None:
@@ -185,7 +212,7 @@ def _run_dask(jobs: list[VariantJob], address: str, progress: bool) -> tuple[dic
     results: dict[str, dict] = {}
     failures: dict[str, str] = {}
     with Client(address) as client:
-        futures = {client.submit(run_variant, job, pure=False, key=f"twospeed-{_safe(job.key)}-{time.time_ns()}"):
+        futures = {client.submit(run_variant, job, pure=False, key=f"twospeed-{file_stem(job.key)}-{time.time_ns()}"):
                    job for job in jobs}
         bar = tqdm(total=len(jobs), desc="variants (dask)", disable=not progress, unit="variant")
         for fut in as_completed(futures):
@@ -218,7 +245,7 @@ def _jobs(scenario: Scenario, out: Path, unzip_dir: Path) -> list[VariantJob]:
 
     jobs = []
     for label, p in variants.items():
-        folder = out / "variants" / _safe(label)
+        folder = out / "variants" / file_stem(label)
         if scenario.kind == "study" and kind == "sweep":
             # each direction starts from the static state: separate jobs balance the workers better
             jobs += [job(label, p, {**settings, "directions": [d]}, folder / d) for d in settings["directions"]]
@@ -234,14 +261,14 @@ def run_scenario(path: str | Path, out: str | Path, *, scheduler: str | None = N
 
     scenario = load_scenario(path)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     report = RunReport(scenario=scenario, out=out)
     if scenario.kind == "system":
         from .system import run_system
 
-        run_system(scenario, out, report, progress=progress)
+        run_system(scenario, out, report, progress=progress)  # creates out only once the simulation succeeded
     else:
+        out.mkdir(parents=True, exist_ok=True)
         unzip_dir = extract_once(scenario.fmu_path)
         jobs = _jobs(scenario, out, unzip_dir)
         if scenario.kind == "study":
@@ -251,10 +278,13 @@ def run_scenario(path: str | Path, out: str | Path, *, scheduler: str | None = N
         else:
             results, failures = {}, {}
             for job in jobs:
+                bar, update = _progress_bar(job, progress)
                 try:
-                    results[job.key] = run_variant(job)
+                    results[job.key] = run_variant(job, on_progress=update)
                 except Exception as exc:
                     failures[job.key] = f"{type(exc).__name__}: {exc}"
+                finally:
+                    bar.close()
         report.failures.update(failures)
         _collect(report, jobs, results)
     report.wall_time_s = time.perf_counter() - t0
@@ -282,7 +312,8 @@ def _collect(report: RunReport, jobs: list[VariantJob], results: dict[str, dict]
     path = report.out / f"{name}.csv"
     combined.to_csv(path, index=False, float_format="%.12g")
     report.tables[name] = path
-    report.figures.extend(figures.scenario_figures(report.scenario, combined, report.out))
+    variants = {job.label: Parameters(**job.params) for job in jobs}
+    report.figures.extend(figures.scenario_figures(report.scenario, combined, report.out, variants=variants))
 
 
 def _versions() -> dict[str, str]:
