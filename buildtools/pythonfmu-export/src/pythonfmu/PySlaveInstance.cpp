@@ -62,12 +62,9 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
         PyObject* pResult = PyEval_EvalCode(pCode, pGlobals, pLocals);
         Py_XDECREF(pResult);
     } else {
-        PyErr_Print(); // Handle compilation error
-        Py_Finalize();
-        Py_DECREF(pGlobals);
+        // the compilation error stays set for the caller (the interpreter stays up; pGlobals is borrowed)
         Py_DECREF(pyModule);
         Py_DECREF(pLocals);
-        Py_DECREF(pCode);
         file.close();
         return nullptr;
     }
@@ -112,8 +109,7 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
     // Clean up Python objects
     Py_DECREF(pCode);
     Py_DECREF(pLocals);
-    Py_DECREF(pyModule);
-    Py_DECREF(pGlobals);
+    Py_DECREF(pyModule); // pGlobals is a borrowed reference: not released here
     file.close();
     Py_DECREF(pyClassName);
     return pyClass;
@@ -157,6 +153,10 @@ public:
             pClass_ = findClass(resourceLocation(), moduleName);
             if (pClass_ == nullptr) {
                 handle_py_exception("[ctor] findClass", gilState);
+                // no Python error: the slave file is missing
+                PyGILState_Release(gilState);
+                throw std::runtime_error("no slave in the resources: cannot read " + resourceLocation() + "/" +
+                    (moduleName.empty() ? "slavemodule.txt" : moduleName + ".py"));
             }
 
             initialize(gilState);
