@@ -6,9 +6,11 @@ Steps: pythonfmu builds the co-simulation FMU (no external tool, FMU state get/
 set and serialize) with its own copy of ``twospeed/`` in resources; the
 modelDescription.xml gets unit definitions and ``unit`` attributes (taken from
 the ``[unit]`` at the end of each variable's description) and a default
-experiment; the fixed pythonfmu export library of ``buildtools/`` replaces the
-stock binary (exit crash and exception handling fixed); then fmpy validates the
-FMU. The exit code is the number of problems found (0 = valid FMU).
+experiment, and every output computed by initialization (``initial="calculated"``)
+is listed in ModelStructure/InitialUnknowns; our export library of ``buildtools/``
+replaces the stock binary (exit crash, exceptions, the FMI state machine) and
+the binaries of other platforms (pythonfmu's stock win64 DLL) are dropped; the
+FMU file is written with mode 0644; then fmpy validates the FMU. The exit code is the number of problems found (0 = valid FMU).
 """
 
 from __future__ import annotations
@@ -25,6 +27,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
 FMU_SRC = ROOT / "fmu_src"
+#: Carried in every FMU's resources next to the slave (ranges, log categories).
+SUPPORT_MODULE = FMU_SRC / "twospeed_fmi_support.py"
+#: The only platform whose binary is built with our fixes.
+PLATFORM = "linux64"
+FMU_FILE_MODE = 0o644
 SLAVES = ("TwoSpeedTransmission", "TurboshaftEngine", "MainRotor")
 
 #: FMI unit name -> (SI base-unit exponents, factor to SI).
@@ -61,7 +68,7 @@ def build_one(name: str, dest: Path) -> Path:
         fmu = FmuBuilder.build_FMU(
             FMU_SRC / f"{name}.py",
             dest=dest,
-            project_files=[stage],
+            project_files=[stage, SUPPORT_MODULE],
             needsExecutionTool=False,
             canHandleVariableCommunicationStepSize=True,
             canGetAndSetFMUstate=True,
@@ -110,8 +117,25 @@ def postprocess_model_description(xml_bytes: bytes) -> tuple[bytes, list[str]]:
     children = list(root)
     mv_index = next(i for i, c in enumerate(children) if c.tag == "ModelVariables")
     root.insert(mv_index, ET.Element("DefaultExperiment", DEFAULT_EXPERIMENT))
+    _write_initial_unknowns(root)
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True), problems
+
+
+def _write_initial_unknowns(root: ET.Element) -> None:
+    """List every output with initial="calculated" in ModelStructure/InitialUnknowns (depends on all knowns)."""
+    structure = root.find("ModelStructure")
+    assert structure is not None, "pythonfmu writes a ModelStructure"
+    for old in structure.findall("InitialUnknowns"):
+        structure.remove(old)
+    unknowns = ET.Element("InitialUnknowns")
+    for index, sv in enumerate(root.iter("ScalarVariable"), start=1):
+        if sv.get("causality") == "output" and sv.get("initial") == "calculated":
+            ET.SubElement(unknowns, "Unknown", {"index": str(index)})
+    if len(unknowns):
+        children = list(structure)
+        after = next((i + 1 for i, c in enumerate(children) if c.tag in ("Outputs", "Derivatives")), 0)
+        structure.insert(after, unknowns)
 
 
 def rewrite_model_description(fmu: Path) -> list[str]:
@@ -124,9 +148,12 @@ def rewrite_model_description(fmu: Path) -> list[str]:
     try:
         with zipfile.ZipFile(tmp_path, "w", zipfile.ZIP_DEFLATED) as zout:
             for info, data in entries:
+                if info.filename.startswith("binaries/") and not info.filename.startswith(f"binaries/{PLATFORM}/"):
+                    continue  # stock binaries without our fixes: not shipped
                 if info.filename == "modelDescription.xml":
                     data, problems = postprocess_model_description(data)
                 zout.writestr(info, data, compress_type=zipfile.ZIP_DEFLATED)
+        tmp_path.chmod(FMU_FILE_MODE)  # NamedTemporaryFile makes it 0600
         tmp_path.replace(fmu)
     finally:
         tmp_path.unlink(missing_ok=True)

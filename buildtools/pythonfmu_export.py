@@ -86,6 +86,8 @@ PYTHONFMU_VERSION = "0.7.0"
 RECIPE_VERSION = "1"
 
 LIB_NAME = "libpythonfmu-export.so"
+#: where the library finds the model description (GUID, variables) at fmi2Instantiate.
+RESOURCE_DESCRIPTION = "resources/modelDescription.xml"
 #: a string only our library contains (see handle_py_exception in PySlaveInstance.cpp).
 FIXED_MARKER = b"Python exception in "
 
@@ -268,7 +270,10 @@ def install_into_fmu(fmu_path: str | os.PathLike, library: str | os.PathLike | N
     """Replace ``binaries/linux64/<modelIdentifier>.so`` of a pythonfmu FMU with the fixed library.
 
     pythonfmu copies ``libpythonfmu-export.so`` into the FMU under the model
-    identifier's name. ``library`` defaults to :func:`fixed_export_library`.
+    identifier's name. The library reads the GUID and the variables from a copy
+    of modelDescription.xml in ``resources/`` (importers need not extract the
+    FMU's own one), which this writes too: call it after the last change of
+    modelDescription.xml. ``library`` defaults to :func:`fixed_export_library`.
     The FMU is rewritten atomically (other entries are copied unchanged);
     calling it twice is harmless. Returns the FMU path.
     """
@@ -276,7 +281,10 @@ def install_into_fmu(fmu_path: str | os.PathLike, library: str | os.PathLike | N
     lib_bytes = Path(library if library is not None else fixed_export_library()).read_bytes()
     with zipfile.ZipFile(fmu) as zin:
         arcname = _fmu_library_arcname(zin, fmu)
-        if zin.read(arcname) == lib_bytes:
+        description = zin.read("modelDescription.xml")
+        names = set(zin.namelist())
+        if zin.read(arcname) == lib_bytes and RESOURCE_DESCRIPTION in names and (
+                zin.read(RESOURCE_DESCRIPTION) == description):
             return fmu
         fd, tmp_name = tempfile.mkstemp(prefix=fmu.name + ".", suffix=".tmp", dir=fmu.parent)
         os.close(fd)
@@ -284,6 +292,8 @@ def install_into_fmu(fmu_path: str | os.PathLike, library: str | os.PathLike | N
         try:
             with zipfile.ZipFile(tmp, "w") as zout:
                 for info in zin.infolist():
+                    if info.filename == RESOURCE_DESCRIPTION:
+                        continue
                     if info.filename == arcname:
                         new = zipfile.ZipInfo(arcname, date_time=time.localtime()[:6])
                         new.compress_type = zipfile.ZIP_DEFLATED
@@ -291,6 +301,7 @@ def install_into_fmu(fmu_path: str | os.PathLike, library: str | os.PathLike | N
                         zout.writestr(new, lib_bytes)
                     else:
                         zout.writestr(info, zin.read(info.filename))
+                zout.writestr(RESOURCE_DESCRIPTION, description, compress_type=zipfile.ZIP_DEFLATED)
             os.chmod(tmp, fmu.stat().st_mode & 0o777)
             os.replace(tmp, fmu)
         except BaseException:

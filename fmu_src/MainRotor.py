@@ -3,7 +3,9 @@
 Inputs: the transmission output angle and speed (gear 4, rad and rad/s) and
 the collective pitch (0..1); output: the mast torque (N m) for the
 transmission's load-torque input, and the rotor speed. Thin: the model is
-:class:`twospeed.components.MainRotor`; bad input raises ValueError (fmi2Error).
+:class:`twospeed.components.MainRotor`. Every parameter and input has a range
+(``RANGES``, min/max in modelDescription.xml); a non-finite or out-of-range
+value raises ValueError when it is set (fmi2Error, the variable keeps its value).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import math
 from typing import Any
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
+from twospeed_fmi_support import DEFAULT_STEP_BUDGET, LOG_CATEGORIES, Range, ranged_setter, write_ranges
 
 from twospeed.components import MainRotor as RotorModel
 from twospeed.components import RotorSettings, check_communication_step
@@ -31,11 +34,32 @@ INPUTS = {
 }
 
 
+#: Largest |speed| (rad/s) of the rotor and the transmission output: far above any rotor or gearbox output.
+SPEED_LIMIT_RAD_S = 1.0e4
+#: Largest |angle| (rad) of the transmission output: 1e4 rad/s for a day.
+ANGLE_LIMIT_RAD = 1.0e9
+
+#: min/max of every parameter and input.
+RANGES: dict[str, Range] = {
+    "inertia_kgm2": (1.0e-3, 1.0e6),
+    "mast_stiffness_Nm_per_rad": (1.0e2, 1.0e9),
+    "mast_damping_ratio": (0.0, 1.0),
+    "drag_profile_Nms2": (0.0, 1.0e3),
+    "drag_collective_Nms2": (0.0, 1.0e3),
+    "omega_start_rad_s": (-SPEED_LIMIT_RAD_S, SPEED_LIMIT_RAD_S),
+    "substeps": (1, DEFAULT_STEP_BUDGET),
+    "theta_in_rad": (-ANGLE_LIMIT_RAD, ANGLE_LIMIT_RAD),
+    "omega_in_rad_s": (-SPEED_LIMIT_RAD_S, SPEED_LIMIT_RAD_S),
+    "collective": (0.0, 1.0),
+}
+
+
 class MainRotor(Fmi2Slave):
     """Main rotor inertia with aerodynamic torque, driven through an elastic mast."""
 
     author = "twospeed"
     description = "Main rotor: inertia, aerodynamic torque ~ speed^2 with collective pitch, elastic mast"
+    log_categories = LOG_CATEGORIES
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -57,27 +81,34 @@ class MainRotor(Fmi2Slave):
                                         description=text, setter=self._start_setter(name)))
         self.register_variable(Integer("substeps", causality=Fmi2Causality.parameter,
                                        variability=Fmi2Variability.fixed,
-                                       description="RK4 sub-steps per communication step"))
+                                       description="RK4 sub-steps per communication step (bounded: at most "
+                                                   f"{DEFAULT_STEP_BUDGET} per doStep)",
+                                       setter=ranged_setter("substeps", RANGES["substeps"],
+                                                            self._start_setter("substeps"), kind=int)))
         for name, text in INPUTS.items():
             self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                         description=text, setter=self._start_setter(name)))
         for name, text in (("torque_mast_Nm", "Mast torque: the load torque on the transmission output [N.m]"),
                            ("omega_rotor_rad_s", "Rotor speed [rad/s]"),
                            ("torque_aero_Nm", "Aerodynamic torque on the rotor [N.m]")):
-            self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.exact,
+            self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated,
                                         variability=Fmi2Variability.continuous, description=text))
 
     def _start_setter(self, name: str):
-        def setter(value: float) -> None:
+        def assign(value: float) -> None:
             if self._rotor is not None and name in PARAMETERS:
                 raise ValueError(f"{name} is a fixed parameter: set it before fmi2ExitInitializationMode")
-            setattr(self, name, float(value))
+            setattr(self, name, value)
             if self._rotor is None:  # before initialization: the outputs an importer may read then
                 omega = float(self.omega_start_rad_s)
                 self.omega_rotor_rad_s = omega
                 self.torque_aero_Nm = self.torque_mast_Nm = (
                     (self.drag_profile_Nms2 + self.drag_collective_Nms2 * self.collective) * omega * abs(omega))
-        return setter
+        return assign if name == "substeps" else ranged_setter(name, RANGES[name], assign)
+
+    def to_xml(self, model_options: dict[str, str] | None = None) -> Any:
+        """pythonfmu's model description plus min/max of every parameter and input."""
+        return write_ranges(super().to_xml(model_options or {}), RANGES)
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
                          tolerance: float | None = None) -> None:

@@ -2,8 +2,10 @@
 
 Input: the output-shaft speed (rad/s) and the power available (W); output:
 the shaft torque (N m) for the transmission's driving-torque input. Thin: the
-model is :class:`twospeed.components.TurboshaftEngine`; bad parameters or
-inputs raise ValueError, which the fixed export library returns as fmi2Error.
+model is :class:`twospeed.components.TurboshaftEngine`. Every parameter and
+input has a range (``RANGES``, min/max in modelDescription.xml); a non-finite
+or out-of-range value raises ValueError when it is set, which the export
+library returns as fmi2Error (the variable keeps its value).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import math
 from typing import Any
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
+from twospeed_fmi_support import LOG_CATEGORIES, Range, ranged_setter, write_ranges
 
 from twospeed.components import EngineSettings, check_communication_step
 from twospeed.components import TurboshaftEngine as EngineModel
@@ -31,11 +34,38 @@ PARAMETERS = {
 }
 
 
+#: Largest |shaft speed| (rad/s): ~95,000 rpm, above any turboshaft output shaft.
+SPEED_LIMIT_RAD_S = 1.0e4
+#: Largest torque (N m) and power (W): well above the largest helicopter engines (~10 MW, ~0.1 MN m).
+TORQUE_LIMIT_NM = 1.0e6
+POWER_LIMIT_W = 1.0e8
+#: Longest time parameter (s): one day.
+TIME_LIMIT_S = 86400.0
+
+#: min/max of every parameter and input.
+RANGES: dict[str, Range] = {
+    "speed_idle_rad_s": (0.0, SPEED_LIMIT_RAD_S),
+    "speed_cruise_rad_s": (0.0, SPEED_LIMIT_RAD_S),
+    "ramp_start_s": (0.0, TIME_LIMIT_S),
+    "ramp_time_s": (0.0, TIME_LIMIT_S),
+    "gain_p_Nms_per_rad": (0.0, 1.0e6),
+    "gain_i_Nm_per_rad": (0.0, 1.0e7),
+    "lag_time_constant_s": (1.0e-4, 100.0),
+    "torque_max_Nm": (1.0, TORQUE_LIMIT_NM),
+    "drag_Nms_per_rad": (0.0, 1.0e4),
+    "torque_start_Nm": (-TORQUE_LIMIT_NM, TORQUE_LIMIT_NM),
+    "omega_start_rad_s": (0.0, SPEED_LIMIT_RAD_S),
+    "omega_rad_s": (-SPEED_LIMIT_RAD_S, SPEED_LIMIT_RAD_S),
+    "power_available_W": (0.0, POWER_LIMIT_W),
+}
+
+
 class TurboshaftEngine(Fmi2Slave):
     """Turboshaft engine: PI speed governor, torque and power limits, first-order lag, shaft drag."""
 
     author = "twospeed"
     description = "Turboshaft engine with PI speed governor, torque limit, power-available limit and torque lag"
+    log_categories = LOG_CATEGORIES
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -55,19 +85,27 @@ class TurboshaftEngine(Fmi2Slave):
         for name, text in (("omega_rad_s", "Output-shaft speed (gear 1 of the transmission) [rad/s]"),
                            ("power_available_W", "Power available from the gas generator, 0 = flame-out [W]")):
             self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                                        description=text))
+                                        description=text, setter=ranged_setter(name, RANGES[name],
+                                                                               self._assigner(name))))
         for name, text in (("torque_Nm", "Shaft torque delivered to the transmission (drag included) [N.m]"),
                            ("speed_reference_rad_s", "Governor speed reference [rad/s]")):
-            self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.exact,
+            self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated,
                                         variability=Fmi2Variability.continuous, description=text))
 
     def _parameter_setter(self, name: str):
-        def setter(value: float) -> None:
+        def assign(value: float) -> None:
             if self._engine is not None:
                 raise ValueError(f"{name} is a fixed parameter: set it before fmi2ExitInitializationMode")
-            setattr(self, name, float(value))
+            setattr(self, name, value)
             self.torque_Nm = float(self.torque_start_Nm)  # what an importer reads before initialization ends
-        return setter
+        return ranged_setter(name, RANGES[name], assign)
+
+    def _assigner(self, name: str):
+        return lambda value: setattr(self, name, value)
+
+    def to_xml(self, model_options: dict[str, str] | None = None) -> Any:
+        """pythonfmu's model description plus min/max of every parameter and input."""
+        return write_ranges(super().to_xml(model_options or {}), RANGES)
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
                          tolerance: float | None = None) -> None:

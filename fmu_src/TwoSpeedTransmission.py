@@ -8,10 +8,13 @@ the current speed). Inputs are the driving torque on gear 1 and the load torque
 on gear 4 (N m). Every variable's description ends with its unit in brackets,
 which ``build_fmu.py`` turns into the ``unit`` attribute.
 
-Errors: every bad input raises (the fixed pythonfmu export library maps a
-Python exception to fmi2Error and keeps the instance usable, with the message
-in the log); a numerical blow-up rolls the state back to the start of the step,
-logs time and state, and returns fmi2Discard. ``__init__`` is cheap (no JIT,
+Errors: every bad value raises when it is set (non-finite or outside the
+library's range, which modelDescription.xml declares as min/max; the export
+library returns fmi2Error with the message and the variable keeps its value).
+A doStep whose internal step count exceeds ``max_internal_steps`` is refused
+up front with fmi2Discard and the count in the log; a numerical blow-up rolls
+the state back to the start of the step, logs time and state, and returns
+fmi2Discard. ``__init__`` is cheap (no JIT,
 no file I/O): pythonfmu re-creates the slave on fmi2Reset.
 """
 
@@ -23,11 +26,20 @@ from typing import Any
 import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
+from twospeed_fmi_support import (
+    DEFAULT_STEP_BUDGET,
+    LOG_CATEGORIES,
+    STEP_BUDGET_LIMIT,
+    Range,
+    checked,
+    step_budget_refusal,
+    write_ranges,
+)
 
 from twospeed import _drive as D
 from twospeed.dofs import N_STATES, W1
 from twospeed.equations import P_WINDUP_REF
-from twospeed.parameters import FIELD_NAMES, Parameters
+from twospeed.parameters import FIELD_NAMES, PARAMETER_INFO, Parameters
 
 _DEFAULTS = Parameters()
 
@@ -36,6 +48,19 @@ _DEFAULTS = Parameters()
 PARAMETERS: dict[str, str] = {
     name: f"{info.description} [{info.unit}]" if info.unit else info.description
     for name, info in Parameters.field_info().items() if name not in ("torque_drive_Nm", "torque_load_Nm")
+}
+
+#: Largest |speed| of gear 1 at the start (rad/s): ~95,000 rpm, above any gearbox input shaft.
+OMEGA_START_LIMIT_RAD_S = 1.0e4
+#: Largest fixed internal step (s): a tenth of the period of a 100 Hz mode; 0 selects the automatic rule.
+INTERNAL_STEP_LIMIT_S = 1.0e-3
+
+#: min/max of every numeric parameter and input: the library's validated ranges, plus the FMU's own.
+RANGES: dict[str, Range] = {
+    **{name: (info.minimum, info.maximum) for name, info in PARAMETER_INFO.items() if info.kind is not str},
+    "omega_1_start_rad_s": (-OMEGA_START_LIMIT_RAD_S, OMEGA_START_LIMIT_RAD_S),
+    "internal_step_s": (0.0, INTERNAL_STEP_LIMIT_S),
+    "max_internal_steps": (1, STEP_BUDGET_LIMIT),
 }
 
 #: Outputs: attribute name -> (description [unit], type). Window values cover the last communication step.
@@ -107,6 +132,7 @@ class TwoSpeedTransmission(Fmi2Slave):
                    "fixed-step RK4")
     version = "0.1.0"
     license = "MIT"
+    log_categories = LOG_CATEGORIES
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -115,6 +141,7 @@ class TwoSpeedTransmission(Fmi2Slave):
         self.omega_1_start_rad_s = 100.0
         self.internal_step_s = 0.0
         self.start_static = True
+        self.max_internal_steps = DEFAULT_STEP_BUDGET
         self.torque_drive_Nm = float(_DEFAULTS.torque_drive_Nm)
         self.torque_load_Nm = float(_DEFAULTS.derived.torque_load_Nm)
         for name, (_, kind) in OUTPUTS.items():
@@ -134,13 +161,15 @@ class TwoSpeedTransmission(Fmi2Slave):
                                  "n = max(64, ceil(32 w_max/omega_m1)), for the current speed [s]")
         self._register_parameter("start_static", "Start in the static equilibrium of the initial driving torque "
                                  "(contacts closed, clutch wound); false = all deflections zero")
+        self._register_parameter("max_internal_steps", "Work budget of one doStep: a step that needs more internal "
+                                 "RK4 steps is refused with fmi2Discard before it starts")
         for name, text in (("torque_drive_Nm", "Driving torque on gear 1 [N.m]"),
                            ("torque_load_Nm", "Load torque on gear 4, opposing its rotation [N.m]")):
             self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                         description=text, setter=self._input_setter(name)))
         for name, (text, kind) in OUTPUTS.items():
             cls = {float: Real, bool: Boolean, int: Integer}[kind]
-            self.register_variable(cls(name, causality=Fmi2Causality.output, initial=Fmi2Initial.exact,
+            self.register_variable(cls(name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated,
                                        variability=Fmi2Variability.continuous if kind is float
                                        else Fmi2Variability.discrete, description=text))
 
@@ -154,13 +183,29 @@ class TwoSpeedTransmission(Fmi2Slave):
                                    description=text, setter=self._parameter_setter(name, type(value))))
 
     def _parameter_setter(self, name: str, kind: type):
+        allowed = RANGES.get(name) if kind is not bool else None
+
         def setter(value: Any) -> None:
             if self._initialized:
                 raise ValueError(f"{name} is a fixed parameter: set it before fmi2ExitInitializationMode "
                                  f"(tried {value!r} at t = {self._time:.9g} s)")
+            if name in PARAMETER_INFO:  # the library's check: its range and message
+                PARAMETER_INFO[name].check(value)
+            elif allowed is not None:
+                checked(name, value, allowed)
             setattr(self, name, kind(value))
             self._preview_speeds()
         return setter
+
+    def _input_setter(self, name: str):
+        def setter(value: float) -> None:
+            PARAMETER_INFO[name].check(value)  # the library's range for the torques
+            setattr(self, name, float(value))
+        return setter
+
+    def to_xml(self, model_options: dict[str, str] | None = None) -> Any:
+        """pythonfmu's model description plus min/max of every parameter and input."""
+        return write_ranges(super().to_xml(model_options or {}), RANGES)
 
     def _preview_speeds(self) -> None:
         """Before initialization, show the start speeds in the outputs (importers may read them then)."""
@@ -168,15 +213,6 @@ class TwoSpeedTransmission(Fmi2Slave):
         self.omega_1_rad_s = self.omega_rigid_rad_s = float(self.omega_1_start_rad_s)
         self.omega_4_rad_s = float(self.omega_1_start_rad_s) / ratio
         self.mesh_frequency_12_rad_s = self.teeth_1 * float(self.omega_1_start_rad_s)
-
-    def _input_setter(self, name: str):
-        def setter(value: float) -> None:
-            value = float(value)
-            if not math.isfinite(value):
-                self.log(f"{name} = {value} rejected: allowed: finite torques [N.m]", Fmi2Status.error)
-                raise ValueError(f"{name} = {value} is not allowed; allowed: a finite torque [N.m]")
-            setattr(self, name, value)
-        return setter
 
     # ---- FMI calls ----
 
@@ -214,14 +250,19 @@ class TwoSpeedTransmission(Fmi2Slave):
         model = self._model
         x = model.work
         x[:] = self._x
-        code, n_steps, h = model.advance(x, step_size, self.torque_drive_Nm, self.torque_load_Nm, self.internal_step_s)
+        n_steps, h = model.plan(step_size, self.internal_step_s)
+        refusal = step_budget_refusal(n_steps, self.max_internal_steps, step_size, h)
+        if refusal is not None:
+            self.log(refusal, Fmi2Status.discard)
+            return False
+        code = model.advance(x, n_steps, h, self.torque_drive_Nm, self.torque_load_Nm)
         if code < 0:
             failed = -code - 1
             t_fail = current_time + (failed + 1) * h
             state = ", ".join(f"{n}={s:.9g}" for n, s in zip(model.state_names, x))
             self.log(f"numerical blow-up at t = {t_fail:.9g} s (internal step {failed} of {n_steps}, h = {h:.6g} s, "
                      f"torques T_D = {self.torque_drive_Nm:.9g} N.m, T_L = {self.torque_load_Nm:.9g} N.m); "
-                     f"state: {state}; the step is rolled back to t = {current_time:.9g} s", Fmi2Status.error)
+                     f"state: {state}; the step is rolled back to t = {current_time:.9g} s", Fmi2Status.discard)
             return False
         model.work, self._x = self._x, x  # x becomes the state; the old state array is the next step's buffer
         self._time = current_time + step_size
@@ -252,7 +293,7 @@ class TwoSpeedTransmission(Fmi2Slave):
             self._model.omega_rigid = D.mean_speed_rad_s(self._x, self._model.weights)
 
     def _parameter_names(self) -> tuple[str, ...]:
-        return (*PARAMETERS, "omega_1_start_rad_s", "internal_step_s", "start_static")
+        return (*PARAMETERS, "omega_1_start_rad_s", "internal_step_s", "start_static", "max_internal_steps")
 
 
 class _Model:
@@ -289,11 +330,7 @@ class _Model:
         values["torque_drive_Nm"] = slave.torque_drive_Nm
         values["torque_load_Nm"] = slave.torque_load_Nm
         for name in ("omega_1_start_rad_s", "internal_step_s"):
-            value = getattr(slave, name)
-            if not math.isfinite(value):
-                raise ValueError(f"{name} = {value} must be finite")
-        if slave.internal_step_s < 0.0:
-            raise ValueError(f"internal_step_s = {slave.internal_step_s} is out of range; allowed: >= 0 (0 = auto)")
+            checked(name, getattr(slave, name), RANGES[name])
         unknown = set(values) - set(FIELD_NAMES)
         assert not unknown, unknown
         p = Parameters(**values)
@@ -306,26 +343,29 @@ class _Model:
         x[W1:] = D.rigid_speeds(self.v, omega_1)
         return x
 
-    def advance(self, x: np.ndarray, step: float, torque_drive: float, torque_load: float,
-                h_override: float) -> tuple[int, int, float]:
-        """Integrate x (the current state, of rigid speed self.omega_rigid) over step (s); outputs into self.window.
-
-        Returns (kernel code, number of internal steps, internal step size s).
-        On blow-up the clutch ratchet (v[P_WINDUP_REF]) is rolled back with the state.
-        """
+    def plan(self, step: float, h_override: float) -> tuple[int, float]:
+        """(number of internal steps, their size in s) for a communication step of step s from the current state."""
         if h_override > 0.0:
             h_target = h_override
         else:
             h_target = D.step_size_s(self.z1 * self.omega_rigid, self.w_max)
-        n = max(1, math.ceil(step / h_target * (1.0 - 1e-12)))
-        h = step / n
+        ratio = step / h_target * (1.0 - 1e-12)
+        n = max(1, math.ceil(ratio)) if math.isfinite(ratio) else STEP_BUDGET_LIMIT + 1
+        return n, step / n
+
+    def advance(self, x: np.ndarray, n: int, h: float, torque_drive: float, torque_load: float) -> int:
+        """Integrate x (the current state) over n internal steps of h s; outputs into self.window.
+
+        Returns the kernel code (< 0: blow-up). On blow-up the clutch ratchet
+        (v[P_WINDUP_REF]) is rolled back with the state.
+        """
         v = self.v
         windup_ref = v[P_WINDUP_REF]
         code = D.communication_step(x, h, n, torque_drive, torque_load, v, self.acc, self.out, self.weights,
                                     self.window, self.general)
         if code < 0:
             v[P_WINDUP_REF] = windup_ref
-        return code, n, h
+        return code
 
     def write_instant(self, slave: TwoSpeedTransmission, x: np.ndarray) -> None:
         """Outputs of state x with a one-sample window (used at initialization)."""

@@ -227,13 +227,16 @@ def bad_input(a: dict) -> dict:
     def logged_since(mark: int) -> list[str]:
         return [msg for _, msg in f.log[mark:]]
 
-    # out-of-range parameter: exitInitializationMode fails with fmi2Error, then reset and a good start
+    # out-of-range parameter: refused when set (fmi2Error, the value is not taken); initialization then succeeds
     mark = len(f.log)
     f.slave.setupExperiment(startTime=0.0)
     f.slave.enterInitializationMode()
-    f.set(module_m=-0.001)
-    result["bad_parameter"] = {"status": _status(f.slave.exitInitializationMode), "log": logged_since(mark)}
+    result["bad_parameter"] = {"status": _status(f.slave.setReal, [f.vr["module_m"]], [-0.001]),
+                               "log": logged_since(mark)}
+    result["bad_parameter_not_taken"] = f.slave.getReal([f.vr["module_m"]])[0]
+    result["bad_parameter_then_init"] = _status(f.slave.exitInitializationMode)
     f.slave.reset()
+    # a cross-field check (undercut) fails at exitInitializationMode: fmi2Error, then reset and a good start
     mark = len(f.log)
     f.slave.setupExperiment(startTime=0.0)
     f.slave.enterInitializationMode()
@@ -249,28 +252,36 @@ def bad_input(a: dict) -> dict:
         status = _status(f.slave.setReal, [f.vr["torque_drive_Nm"]], [value])
         result[key] = {"status": status, "log": logged_since(mark)}
     f.step(1e-4)  # the torque was not taken: still finite and stepping
-    # bad step sizes and communication points
+    # bad step sizes and communication points: fmi2Error puts the instance in the Error state (FMI 2.0);
+    # restoring a state saved before brings it back
+    saved = f.slave.getFMUstate()
     for key, (t, h) in {"zero_step": (f.time, 0.0), "negative_step": (f.time, -1e-4),
                         "nan_step": (f.time, math.nan), "wrong_point": (f.time + 1e-3, 1e-4),
                         "past_point": (f.time - 1e-4, 1e-4)}.items():
         mark = len(f.log)
         result[key] = {"status": _status(f.slave.doStep, t, h), "log": logged_since(mark)}
+        f.slave.setFMUstate(saved)
+    f.slave.freeFMUstate(saved)
     f.step(1e-4)
     result["after_bad_steps_ok"] = f.reals(("omega_1_rad_s",))["omega_1_rad_s"]
     # fixed parameter after initialization
     mark = len(f.log)
     result["fixed_parameter"] = {"status": _status(f.slave.setReal, [f.vr["module_m"]], [0.004]),
                                  "log": logged_since(mark)}
-    # blow-up: a torque no tooth survives
+    # blow-up: a fixed internal step far beyond RK4's stability limit; fmi2Discard, retry from a saved state
+    f.slave.reset()
+    f.init(internal_step_s=1e-3)
+    saved = f.slave.getFMUstate()
     before = f.outputs()
-    f.set(torque_drive_Nm=1e10)
     mark = len(f.log)
-    result["blow_up"] = {"status": _status(f.slave.doStep, f.time, 1e-3), "log": logged_since(mark)}
+    result["blow_up"] = {"status": _status(f.slave.doStep, f.time, 1e-2), "log": logged_since(mark),
+                         "log_status": [status for status, _ in f.log[mark:]]}
     after = f.outputs()
     result["blow_up_outputs_finite"] = all(math.isfinite(v) for k, v in after.items() if isinstance(v, float))
     result["blow_up_outputs_unchanged"] = before == after
-    f.set(torque_drive_Nm=1000.0)
-    f.step(1e-4)
+    f.slave.setFMUstate(saved)
+    f.slave.freeFMUstate(saved)
+    f.step(1e-3)
     result["after_blow_up_ok"] = math.isfinite(f.reals(("omega_1_rad_s",))["omega_1_rad_s"])
     f.close()
     return result

@@ -204,11 +204,12 @@ def bad(scenario):
     return scenario("bad_input")
 
 
-def test_out_of_range_parameter_is_an_error_at_initialization(bad):
+def test_out_of_range_parameter_is_refused_when_set_and_cross_checks_at_initialization(bad):
     r = bad["bad_parameter"]
     assert r["status"] == 3
     text = " ".join(r["log"])
     assert "module_m" in text and "-0.001" in text and "allowed: >= 0.0002 and <= 0.05 m" in text
+    assert bad["bad_parameter_not_taken"] == STANDARD.module_m and bad["bad_parameter_then_init"] == 0
     r = bad["undercut"]
     assert r["status"] == 3 and "teeth_1 = 10" in " ".join(r["log"]) and "allowed: >=" in " ".join(r["log"])
     assert bad["after_reset_ok"]
@@ -236,7 +237,7 @@ def test_fixed_parameter_after_initialization_is_an_error(bad):
 def test_blow_up_is_a_discard_with_time_and_state_and_no_nan(bad):
     r = bad["blow_up"]
     text = " ".join(r["log"])
-    assert r["status"] == 2
+    assert r["status"] == 2 and 2 in r["log_status"]  # logged as a Discard, not an Error
     assert "blow-up at t = " in text and "omega_gear1=" in text and "rolled back" in text
     assert bad["blow_up_outputs_finite"] and bad["blow_up_outputs_unchanged"] and bad["after_blow_up_ok"]
 

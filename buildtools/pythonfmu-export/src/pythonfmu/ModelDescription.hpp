@@ -81,10 +81,11 @@ inline std::string attribute(const std::string& tag, const std::string& name)
 
 } // namespace detail
 
-// Reads <resources>/../modelDescription.xml; nullopt (and `why`) if unreadable.
+// Reads the copy of modelDescription.xml in the resources folder (buildtools/pythonfmu_export.py puts it
+// there: importers need not extract the FMU's own one, fmpy does not); nullopt (and `why`) if unreadable.
 inline std::optional<ModelDescription> readModelDescription(const std::string& resources, std::string& why)
 {
-    const std::string file = resources + "/../modelDescription.xml";
+    const std::string file = resources + "/modelDescription.xml";
     std::ifstream in(file, std::ios::binary);
     if (!in) {
         why = "cannot read " + file;
