@@ -10,7 +10,8 @@ experiment, and every output computed by initialization (``initial="calculated"`
 is listed in ModelStructure/InitialUnknowns; our export library of ``buildtools/``
 replaces the stock binary (exit crash, exceptions, the FMI state machine) and
 the binaries of other platforms (pythonfmu's stock win64 DLL) are dropped; the
-FMU file is written with mode 0644; then fmpy validates the FMU. The exit code is the number of problems found (0 = valid FMU).
+FMU file is written with mode 0644; then fmpy validates the FMU. The exit code
+is the number of problems found (0 = valid FMU).
 """
 
 from __future__ import annotations

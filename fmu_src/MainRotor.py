@@ -15,7 +15,7 @@ import math
 from typing import Any
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
-from twospeed_fmi_support import DEFAULT_STEP_BUDGET, LOG_CATEGORIES, Range, ranged_setter, write_ranges
+from twospeed_fmi_support import DEFAULT_STEP_BUDGET, LOG_CATEGORIES, Range, ranged_setter, require_keys, write_ranges
 
 from twospeed.components import MainRotor as RotorModel
 from twospeed.components import RotorSettings, check_communication_step
@@ -154,6 +154,7 @@ class MainRotor(Fmi2Slave):
         return state
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        require_keys(state, (*PARAMETERS, *INPUTS, "substeps", "omega_start_rad_s", "_time"), type(self).__name__)
         for name, value in state.items():
             if not name.startswith("_"):
                 setattr(self, name, value)

@@ -15,7 +15,7 @@ import math
 from typing import Any
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
-from twospeed_fmi_support import LOG_CATEGORIES, Range, ranged_setter, write_ranges
+from twospeed_fmi_support import LOG_CATEGORIES, Range, ranged_setter, require_keys, write_ranges
 
 from twospeed.components import EngineSettings, check_communication_step
 from twospeed.components import TurboshaftEngine as EngineModel
@@ -144,6 +144,7 @@ class TurboshaftEngine(Fmi2Slave):
         return state
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        require_keys(state, (*PARAMETERS, "omega_start_rad_s", "_time"), type(self).__name__)
         for name, value in state.items():
             if not name.startswith("_"):
                 setattr(self, name, value)

@@ -32,6 +32,7 @@ from twospeed_fmi_support import (
     STEP_BUDGET_LIMIT,
     Range,
     checked,
+    require_keys,
     step_budget_refusal,
     write_ranges,
 )
@@ -280,6 +281,7 @@ class TwoSpeedTransmission(Fmi2Slave):
         return state
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        require_keys(state, (*_STATE_KEYS, "_x", "_start_time", "_parameters", "_windup_ref"), type(self).__name__)
         params = state["_parameters"]
         for name in self._parameter_names():
             setattr(self, name, params[name])

@@ -70,6 +70,13 @@ def step_budget_refusal(internal_steps: int, budget: int, step_size_s: float, in
             "step or raise max_internal_steps")
 
 
+def require_keys(state: Mapping[str, Any], keys: tuple[str, ...], model: str) -> None:
+    """ValueError naming what is missing unless the FMU state (a dict) holds every key."""
+    missing = [key for key in keys if key not in state]
+    if missing:
+        raise ValueError(f"the FMU state is not an FMU state of {model}: it lacks {', '.join(missing)}")
+
+
 def write_ranges(root: Element, ranges: Mapping[str, Range]) -> Element:
     """Set min/max of the variables named in ranges in a pythonfmu model description (ElementTree root)."""
     for sv in root.iter("ScalarVariable"):

@@ -135,6 +135,7 @@ CALLS = {
     "freeFMUstate": lambda h, k: h.free_state(k),
     "serializeFMUstate": lambda h, k: h.serialize(k),
     "deSerializeFMUstate": lambda h, k: h.deserialize(k),
+    "deSerializeBytes": lambda h, hexdata: h.states.append(h.fmu.deSerializeFMUstate(bytes.fromhex(hexdata))),
     "lastSuccessfulTime": lambda h: h.fmu.getRealStatus(fmi2LastSuccessfulTime),
     "terminated": lambda h: bool(h.fmu.getBooleanStatus(fmi2Terminated)),
     "cancelStep": lambda h: h.fmu.fmi2CancelStep(h.fmu.component),
