@@ -188,15 +188,17 @@ def validate(fmu: Path) -> list[str]:
 
 
 def variables_table(fmu: Path) -> str:
-    """A Markdown table of the FMU's variables (name, causality, type, unit, start, description)."""
+    """A Markdown table of the FMU's variables (name, causality, type, unit, start, min, max, description)."""
     with zipfile.ZipFile(fmu) as zf:
         root = ET.fromstring(zf.read("modelDescription.xml"))
-    lines = ["| name | causality | type | unit | start | description |", "|---|---|---|---|---|---|"]
+    lines = ["| name | causality | type | unit | start | min | max | description |",
+             "|---|---|---|---|---|---|---|---|"]
     for sv in root.iter("ScalarVariable"):
         kind = next(iter(sv))
         text = _UNIT_RE.sub("", sv.get("description", "")).strip().replace("|", "/")
+        start = kind.get("start", "") if sv.get("initial") != "calculated" else "(calculated)"
         lines.append(f"| `{sv.get('name')}` | {sv.get('causality')} | {kind.tag} | {kind.get('unit', '')} | "
-                     f"{kind.get('start', '')} | {text} |")
+                     f"{start} | {kind.get('min', '')} | {kind.get('max', '')} | {text} |")
     return "\n".join(lines) + "\n"
 
 
@@ -220,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{fmu.name}: {problem}", file=sys.stderr)
         print(f"{fmu}: {len(found)} problem(s)")
         if args.variables_table:
-            print(variables_table(fmu))
+            print(f"### {name}\n\n{variables_table(fmu)}")
         problems += found
     return len(problems)
 

@@ -3,7 +3,7 @@
 Thin: the parameters are the library's :class:`twospeed.Parameters` fields
 (validated by it), the integration and every output of a communication step
 come from one call of :func:`twospeed._drive.communication_step` (RK4 in
-absolute angles, mesh phases from the rotation angles, MODEL.md's step size for
+absolute angles, mesh phases from the rotation angles, docs/model.md's step size for
 the current speed). Inputs are the driving torque on gear 1 and the load torque
 on gear 4 (N m). Every variable's description ends with its unit in brackets,
 which ``build_fmu.py`` turns into the ``unit`` attribute.
@@ -158,7 +158,7 @@ class TwoSpeedTransmission(Fmi2Slave):
             self._register_parameter(name, text)
         self._register_parameter("omega_1_start_rad_s", "Initial speed of gear 1 (all bodies in rigid rotation) "
                                  "[rad/s]")
-        self._register_parameter("internal_step_s", "Internal RK4 step; 0 = MODEL.md's rule 2 pi/(n omega_m1), "
+        self._register_parameter("internal_step_s", "Internal RK4 step; 0 = docs/model.md's rule 2 pi/(n omega_m1), "
                                  "n = max(64, ceil(32 w_max/omega_m1)), for the current speed [s]")
         self._register_parameter("start_static", "Start in the static equilibrium of the initial driving torque "
                                  "(contacts closed, clutch wound); false = all deflections zero")

@@ -2,6 +2,8 @@
 
     python conformance_host.py UNZIPPED_FMU_DIR CALLS_JSON
 
+and, for the tests, ``run_calls(unzip, calls)`` runs that in a fresh process.
+
 CALLS_JSON is a list of calls, each ``[function, *arguments]`` (see ``CALLS``);
 variables are named, value references are looked up in the model description.
 Every call prints ``{"call", "status", "value", "log", "seconds"}`` at once
@@ -20,8 +22,12 @@ import ctypes
 import json
 import math
 import pathlib
+import subprocess
 import sys
 import time
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
 from typing import Any
 
 from fmpy import read_model_description
@@ -37,7 +43,13 @@ from fmpy.fmi2 import (
 )
 
 #: fmi2Status values and the pseudo status of a NULL instance.
-OK, DISCARD, ERROR, NULL_INSTANCE = 0, 2, 3, -1
+OK, DISCARD, ERROR, NULL = 0, 2, 3, -1
+#: Not called: the call names an FMU state that was never saved (random call sequences).
+SKIPPED = "skipped"
+INT_MAX = 2**31 - 1
+FMUS = ("TwoSpeedTransmission", "TurboshaftEngine", "MainRotor")
+CATEGORY_OF_STATUS = {1: "logStatusWarning", 2: "logStatusDiscard", 3: "logStatusError", 4: "logStatusFatal"}
+HOST = Path(__file__).resolve()
 
 
 class Host:
@@ -50,6 +62,9 @@ class Host:
         self.log: list[tuple[int, str, str]] = []
         self.states: list[Any] = []
         self.blobs: list[bytes] = []
+        self.time = 0.0  # the next communication point, as the calls so far have set it (for doStepNext)
+        self.state_times: list[float] = []
+        self.blob_times: list[float] = []
         self.callbacks = fmi2CallbackFunctions()
         self.callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
         self.callbacks.allocateMemory = defaultCallbacks.allocateMemory
@@ -93,16 +108,40 @@ class Host:
                 values.update(zip(names, got))
         return values
 
+    def setup(self, start: float, stop: float | None) -> None:
+        self.fmu.setupExperiment(startTime=start, stopTime=stop)
+        self.time = start
+
+    def step(self, t: float, dt: float) -> None:
+        self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
+        self.time = t + dt
+
+    def reset(self) -> None:
+        self.fmu.reset()
+        self.time = 0.0
+
     def get_state(self) -> int:
         self.states.append(self.fmu.getFMUstate())
+        self.state_times.append(self.time)
         return len(self.states) - 1
+
+    def set_state(self, k: int) -> None:
+        self.fmu.setFMUstate(self.states[k])
+        self.time = self.state_times[k]
 
     def serialize(self, k: int) -> int:
         self.blobs.append(bytes(self.fmu.serializeFMUstate(self.states[k])))
+        self.blob_times.append(self.state_times[k])
         return len(self.blobs) - 1
 
     def deserialize(self, k: int) -> int:
         self.states.append(self.fmu.deSerializeFMUstate(self.blobs[k]))
+        self.state_times.append(self.blob_times[k])
+        return len(self.states) - 1
+
+    def deserialize_bytes(self, hexdata: str) -> int:
+        self.states.append(self.fmu.deSerializeFMUstate(bytes.fromhex(hexdata)))
+        self.state_times.append(0.0)
         return len(self.states) - 1
 
     def free_state(self, k: int) -> None:
@@ -116,12 +155,13 @@ class _Null(Exception):
 
 CALLS = {
     "instantiate": lambda h, **kw: h.instantiate(**kw),
-    "setupExperiment": lambda h, start=0.0, stop=None: h.fmu.setupExperiment(startTime=start, stopTime=stop),
+    "setupExperiment": lambda h, start=0.0, stop=None: h.setup(start, stop),
     "enterInitializationMode": lambda h: h.fmu.enterInitializationMode(),
     "exitInitializationMode": lambda h: h.fmu.exitInitializationMode(),
-    "doStep": lambda h, t, dt: h.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=dt),
+    "doStep": lambda h, t, dt: h.step(t, dt),
+    "doStepNext": lambda h, dt: h.step(h.time, dt),
     "terminate": lambda h: h.fmu.terminate(),
-    "reset": lambda h: h.fmu.reset(),
+    "reset": lambda h: h.reset(),
     "setReal": lambda h, name, value: h.set("Real", name, value),
     "setInteger": lambda h, name, value: h.set("Integer", name, value),
     "setBoolean": lambda h, name, value: h.set("Boolean", name, value),
@@ -131,11 +171,11 @@ CALLS = {
     "getBoolean": lambda h, name: h.get("Boolean", name),
     "outputs": lambda h: h.outputs(),
     "getFMUstate": lambda h: h.get_state(),
-    "setFMUstate": lambda h, k: h.fmu.setFMUstate(h.states[k]),
+    "setFMUstate": lambda h, k: h.set_state(k),
     "freeFMUstate": lambda h, k: h.free_state(k),
     "serializeFMUstate": lambda h, k: h.serialize(k),
     "deSerializeFMUstate": lambda h, k: h.deserialize(k),
-    "deSerializeBytes": lambda h, hexdata: h.states.append(h.fmu.deSerializeFMUstate(bytes.fromhex(hexdata))),
+    "deSerializeBytes": lambda h, hexdata: h.deserialize_bytes(hexdata),
     "lastSuccessfulTime": lambda h: h.fmu.getRealStatus(fmi2LastSuccessfulTime),
     "terminated": lambda h: bool(h.fmu.getBooleanStatus(fmi2Terminated)),
     "cancelStep": lambda h: h.fmu.fmi2CancelStep(h.fmu.component),
@@ -163,13 +203,49 @@ def run(unzipdir: str, calls: list[list[Any]]) -> None:
         except FMICallException as exc:
             status = int(exc.status)
         except _Null:
-            status = NULL_INSTANCE
+            status = NULL
+        except LookupError:
+            status = SKIPPED
         record = {"call": call, "status": status, "value": _jsonable(value), "log": host.log,
                   "seconds": time.perf_counter() - start}
         print(json.dumps(record), flush=True)
     if host.fmu.component is not None:
         host.fmu.fmi2FreeInstance(host.fmu.component)
     host.fmu.freeLibrary()
+
+
+# ---- the test side ----
+
+def model_description(fmu: Path) -> ET.Element:
+    with zipfile.ZipFile(fmu) as zf:
+        return ET.fromstring(zf.read("modelDescription.xml"))
+
+
+def run_calls(unzip: Path | str, calls: list[list[Any]], *, timeout: float = 120) -> list[dict[str, Any]]:
+    """Run calls in a fresh host process; check exit code 0 and the logging invariants; return the records."""
+    proc = subprocess.run([sys.executable, str(HOST), str(unzip), json.dumps(calls)], capture_output=True, text=True,
+                          timeout=timeout)
+    assert proc.returncode == 0, f"host exited with {proc.returncode}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    records = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
+    assert len(records) == len(calls), proc.stdout[-3000:]
+    declared = {c.get("name") for c in model_description_of_unzip(unzip).iter("Category")}
+    for r in records:
+        for status, category, message in r["log"]:
+            assert category in declared, r
+            if status in CATEGORY_OF_STATUS:
+                assert category == CATEGORY_OF_STATUS[status], r
+            assert message.strip() and "(" != message[0], r  # readable text, not a bare tuple like (1066,)
+        if r["status"] not in (OK, SKIPPED):
+            assert r["log"], f"refused without a message: {r}"
+    return records
+
+
+def model_description_of_unzip(unzip: Path | str) -> ET.Element:
+    return ET.parse(Path(unzip) / "modelDescription.xml").getroot()
+
+
+def messages(record: dict[str, Any]) -> str:
+    return " | ".join(m for _, _, m in record["log"])
 
 
 if __name__ == "__main__":

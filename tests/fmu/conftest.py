@@ -68,3 +68,15 @@ def scenario(fmu_build: dict[str, Any]) -> Callable[..., dict[str, Any]]:
 def run_scenario() -> Callable[[str, dict[str, Any]], dict[str, Any]]:
     """run_scenario(name, args) with explicit arguments (the FMU paths included)."""
     return _run_scenario
+
+
+@pytest.fixture(scope="session")
+def unzipped(fmu_dist: Path, scenario, fmu_build, tmp_path_factory) -> dict[str, Path]:
+    """Extracted folder per FMU (conformance tests); the transmission's is the session's warm one (numba cache)."""
+    folders = {"TwoSpeedTransmission": Path(fmu_build["unzip"])}
+    for name in ("TurboshaftEngine", "MainRotor"):
+        folder = tmp_path_factory.mktemp(name)
+        with zipfile.ZipFile(fmu_dist / f"{name}.fmu") as zf:
+            zf.extractall(folder)
+        folders[name] = folder
+    return folders

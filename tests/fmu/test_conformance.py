@@ -2,79 +2,40 @@
 
 Every case runs conformance_host.py (the real fmpy) in a fresh process with a
 time limit; the process must exit with code 0. Common to every call
-(``_run``): a refused call (fmi2Discard, fmi2Error, NULL instance) logs at
-least one message, and every message carries one of the FMU's declared
+(conformance_host.run_calls): a refused call (fmi2Discard, fmi2Error, NULL instance)
+logs at least one message, and every message carries one of the FMU's declared
 LogCategories and the status it is filed under.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import stat
 import subprocess
 import sys
-import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
-from typing import Any
 
 import pytest
+from conformance_host import (
+    DISCARD,
+    ERROR,
+    FMUS,
+    INT_MAX,
+    NULL,
+    OK,
+    messages,
+    model_description,
+    model_description_of_unzip,
+)
+from conformance_host import run_calls as _run
 
 HERE = Path(__file__).resolve().parent
-HOST = HERE / "conformance_host.py"
-FMUS = ("TwoSpeedTransmission", "TurboshaftEngine", "MainRotor")
-OK, DISCARD, ERROR, NULL = 0, 2, 3, -1
-INT_MAX = 2**31 - 1
-CATEGORY_OF_STATUS = {1: "logStatusWarning", 2: "logStatusDiscard", 3: "logStatusError", 4: "logStatusFatal"}
+
 #: Seconds a refused call may take: it is refused before any work (an accepted 1 ms step of the
 #: transmission takes ~1e-3 s; the budget refusal must not integrate at all).
 REFUSAL_SECONDS = 0.05
-
-
-def model_description(fmu: Path) -> ET.Element:
-    with zipfile.ZipFile(fmu) as zf:
-        return ET.fromstring(zf.read("modelDescription.xml"))
-
-
-def _run(unzip: Path | str, calls: list[list[Any]], *, timeout: float = 120) -> list[dict[str, Any]]:
-    """Run calls in a fresh host process; check exit code 0 and the logging invariants; return the records."""
-    proc = subprocess.run([sys.executable, str(HOST), str(unzip), json.dumps(calls)], capture_output=True, text=True,
-                          timeout=timeout)
-    assert proc.returncode == 0, f"host exited with {proc.returncode}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
-    records = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
-    assert len(records) == len(calls), proc.stdout[-3000:]
-    declared = {c.get("name") for c in model_description_of_unzip(unzip).iter("Category")}
-    for r in records:
-        for status, category, message in r["log"]:
-            assert category in declared, r
-            if status in CATEGORY_OF_STATUS:
-                assert category == CATEGORY_OF_STATUS[status], r
-            assert message.strip() and "(" != message[0], r  # readable text, not a bare tuple like (1066,)
-        if r["status"] != OK:
-            assert r["log"], f"refused without a message: {r}"
-    return records
-
-
-def model_description_of_unzip(unzip: Path | str) -> ET.Element:
-    return ET.parse(Path(unzip) / "modelDescription.xml").getroot()
-
-
-def messages(record: dict[str, Any]) -> str:
-    return " | ".join(m for _, _, m in record["log"])
-
-
-@pytest.fixture(scope="module")
-def unzipped(fmu_dist: Path, scenario, fmu_build, tmp_path_factory) -> dict[str, Path]:
-    """Extracted folder per FMU; the transmission's is the session's warm one (numba cache hits)."""
-    folders = {"TwoSpeedTransmission": Path(fmu_build["unzip"])}
-    for name in FMUS[1:]:
-        folder = tmp_path_factory.mktemp(name)
-        with zipfile.ZipFile(fmu_dist / f"{name}.fmu") as zf:
-            zf.extractall(folder)
-        folders[name] = folder
-    return folders
 
 
 START = [["instantiate"], ["setupExperiment", 0.0], ["enterInitializationMode"]]
@@ -364,3 +325,14 @@ def test_fmpy_validate_and_fmutool_check_are_clean(fmu_dist, name):
                           capture_output=True, text=True, timeout=120)
     text = proc.stdout + proc.stderr
     assert proc.returncode == 0 and "ERROR" not in text and "No semantic error" in text, text
+
+
+@pytest.mark.parametrize("name", FMUS)
+def test_readme_variable_tables_match_the_build(fmu_dist, name):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("twospeed_build_fmu_tables", HERE.parents[1] / "build_fmu.py")
+    build = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(build)
+    readme = (HERE.parents[1] / "fmu_src" / "README.md").read_text()
+    assert f"### {name}\n\n{build.variables_table(fmu_dist / f'{name}.fmu')}" in readme
