@@ -22,8 +22,10 @@ binary has two defects that matter to us:
    logger.
 
 The C++ sources live in ``buildtools/pythonfmu-export/`` (the export library
-of pythonfmu 0.6.9's sdist, the last one that ships them, with our changes;
-``PROVENANCE.md`` there lists each change and why). Among them is 0.7.0's
+of pythonfmu 0.6.9's sdist, the last one that ships them, with our changes:
+the two fixes above, and FMI 2.0 conformance - state machine, resource URIs,
+GUID and variable checks, status functions, log categories; ``PROVENANCE.md``
+there lists each change and why). Among them is 0.7.0's
 ``setup_experiment`` call with format ``"(dOO)"`` (start, stop, tolerance), the
 only difference between the stock 0.6.9 and 0.7.0 binaries.
 

@@ -95,9 +95,7 @@ class MainRotor(Fmi2Slave):
                                         variability=Fmi2Variability.continuous, description=text))
 
     def _start_setter(self, name: str):
-        def assign(value: float) -> None:
-            if self._rotor is not None and name in PARAMETERS:
-                raise ValueError(f"{name} is a fixed parameter: set it before fmi2ExitInitializationMode")
+        def assign(value: float) -> None:  # fixed parameters: only before initialization (the export library)
             setattr(self, name, value)
             if self._rotor is None:  # before initialization: the outputs an importer may read then
                 omega = float(self.omega_start_rad_s)

@@ -93,9 +93,7 @@ class TurboshaftEngine(Fmi2Slave):
                                         variability=Fmi2Variability.continuous, description=text))
 
     def _parameter_setter(self, name: str):
-        def assign(value: float) -> None:
-            if self._engine is not None:
-                raise ValueError(f"{name} is a fixed parameter: set it before fmi2ExitInitializationMode")
+        def assign(value: float) -> None:  # only before fmi2ExitInitializationMode: the export library enforces it
             setattr(self, name, value)
             self.torque_Nm = float(self.torque_start_Nm)  # what an importer reads before initialization ends
         return ranged_setter(name, RANGES[name], assign)

@@ -186,10 +186,7 @@ class TwoSpeedTransmission(Fmi2Slave):
     def _parameter_setter(self, name: str, kind: type):
         allowed = RANGES.get(name) if kind is not bool else None
 
-        def setter(value: Any) -> None:
-            if self._initialized:
-                raise ValueError(f"{name} is a fixed parameter: set it before fmi2ExitInitializationMode "
-                                 f"(tried {value!r} at t = {self._time:.9g} s)")
+        def setter(value: Any) -> None:  # only before fmi2ExitInitializationMode: the export library enforces it
             if name in PARAMETER_INFO:  # the library's check: its range and message
                 PARAMETER_INFO[name].check(value)
             elif allowed is not None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import stat
 import subprocess
 import sys
@@ -82,6 +83,15 @@ def test_instantiate_refuses_with_null_and_one_message(unzipped, tmp_path, case)
     r = _run(engine, [["instantiate", kwargs]])[0]
     assert r["status"] == NULL and len(r["log"]) == 1 and r["log"][0][0] == ERROR, r
     assert messages(r).startswith("fmi2Instantiate: ")
+
+
+def test_instantiate_refuses_a_slave_whose_package_is_missing(unzipped, tmp_path):
+    folder = tmp_path / "broken"
+    shutil.copytree(unzipped["TurboshaftEngine"], folder)
+    slave = folder / "resources" / "TurboshaftEngine.py"
+    slave.write_text("import twospeed_no_such_package  # noqa\n" + slave.read_text())
+    r = _run(folder, [["instantiate"]])[0]
+    assert r["status"] == NULL and len(r["log"]) == 1 and "twospeed_no_such_package" in messages(r), r
 
 
 @pytest.mark.parametrize("folder_name", ["with space", "José", "a#b", "50%", "Ünïcödé 50% #1"])
@@ -192,6 +202,7 @@ def test_out_of_range_and_non_finite_values_are_refused_and_not_taken(unzipped, 
             expected.append(sv.get("name"))
         calls.append([f"get{typed.tag}", sv.get("name")])
         expected.append((sv.get("name"), float(typed.get("start"))))
+    assert len(expected) > 10, "no ranged parameter or input"
     records = _run(unzipped[name], calls)[len(START):]
     for r, what in zip(records, expected):
         if isinstance(what, tuple):

@@ -43,10 +43,12 @@ def test_library_is_cached_and_installed(export_module, fixed_library, probe_fmu
     arcname = f"binaries/linux64/{PROBE_IDENTIFIER}.so"  # pythonfmu renames the library per model
     with zipfile.ZipFile(probe_fmus["fixed"]) as zf:
         assert zf.read(arcname) == fixed_library.read_bytes()
+        # the library reads the GUID and the variables from a copy of the model description in resources/
+        assert zf.read(export_module.RESOURCE_DESCRIPTION) == zf.read("modelDescription.xml")
         fixed_entries = sorted(zf.namelist())
     with zipfile.ZipFile(probe_fmus["stock"]) as zf:
         assert zf.read(arcname) != fixed_library.read_bytes()
-        assert sorted(zf.namelist()) == fixed_entries
+        assert sorted([*zf.namelist(), export_module.RESOURCE_DESCRIPTION]) == fixed_entries
     assert export_module.fmu_has_fixed_library(probe_fmus["fixed"])
     assert not export_module.fmu_has_fixed_library(probe_fmus["stock"])
 
