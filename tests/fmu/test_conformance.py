@@ -89,7 +89,7 @@ def test_instantiate_refuses_a_slave_whose_package_is_missing(unzipped, tmp_path
     folder = tmp_path / "broken"
     shutil.copytree(unzipped["TurboshaftEngine"], folder)
     slave = folder / "resources" / "TurboshaftEngine.py"
-    slave.write_text("import twospeed_no_such_package  # noqa\n" + slave.read_text())
+    slave.write_text(slave.read_text() + "\nimport twospeed_no_such_package  # noqa\n")  # after the __future__ import
     r = _run(folder, [["instantiate"]])[0]
     assert r["status"] == NULL and len(r["log"]) == 1 and "twospeed_no_such_package" in messages(r), r
 
