@@ -1,4 +1,10 @@
-"""The compiled right-hand side against its plain-Python twin; the stiffness series against its wave."""
+"""The compiled stage against its plain-Python twin; the stiffness series against its wave.
+
+``_kernels.rhs`` evaluates the stage every integrator steps (element laws of
+``_laws``, chain accelerations of ``_kernels._stage``) at an absolute state;
+the oracle ``equations.rhs_py`` is written independently in absolute
+coordinates. They agree to rounding (bounds derived at the assertions).
+"""
 
 from __future__ import annotations
 
@@ -9,8 +15,14 @@ from twospeed import Parameters
 from twospeed import _kernels as K
 from twospeed.dofs import N_STATES
 from twospeed.equations import (
+    P_A1,
     P_B1,
     P_B2,
+    P_EA1,
+    P_EPS1,
+    P_KTP1,
+    P_PHE1,
+    P_PHI1,
     P_RB1,
     P_RB2,
     P_RB3,
@@ -59,18 +71,21 @@ def test_compiled_rhs_equals_python_twin(law, exponents):
         psi1, psi2, wm = rng.uniform(0, 2 * np.pi, 3)
         e1 = K.excitation_12(psi1, wm * 1e3, v)
         e2 = K.excitation_34(psi2, wm * 1e3, v)
-        ref1 = excitation_py(psi1, wm * 1e3, v[K.P_KTP1], v[K.P_EPS1], v[K.P_A1:K.P_A1 + 5], v[K.P_PHI1:K.P_PHI1 + 5],
-                             v[K.P_EA1], v[K.P_PHE1])
+        ref1 = excitation_py(psi1, wm * 1e3, v[P_KTP1], v[P_EPS1], v[P_A1:P_A1 + 5], v[P_PHI1:P_PHI1 + 5],
+                             v[P_EA1], v[P_PHE1])
         np.testing.assert_allclose(e1, ref1, rtol=1e-12, atol=0)
         K.rhs(x, *e1, *e2, 1000.0, 1425.0, v, out)
         ref = rhs_py(x, e1, e2, v, 1000.0, 1425.0)
-        scale = np.maximum(np.abs(ref), 1e-300)
-        assert np.max(np.abs(out - ref) / scale) < 1e-12
+        # body rates and accelerations come back from the element coordinates by summation along the chain:
+        # each a sum of terms up to the largest of the state's rates (accelerations), rounded at 1 ulp
+        # (2.2e-16) in about ten operations
+        for half in (slice(0, N_STATES // 2), slice(N_STATES // 2, N_STATES)):
+            assert np.max(np.abs(out[half] - ref[half])) <= 1e-13 * np.max(np.abs(ref[half]))
         q12 = v[P_RB1] * x[0] - v[P_RB2] * x[1] - e1[1]
         q34 = v[P_RB3] * x[4] - v[P_RB4] * x[5] - e2[1]
         seen_branches.add(("12", int(np.sign(q12)) * (abs(q12) > v[P_B1])))
         seen_branches.add(("34", int(np.sign(q34)) * (abs(q34) > v[P_B2])))
-        seen_branches.add(("clutch", bool(K.clutch_engaged(x[2] - x[3] - v[P_WINDUP_REF], x[8] - x[9], v))))
+        seen_branches.add(("clutch", bool(K.clutch_state(x[2] - x[3] - v[P_WINDUP_REF], x[8] - x[9], v)[1])))
     assert len(seen_branches) == 6 + (2 if law != "locked" else 1)
 
 

@@ -22,7 +22,9 @@ import pytest
 
 from twospeed import Parameters
 from twospeed import _kernels as K
+from twospeed import _shooting as S
 from twospeed.equations import (
+    CLUTCH_LAW_CODE,
     P_A1,
     P_A2,
     P_B1,
@@ -45,6 +47,7 @@ from twospeed.equations import (
     P_RB4,
     P_TD,
     P_TL,
+    P_WINDUP_REF,
     excitation_py,
     forces_py,
     pack,
@@ -52,7 +55,7 @@ from twospeed.equations import (
     static_state,
 )
 from twospeed.metrics import new_statistics, point_metrics
-from twospeed.parameters import N_HARMONICS
+from twospeed.parameters import CLUTCH_LAWS, N_HARMONICS
 
 RTOL = 1e-9
 N_PER_PERIOD = 32
@@ -69,7 +72,12 @@ CASES = {
     "power-law clutch": dict(clutch_law="displacement", clutch_exponent_a=1.3, clutch_exponent_b=0.7,
                              clutch_exponent_c=0.5),
     "unbalanced load": dict(clutch_law="displacement", torque_load_Nm=1.05 * 1000.0 * (80 / 65) * (110 / 95)),
+    "sprag": dict(clutch_law="sprag"),
+    "power-law velocity clutch": dict(clutch_law="velocity", clutch_exponent_a=1.3, clutch_exponent_b=0.7,
+                                      clutch_exponent_c=0.5),
 }
+#: The shooting map serves the constant-speed sweeps, which reject the sprag law (its ratchet is torque-driven).
+SHOOTING_CASES = [name for name in CASES if CASES[name]["clutch_law"] != "sprag"]
 
 
 def _params(name: str) -> Parameters:
@@ -103,7 +111,11 @@ def _excitation(v, psi1, psi2, omega_m1, omega_m2):
 
 
 def _oracle(p: Parameters, x0: np.ndarray, first_step: int, n_steps: int):
-    """Absolute states after each step and the excitation at each step's end (straightforward RK4)."""
+    """Absolute states after each step, the excitation at each step's end and the clutch spring's zero (rad).
+
+    Straightforward RK4; under the sprag law the spring's zero follows the windup down after every step
+    that ends overrunning (the ratchet of docs/model.md).
+    """
     v = pack(p)
     omega_m1, omega_m2, h = _grid(p)
     dpsi = math.pi / N_PER_PERIOD  # pair-12 phase per half step
@@ -113,7 +125,7 @@ def _oracle(p: Parameters, x0: np.ndarray, first_step: int, n_steps: int):
         return rhs_py(x, exc1, exc2, v, v[P_TD], v[P_TL])
 
     x = x0.copy()
-    states, excitations = [], []
+    states, excitations, zeros = [], [], []
     for i in range(n_steps):
         j = 2 * (first_step + i)
         k1 = f(x, j)
@@ -121,9 +133,12 @@ def _oracle(p: Parameters, x0: np.ndarray, first_step: int, n_steps: int):
         k3 = f(x + 0.5 * h * k2, j + 1)
         k4 = f(x + h * k3, j + 2)
         x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        if v[P_LAW] == CLUTCH_LAW_CODE["sprag"] and x[2] - x[3] < v[P_WINDUP_REF]:
+            v[P_WINDUP_REF] = x[2] - x[3]
         states.append(x)
         excitations.append(_excitation(v, dpsi * (j + 2), MESH_RATIO * dpsi * (j + 2), omega_m1, omega_m2))
-    return np.array(states), excitations
+        zeros.append(v[P_WINDUP_REF])
+    return np.array(states), excitations, np.array(zeros)
 
 
 def _relative(states: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -174,7 +189,7 @@ def test_history_equals_straightforward_rk4(name, runs):
     p = _params(name)
     v = pack(p)
     omega_m1, omega_m2, h = _grid(p)
-    states, excitations = runs[name]
+    states, excitations, zeros = runs[name]
     n_steps = len(states)
     x = _start_state(p)
     out = np.empty((n_steps, 12))
@@ -189,23 +204,32 @@ def test_history_equals_straightforward_rk4(name, runs):
     q34 = np.array([v[P_RB3] * s[4] - v[P_RB4] * s[5] - e[1][1] for s, e in zip(states, excitations)])
     for q, b in ((q12, v[P_B1]), (q34, v[P_B2])):
         assert np.any(q > b) and np.any(np.abs(q) <= b) and np.any(q < -b)
-    windup, windup_rate = states[:, 2] - states[:, 3], states[:, 8] - states[:, 9]
-    if v[P_LAW] == 0.0:
-        assert np.any(windup > 0) and np.any(windup <= 0)
-    elif v[P_LAW] == 1.0:
+    windup, windup_rate = states[:, 2] - states[:, 3] - zeros, states[:, 8] - states[:, 9]
+    law = CLUTCH_LAWS[int(v[P_LAW])]
+    if law == "velocity":
         assert np.any(windup_rate > 0) and np.any(windup_rate <= 0)
+    else:  # engaged and overrunning (locked: the spring pulls both ways)
+        assert np.any(windup > 0) and np.any(windup <= 0 if law != "sprag" else zeros < 0)
+    if law == "sprag":
+        assert zeros[-1] < 0.0 and v[P_WINDUP_REF] == pytest.approx(zeros[-1], rel=RTOL)  # the ratchet moved
 
 
-def _oracle_metrics(p: Parameters, states, excitations):
+def _oracle_metrics(p: Parameters, states, excitations, zeros):
     v = pack(p)
-    f1, f2, *_ = zip(*(forces_py(s, e1, e2, v) for s, (e1, e2) in zip(states, excitations)))
+    f1, f2 = [], []
+    for s, (e1, e2), zero in zip(states, excitations, zeros):
+        v[P_WINDUP_REF] = zero
+        f12, f34, *_ = forces_py(s, e1, e2, v)
+        f1.append(f12)
+        f2.append(f34)
     f1, f2 = np.array(f1), np.array(f2)
     dte1 = v[P_RB1] * states[:, 0] - v[P_RB2] * states[:, 1]
     dte2 = v[P_RB3] * states[:, 4] - v[P_RB4] * states[:, 5]
     q12 = dte1 - np.array([e[0][1] for e in excitations])
     q34 = dte2 - np.array([e[1][1] for e in excitations])
-    windup, windup_rate = states[:, 2] - states[:, 3], states[:, 8] - states[:, 9]
-    engaged = {0.0: windup > 0, 1.0: windup_rate > 0}.get(v[P_LAW], np.ones(len(states), bool))
+    windup, windup_rate = states[:, 2] - states[:, 3] - zeros, states[:, 8] - states[:, 9]
+    engaged = {"displacement": windup > 0, "velocity": windup_rate > 0, "locked": np.ones(len(states), bool),
+               "sprag": windup > 0}[CLUTCH_LAWS[int(v[P_LAW])]]
     static1, static2 = p.derived.static_force_N
     return {
         "rms_dte1_um": np.sqrt(np.mean(dte1**2)) * 1e6, "odte1_um": np.std(dte1) * 1e6,
@@ -224,7 +248,7 @@ def test_point_statistics_equal_straightforward_rk4(name, runs):
     p = _params(name)
     v = pack(p)
     omega_m1, omega_m2, h = _grid(p)
-    states, excitations = runs[name]
+    states, excitations, zeros = runs[name]
     n_skip = 4 * N_PER_PERIOD
     x = _start_state(p)
     stats = new_statistics()
@@ -232,7 +256,7 @@ def test_point_statistics_equal_straightforward_rk4(name, runs):
                              len(states) - n_skip, v[P_TD], v[P_TL], v, stats)
     assert code >= 0
     got = point_metrics(stats, p, OMEGA_H)
-    expected = _oracle_metrics(p, states[n_skip:], excitations[n_skip:])
+    expected = _oracle_metrics(p, states[n_skip:], excitations[n_skip:], zeros[n_skip:])
     for key, value in expected.items():
         assert got[key] == pytest.approx(value, rel=RTOL, abs=1e-12), key
     assert 0 < got["contact_loss1"] < 1 and got["back_contact1"] > 0
@@ -242,7 +266,7 @@ def test_blow_up_reports_the_step_and_its_state(runs):
     p = _params("displacement")
     v = pack(p)
     omega_m1, omega_m2, h = _grid(p)
-    states, excitations = runs["displacement"]
+    states, excitations, _ = runs["displacement"]
     q12 = np.abs([v[P_RB1] * s[0] - v[P_RB2] * s[1] - e[0][1] for s, e in zip(states, excitations)])
     v[P_BOUND1] = 0.5 * q12.max()
     failing = int(np.argmax(q12 > v[P_BOUND1]))
@@ -251,6 +275,52 @@ def test_blow_up_reports_the_step_and_its_state(runs):
                              v[P_TD], v[P_TL], v, new_statistics())
     assert code == -(1 + failing)
     _assert_close(_relative(x[None, :], v), _relative(states[failing:failing + 1], v))
+
+
+TANGENT_STEPS = 3 * N_PER_PERIOD  # short: a finite difference across a switching event of a stage is no slope
+
+
+@pytest.mark.parametrize("name", SHOOTING_CASES)
+def test_shooting_map_is_the_oracle_and_its_tangent_the_finite_difference(name, runs):
+    """chain_period (reduced coordinates) against the oracle, and its propagated Jacobian against central
+    differences: perturbations of 1e-7 of each coordinate's range give a rounding error of about
+    1e-16 / 1e-7 = 1e-9 of the Jacobian's scale, so 1e-5 leaves margin while any wrong slope (a missing
+    exponent factor, a branch of a clutch law) is off by order one."""
+    p = _params(name)
+    v = pack(p)
+    omega_m1, omega_m2, h = _grid(p)
+    states, excitations, _ = runs[name]
+    tab = _table(p)
+    first = START_PERIOD * N_PER_PERIOD
+    y0 = S.reduced_state(_start_state(p), v)
+    y = y0.copy()
+    assert S.chain_period(y, tab, first, len(states), h, omega_m1, omega_m2, v, np.empty((10, 0)), 0) == 0
+    reduced = np.array([S.reduced_state(x, v) for x in states])
+    assert np.all(np.abs(y - reduced[-1]) <= RTOL * np.abs(reduced).max(axis=0))
+
+    y = y0.copy()
+    jac = np.eye(10)
+    assert S.chain_period(y, tab, first, TANGENT_STEPS, h, omega_m1, omega_m2, v, jac, 10) == 0
+    ranges = np.ptp(reduced[:TANGENT_STEPS], axis=0)
+    fd = np.empty_like(jac)
+    for col in range(10):
+        e = np.zeros(10)
+        e[col] = 1e-7 * ranges[col]
+        ends = []
+        for sign in (1.0, -1.0):
+            ys = y0 + sign * e
+            assert S.chain_period(ys, tab, first, TANGENT_STEPS, h, omega_m1, omega_m2, v, np.empty((10, 0)), 0) == 0
+            ends.append(ys)
+        fd[:, col] = (ends[0] - ends[1]) / (2 * e[col])
+    scaled = lambda a: a * ranges[None, :] / ranges[:, None]  # noqa: E731
+    assert np.max(np.abs(scaled(fd - jac))) < 1e-5 * np.max(np.abs(scaled(jac)))
+    # the run crosses the switching surfaces whose slopes the tangent carries
+    q12 = np.array([v[P_RB1] * s[0] - v[P_RB2] * s[1] - e[0][1] for s, e in zip(states[:TANGENT_STEPS],
+                                                                              excitations[:TANGENT_STEPS])])
+    assert np.any(np.abs(q12) > v[P_B1]) and np.any(np.abs(q12) <= v[P_B1])
+    column = 7 if CASES[name]["clutch_law"] == "velocity" else 2
+    switch = np.concatenate([[y0[column]], reduced[:TANGENT_STEPS, column]])
+    assert CASES[name]["clutch_law"] == "locked" or (np.any(switch > 0) and np.any(switch <= 0))
 
 
 _UNCOMPILED = """

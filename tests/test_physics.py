@@ -1,4 +1,4 @@
-"""MODEL.md's checks: statics, eigenfrequencies vs free vibration, RK4 energy drift, step halving."""
+"""The checks of docs/model.md: statics, eigenfrequencies vs free vibration, RK4 energy drift, step halving."""
 
 from __future__ import annotations
 
@@ -90,11 +90,15 @@ def _energy_drift(p: Parameters, steps_per_period: int) -> float:
 
 
 def test_rk4_energy_drift_is_small_and_fifth_order():
+    """RK4 on an undamped linear mode scales its energy by |R(i w h)|^2 = 1 - (w h)^6 / 72 + O((w h)^8) per
+    step, so the drift over a fixed time is of order h^5; the next term shifts the measured order by about
+    (w h)^2 = (2 pi / 128)^2 = 2.4e-3 at 128 steps per period of the highest mode, so 5 +- 0.05 holds with
+    margin (the drift at 256 steps, ~3e-7 of the vibration energy, is far above rounding)."""
     p = Parameters(**UNEXCITED, **UNDAMPED)
     drift_128 = _energy_drift(p, 128)
     drift_256 = _energy_drift(p, 256)
     assert drift_128 < 1e-4
-    assert drift_256 < drift_128 / 16
+    assert math.log2(drift_128 / drift_256) == pytest.approx(5.0, abs=0.05)
 
 
 def test_step_halving_changes_metrics_by_under_half_a_percent(standard):

@@ -64,6 +64,8 @@ from numba import njit
 from ._laws import SPRAG, clutch_engaged, clutch_torque, mesh_excitation, mesh_force, shaft_torque
 from .dofs import E_CLUTCH, E_MESH12, E_MESH34, E_SHAFT1, E_SHAFT2, N_BODIES, N_ELEMENTS, N_STATES, RIGID
 from .equations import (
+    P_A1,
+    P_A2,
     P_B1,
     P_B2,
     P_BOUND1,
@@ -83,10 +85,6 @@ from .equations import (
     P_EXP_C,
     P_G_NEXT,
     P_G_OWN,
-    P_HC1,
-    P_HC2,
-    P_HS1,
-    P_HS2,
     P_I1,
     P_KA1,
     P_KA2,
@@ -94,8 +92,10 @@ from .equations import (
     P_KTP1,
     P_KTP2,
     P_LAW,
-    P_PHE_CS1,
-    P_PHE_CS2,
+    P_PHE1,
+    P_PHE2,
+    P_PHI1,
+    P_PHI2,
     P_WINDUP_REF,
     P_Z1,
     P_Z3,
@@ -171,10 +171,14 @@ def model_constants(v, torque_drive, torque_load):
 @njit(cache=True)
 def mesh_constants(v, pair):
     """Constants of mesh pair 0 (gears 1-2) or 1 (gears 3-4) for :func:`twospeed._laws.mesh_excitation`."""
-    ktp, eps, hc, hs, ea, cs = ((P_KTP1, P_EPS1, P_HC1, P_HS1, P_EA1, P_PHE_CS1) if pair == 0
-                                else (P_KTP2, P_EPS2, P_HC2, P_HS2, P_EA2, P_PHE_CS2))
-    return (v[ktp], v[eps], (v[hc], v[hc + 1], v[hc + 2], v[hc + 3], v[hc + 4]),
-            (v[hs], v[hs + 1], v[hs + 2], v[hs + 3], v[hs + 4]), v[ea], v[cs], v[cs + 1])
+    ktp, eps, amp, phase, ea, phe = ((P_KTP1, P_EPS1, P_A1, P_PHI1, P_EA1, P_PHE1) if pair == 0
+                                     else (P_KTP2, P_EPS2, P_A2, P_PHI2, P_EA2, P_PHE2))
+    return (v[ktp], v[eps], (v[amp], v[amp + 1], v[amp + 2], v[amp + 3], v[amp + 4]),
+            (math.cos(v[phase]), math.cos(v[phase + 1]), math.cos(v[phase + 2]), math.cos(v[phase + 3]),
+             math.cos(v[phase + 4])),
+            (math.sin(v[phase]), math.sin(v[phase + 1]), math.sin(v[phase + 2]), math.sin(v[phase + 3]),
+             math.sin(v[phase + 4])),
+            v[ea], math.cos(v[phe]), math.sin(v[phe]))
 
 
 def clutch_specialization(v: np.ndarray) -> bool | None:

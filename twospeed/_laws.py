@@ -62,7 +62,7 @@ def mesh_excitation(psi, m):
     """Mesh stiffness k (N/m), STE e (m) and its phase derivative de/dpsi (m/rad) at mesh phase psi (rad).
 
     k = k_tp (eps + sum_i A_i cos(i psi - phi_i)), e = e_a cos(psi + phi_e);
-    m = (k_tp, eps, (A_i cos phi_i), (A_i sin phi_i), e_a, cos phi_e, sin phi_e)
+    m = (k_tp, eps, (A_i), (cos phi_i), (sin phi_i), e_a, cos phi_e, sin phi_e)
     (see :func:`twospeed._kernels.mesh_constants`). One cos and one sin: the
     harmonics come by angle addition, cos(i psi - phi_i) expanded.
     """
@@ -71,15 +71,16 @@ def mesh_excitation(psi, m):
     ck = c1
     sk = s1
     s = m[1]
-    hc = m[2]
-    hs = m[3]
+    amp = m[2]
+    cp = m[3]
+    sp = m[4]
     for i in range(N_HARMONICS):
-        s += hc[i] * ck + hs[i] * sk
+        s += amp[i] * (ck * cp[i] + sk * sp[i])
         ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
-    ea = m[4]
-    cp = m[5]
-    sp = m[6]
-    return m[0] * s, ea * (c1 * cp - s1 * sp), -ea * (s1 * cp + c1 * sp)
+    ea = m[5]
+    ce = m[6]
+    se = m[7]
+    return m[0] * s, ea * (c1 * ce - s1 * se), -ea * (s1 * ce + c1 * se)
 
 
 @njit(cache=True, inline="always")

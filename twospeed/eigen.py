@@ -12,26 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dofs import BODIES, N_BODIES
+from .dofs import BODIES, ELEMENTS, N_BODIES, incidence_matrix
 from .parameters import Parameters
 
 __all__ = ["ELEMENTS", "Mode", "Modes", "linear_matrices", "modes", "highest_frequency_rad_s"]
-
-#: Elastic elements in the order of the power path.
-ELEMENTS: tuple[str, ...] = ("mesh12", "shaft1", "clutch", "shaft2", "mesh34")
-
-
-def _element_geometry(p: Parameters) -> list[np.ndarray]:
-    """Each element's deflection as a row vector g acting on the six angles (m or rad per rad)."""
-    rb = p.derived.base_radius_m
-    rows = []
-    for i, j, ci, cj in ((0, 1, rb[0], -rb[1]), (1, 2, 1.0, -1.0), (2, 3, 1.0, -1.0), (3, 4, 1.0, -1.0),
-                         (4, 5, rb[2], -rb[3])):
-        g = np.zeros(N_BODIES)
-        g[i], g[j] = ci, cj
-        rows.append(g)
-    return rows
-
 
 def _element_coefficients(p: Parameters) -> tuple[np.ndarray, np.ndarray]:
     """Linearized stiffness and damping of each element at the static state."""
@@ -50,12 +34,10 @@ def _element_coefficients(p: Parameters) -> tuple[np.ndarray, np.ndarray]:
 
 def linear_matrices(p: Parameters) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mass (kg m^2), damping (N m s/rad) and stiffness (N m/rad) matrices on the six angles."""
-    g = _element_geometry(p)
+    g = incidence_matrix(p.derived.base_radius_m)
     k, c = _element_coefficients(p)
     mass = np.diag(p.derived.inertia_kgm2)
-    stiff = sum(ki * np.outer(gi, gi) for ki, gi in zip(k, g))
-    damp = sum(ci * np.outer(gi, gi) for ci, gi in zip(c, g))
-    return mass, np.asarray(damp), np.asarray(stiff)
+    return mass, g.T @ np.diag(c) @ g, g.T @ np.diag(k) @ g
 
 
 @dataclass(frozen=True)
@@ -109,7 +91,7 @@ def modes(p: Parameters) -> Modes:
     w2, y = np.linalg.eigh(scale[:, None] * stiff * scale[None, :])
     vecs = scale[:, None] * y
     order = np.argsort(w2)[1:]  # drop the rigid-body mode
-    g = _element_geometry(p)
+    g = incidence_matrix(p.derived.base_radius_m)
     k, _ = _element_coefficients(p)
     # damped eigenvalues of the first-order system, matched to the undamped modes by frequency
     n = N_BODIES
@@ -122,7 +104,7 @@ def modes(p: Parameters) -> Modes:
         omega = float(np.sqrt(max(w2[idx], 0.0)))
         phi = vecs[:, idx]
         phi = phi * np.sign(phi[np.argmax(np.abs(phi))])
-        energy = np.array([ki * float(gi @ phi) ** 2 for ki, gi in zip(k, g)])
+        energy = k * (g @ phi) ** 2
         near = lam[np.argmin(np.abs(np.abs(lam) - omega))] if lam.size else complex(0.0, omega)
         result.append(Mode(
             omega_rad_s=omega,
@@ -134,5 +116,5 @@ def modes(p: Parameters) -> Modes:
 
 
 def highest_frequency_rad_s(p: Parameters) -> float:
-    """w_max of MODEL.md's step grid: the highest linear natural frequency (rad/s)."""
+    """w_max of the step grid of docs/model.md: the highest linear natural frequency (rad/s)."""
     return modes(p).modes[-1].omega_rad_s

@@ -55,18 +55,9 @@ P_A2 = P_HARM + 2 * N_HARMONICS
 P_PHI2 = P_HARM + 3 * N_HARMONICS
 P_WINDUP_REF = P_HARM + 4 * N_HARMONICS
 """Zero of the clutch spring (rad): 0, except that the sprag law ratchets it down while overrunning."""
-# the harmonics again as A_i cos(phi_i), A_i sin(phi_i), and cos/sin of the STE phases: the direct
-# excitation then needs one cos and one sin per mesh (angle-addition recurrence)
-P_HC1 = P_WINDUP_REF + 1
-P_HS1 = P_HC1 + N_HARMONICS
-P_HC2 = P_HS1 + N_HARMONICS
-P_HS2 = P_HC2 + N_HARMONICS
-P_PHE_CS1 = P_HS2 + N_HARMONICS
-"""cos, sin of phi_e1 at P_PHE_CS1, P_PHE_CS1 + 1."""
-P_PHE_CS2 = P_PHE_CS1 + 2
 # the chain's incidence matrix (dofs.incidence_matrix): element e's deflection is
 # v[P_G_OWN + e] theta_e + v[P_G_NEXT + e] theta_(e+1)
-P_G_OWN = P_PHE_CS2 + 2
+P_G_OWN = P_WINDUP_REF + 1
 P_G_NEXT = P_G_OWN + N_ELEMENTS
 P_SIZE = P_G_NEXT + N_ELEMENTS
 
@@ -101,13 +92,6 @@ def pack(p: Parameters) -> np.ndarray:
     v[P_PHI1:P_PHI1 + N_HARMONICS] = d.harmonic_phase_rad[0]
     v[P_A2:P_A2 + N_HARMONICS] = np.asarray(d.harmonic_amplitude[1]) * p.stiffness_variation
     v[P_PHI2:P_PHI2 + N_HARMONICS] = d.harmonic_phase_rad[1]
-    for amp, phase, cos_at, sin_at, phe, cs_at in ((P_A1, P_PHI1, P_HC1, P_HS1, p.ste_phase_1_rad, P_PHE_CS1),
-                                                    (P_A2, P_PHI2, P_HC2, P_HS2, p.ste_phase_2_rad, P_PHE_CS2)):
-        a = v[amp:amp + N_HARMONICS]
-        phi = v[phase:phase + N_HARMONICS]
-        v[cos_at:cos_at + N_HARMONICS] = a * np.cos(phi)
-        v[sin_at:sin_at + N_HARMONICS] = a * np.sin(phi)
-        v[cs_at], v[cs_at + 1] = math.cos(phe), math.sin(phe)
     g = incidence_matrix(d.base_radius_m)
     v[P_G_OWN:P_G_OWN + N_ELEMENTS] = np.diag(g)
     v[P_G_NEXT:P_G_NEXT + N_ELEMENTS] = np.diag(g, 1)
