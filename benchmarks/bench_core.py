@@ -1,7 +1,8 @@
-"""Speed of the sweep kernel (issue 2): prints figures, asserts nothing.
+"""Speed of the compiled kernels (sweep, FMU step, continuation): prints figures, asserts nothing.
 
     .venv/bin/python benchmarks/bench_core.py            # everything (about a minute)
     .venv/bin/python benchmarks/bench_core.py --no-ivp   # skip the scipy comparison
+    .venv/bin/python benchmarks/bench_core.py --no-ivp --against /tmp/base   # before/after in one run
 
 Figures, in order:
 1. nanoseconds per RK4 step of ``twospeed._kernels.integrate_point``;
@@ -11,7 +12,12 @@ Figures, in order:
 5. the ratio to ``scipy.integrate.solve_ivp`` (RK45, rtol 1e-8, atol 1e-12 rad / 1e-8 rad/s, plain-Python
    right-hand side ``rhs_py`` + ``excitation_py``) on the same single points, both integrators running
    the same standard points (100 + 50 mesh periods from the static state), with the metric differences;
-6. the second-run start: a fresh interpreter importing twospeed and running one sweep point, warm cache.
+6. the second-run start: a fresh interpreter importing twospeed and running one sweep point, warm cache;
+7. the FMU's variable-speed kernel (``twospeed._drive.communication_step`` called from Python, one call per
+   mesh period at omega_h = 1.0), per RK4 step and as a ratio to the sweep kernel's step;
+8. with ``--against DIR`` (another checkout, e.g. ``git worktree add /tmp/base <commit>``): the sweep kernel,
+   the FMU kernel and a short continuation, timed in fresh interpreters alternating between DIR and this
+   checkout (best of each), with the ratios this / DIR.
 
 All times are the best of a few repetitions (the minimum is the least disturbed by other load) unless
 said otherwise; everything is measured in this one run.
@@ -20,6 +26,7 @@ said otherwise; everything is measured in this one run.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import subprocess
@@ -166,10 +173,114 @@ def second_run_start() -> tuple[float, float, float]:
     return import_s, point_s, wall
 
 
+# Timed in a fresh interpreter by --against, with PYTHONPATH at either checkout: public entry points only.
+_COMPARED = r"""
+import json, math, time
+import numpy as np
+from twospeed import Parameters
+from twospeed import _drive as D
+from twospeed import _kernels as K
+from twospeed.continuation import continue_response
+from twospeed.eigen import highest_frequency_rad_s
+from twospeed.equations import P_TD, P_TL, pack, static_state
+from twospeed.metrics import new_statistics
+from twospeed.sweep import StepGrid, SweepSettings
+
+def best(fn, repeat):
+    fn()
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+p = Parameters()
+grid = StepGrid(p, SweepSettings())
+v = grid.vector
+n = grid.steps_per_period(1.0)
+om = grid.omega_n
+tab = grid.table(n)
+steps = 150 * n
+sweep_s = best(lambda: K.integrate_point(static_state(p), tab, 0, 2 * math.pi / (n * om), om, om * grid.mesh_ratio,
+                                         100 * n, 50 * n, v[P_TD], v[P_TL], v, new_statistics()), 5)
+omega_1 = om / p.teeth_1
+period = 2 * math.pi / om
+n_fmu = math.ceil(period / D.step_size_s(om, highest_frequency_rad_s(p)) * (1 - 1e-12))
+x0 = static_state(p)
+x0[6:] = D.rigid_speeds(v, omega_1)
+acc = np.zeros(getattr(D, "S_SIZE", getattr(D, "A_SIZE", 0)))
+out, window, weights = np.zeros(D.O_SIZE), np.zeros(D.C_SIZE), D.mean_speed_weights(v)
+general = D.clutch_specialization(v)
+
+def fmu_run():
+    x, vv = x0.copy(), v.copy()
+    for _ in range(150):
+        D.communication_step(x, period / n_fmu, n_fmu, p.torque_drive_Nm, p.derived.torque_load_Nm, vv, acc, out,
+                             weights, window, general)
+
+fmu_s = best(fmu_run, 5)
+cont_s = best(lambda: continue_response(p, omega_h_start=0.8, omega_h_stop=0.85, seed_from_sweeps=False), 1)
+print(json.dumps({"sweep_ns_per_step": sweep_s / steps * 1e9, "fmu_ns_per_step": fmu_s / (150 * n_fmu) * 1e9,
+                  "continuation_s": cont_s}))
+"""
+
+
+def compare_against(other: str, rounds: int = 3) -> None:
+    """Figure 8: the same measurements for the checkout at other and this one, alternating in fresh interpreters."""
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    best: dict[str, dict[str, float]] = {"before": {}, "after": {}}
+    for _ in range(rounds):
+        for label, root in (("before", os.path.abspath(other)), ("after", here)):
+            env = dict(os.environ, PYTHONPATH=root)
+            run = subprocess.run([sys.executable, "-c", _COMPARED], env=env, cwd=root, capture_output=True,
+                                 text=True, check=True)
+            for key, value in json.loads(run.stdout.splitlines()[-1]).items():
+                best[label][key] = min(value, best[label].get(key, math.inf))
+    print(f"\n8. before ({other}) / after (this checkout): best of {rounds} alternating fresh interpreters")
+    for key, unit in (("sweep_ns_per_step", "ns per RK4 step, sweep kernel (omega_h = 1.0, 150 periods)"),
+                      ("fmu_ns_per_step", "ns per RK4 step, FMU kernel (omega_h = 1.0, one call per period)"),
+                      ("continuation_s", "s, continue_response over omega_h 0.8 .. 0.85")):
+        b, a = best["before"][key], best["after"][key]
+        print(f"  {b:9.2f} -> {a:9.2f} {unit}: ratio after/before {a / b:5.2f}")
+    for label in ("before", "after"):
+        r = best[label]
+        print(f"  {label}: FMU step / sweep step = {r['fmu_ns_per_step'] / r['sweep_ns_per_step']:.2f}")
+
+
+def fmu_kernel_step(grid: StepGrid, sweep_ns: float) -> None:
+    """Figure 7: the FMU's variable-speed kernel per RK4 step, and its ratio to the sweep kernel's step."""
+    from twospeed import _drive as D
+    from twospeed.eigen import highest_frequency_rad_s
+
+    p, v = grid.params, grid.vector
+    om = grid.omega_n
+    period = 2.0 * math.pi / om
+    n = math.ceil(period / D.step_size_s(om, highest_frequency_rad_s(p)) * (1.0 - 1e-12))
+    x0 = static_state(p)
+    x0[6:] = D.rigid_speeds(v, om / p.teeth_1)
+    acc, out, window = np.zeros(D.S_SIZE), np.zeros(D.O_SIZE), np.zeros(D.C_SIZE)
+    weights, general = D.mean_speed_weights(v), D.clutch_specialization(v)
+    periods = 150
+
+    def run():
+        x, vv = x0.copy(), v.copy()
+        for _ in range(periods):
+            D.communication_step(x, period / n, n, p.torque_drive_Nm, p.derived.torque_load_Nm, vv, acc, out,
+                                 weights, window, general)
+
+    run()
+    seconds = best_of(run, 5)
+    per_step = seconds / (periods * n) * 1e9
+    print(f"  {per_step:5.1f} ns per RK4 step ({n} steps per call, {periods} calls), "
+          f"{per_step / sweep_ns:.2f}x the sweep kernel's step")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--no-ivp", action="store_true", help="skip the solve_ivp comparison")
     parser.add_argument("--workers", type=int, default=2, help="worker processes of the seed study (default 2)")
+    parser.add_argument("--against", metavar="DIR", help="also time another checkout, alternating (figure 8)")
     args = parser.parse_args()
 
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}")
@@ -178,8 +289,10 @@ def main() -> None:
     grid = StepGrid(p, settings)
 
     print("\n1-2. kernel: standard points from the static state (100 + 50 mesh periods)")
+    per_step_ns = {}
     for omega_h in POINTS:
         seconds, steps, _ = kernel_point(grid, omega_h, settings.transient_periods, settings.record_periods)
+        per_step_ns[omega_h] = seconds / steps * 1e9
         print(f"  omega_h = {omega_h:3.1f}: n = {grid.steps_per_period(omega_h):3d} steps/period, {steps:6d} steps,"
               f" {seconds * 1e3:7.2f} ms per point, {seconds / steps * 1e9:5.1f} ns per RK4 step")
 
@@ -209,6 +322,12 @@ def main() -> None:
     import_s, point_s, wall = second_run_start()
     print(f"  import {import_s:.2f} s + first sweep point {point_s:.2f} s = {import_s + point_s:.2f} s"
           f" (process wall time {wall:.2f} s)")
+
+    print("\n7. FMU kernel (variable speed, phases from the rotation angles) at omega_h = 1.0")
+    fmu_kernel_step(grid, per_step_ns[1.0])
+
+    if args.against:
+        compare_against(args.against)
 
 
 if __name__ == "__main__":

@@ -181,15 +181,15 @@ def mesh_constants(v, pair):
             v[ea], math.cos(v[phe]), math.sin(v[phe]))
 
 
-def clutch_specialization(v: np.ndarray) -> bool | None:
-    """The ``general`` argument of the compiled loops for v: None for the linear clutch law (a = b = 1, c = 0)."""
-    return None if v[P_EXP_A] == 1.0 and v[P_EXP_B] == 1.0 and v[P_EXP_C] == 0.0 else True
-
-
 @njit(cache=True)
 def _is_linear_clutch(v):
-    """:func:`clutch_specialization` inside compiled code: whether a = b = 1, c = 0."""
+    """Whether the clutch law of v has the default exponents a = b = 1, c = 0 (spring and damper linear)."""
     return v[P_EXP_A] == 1.0 and v[P_EXP_B] == 1.0 and v[P_EXP_C] == 0.0
+
+
+def clutch_specialization(v: np.ndarray) -> bool | None:
+    """The ``general`` argument of the compiled loops for v: None for the linear clutch law, else True."""
+    return None if _is_linear_clutch(v) else True
 
 
 # ---- pointwise physics: excitation, element forces, accelerations ----

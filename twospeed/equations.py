@@ -1,4 +1,4 @@
-"""Equations of motion of the low-gear transmission (MODEL.md), and their plain-Python oracle.
+"""Equations of motion of the low-gear transmission (docs/model.md), and their plain-Python oracle.
 
 Symbols (SI units)::
 

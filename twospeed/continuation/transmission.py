@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .. import _shooting as S
-from ..equations import P_RB1, P_RB2, P_RB3, P_RB4, static_state
+from ..equations import static_state
 from ..parameters import FIELD_NAMES, Parameters
 from ..point_runner import Carry, ConstantSpeed, IntegrationError, StepGrid
 from ..sweep import SweepSettings
@@ -30,28 +30,12 @@ REDUCED_NAMES: tuple[str, ...] = (
 
 def to_reduced(x: np.ndarray, v: np.ndarray) -> np.ndarray:
     """The 10 reduced coordinates (deflections, rates) of an absolute 12-state x."""
-    x = np.asarray(x, dtype=float)
-    out = np.empty(S.N_REDUCED)
-    for off_x, off_y in ((0, 0), (6, 5)):
-        t = x[off_x:off_x + 6]
-        out[off_y:off_y + 5] = (
-            v[P_RB1] * t[0] - v[P_RB2] * t[1], t[1] - t[2], t[2] - t[3], t[3] - t[4], v[P_RB3] * t[4] - v[P_RB4] * t[5]
-        )
-    return out
+    return S.reduced_state(np.ascontiguousarray(x, dtype=float), v)
 
 
 def to_absolute(y: np.ndarray, v: np.ndarray, theta1: float = 0.0, omega1: float = 0.0) -> np.ndarray:
     """An absolute 12-state with the reduced coordinates y and gear 1 at angle theta1, speed omega1."""
-    x = np.empty(12)
-    for off_x, off_y, base in ((0, 0, theta1), (6, 5, omega1)):
-        p = y[off_y:off_y + 5]
-        x[off_x] = base
-        x[off_x + 1] = (v[P_RB1] * base - p[0]) / v[P_RB2]
-        x[off_x + 2] = x[off_x + 1] - p[1]
-        x[off_x + 3] = x[off_x + 2] - p[2]
-        x[off_x + 4] = x[off_x + 3] - p[3]
-        x[off_x + 5] = (v[P_RB3] * x[off_x + 4] - p[4]) / v[P_RB4]
-    return x
+    return S.absolute_state(np.ascontiguousarray(y, dtype=float), v, float(theta1), float(omega1))
 
 
 class TransmissionProblem:
