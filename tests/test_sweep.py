@@ -8,15 +8,19 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from twospeed import IntegrationError, Parameters, SweepSettings, study, sweep
 from twospeed.dofs import ANGLE
 from twospeed.metrics import METRIC_COLUMNS
+from twospeed.point_runner import STEP_RULE_ROUNDING, steps_per_mesh_period
 from twospeed.sweep import clutch_stiffness_variants, module_variants
 
 PUBLISHED = ["omega_h", "rms_dte1_um", "odte1_um", "kv1", "contact_loss1", "rms_dte2_um", "odte2_um", "kv2",
              "contact_loss2", "rms_windup_mrad", "osc_windup_mrad", "overrun"]
 RESONANCE = SweepSettings(omega_h_start=0.8, omega_h_stop=1.1, omega_h_step=0.02)
+DETERMINISTIC = settings(derandomize=True, database=None, deadline=None)
 
 
 @pytest.fixture(scope="module")
@@ -132,3 +136,38 @@ def test_failed_variant_keeps_its_partial_points_and_the_others_finish(standard)
     result = study(variants, settings=settings, directions=("up",), workers=2)
     assert ("broken", "up") in result.errors and "blew up" in result.errors[("broken", "up")]
     assert len(result.results[("ok", "up")].rows) == 3
+
+
+# ---- the step rule (properties) ------------------------------------------------------------------
+
+
+@given(omega_m1=st.floats(1.0, 1e5), w_max=st.floats(1.0, 1e5), min_steps=st.integers(4, 256),
+       per_wmax=st.floats(4.0, 64.0))
+@DETERMINISTIC
+def test_step_rule_resolves_the_highest_mode_with_the_fewest_steps(omega_m1, w_max, min_steps, per_wmax):
+    """n >= min_steps; the step h = 2 pi / (n omega_m1) gives per_wmax steps per period of w_max (up to the
+    rounding slack STEP_RULE_ROUNDING of the ceiling), and n - 1 would not unless min_steps decides."""
+    n = steps_per_mesh_period(omega_m1, w_max, min_steps=min_steps, steps_per_wmax_period=per_wmax)
+    assert n >= min_steps
+    # slack: the rule's own STEP_RULE_ROUNDING plus the float error of the ratio (< 1e-15 relative of at most
+    # 64 * 1e5 here, below STEP_RULE_ROUNDING): twice STEP_RULE_ROUNDING, in units of omega_m1
+    assert n * omega_m1 >= per_wmax * w_max - 2 * STEP_RULE_ROUNDING * omega_m1
+    assert n == min_steps or (n - 1) * omega_m1 < per_wmax * w_max
+
+
+@given(omega_m1=st.sampled_from([0.0, -1.0, math.nan, math.inf]))
+@DETERMINISTIC
+def test_step_rule_refuses_a_speed_that_has_no_period(omega_m1):
+    with pytest.raises(ValueError, match="omega_m1_rad_s = .* is out of range; allowed: finite and > 0"):
+        steps_per_mesh_period(omega_m1, 1000.0)
+
+
+POSITIVE_FIELDS = ("omega_h_start", "omega_h_stop", "omega_h_step", "steps_per_wmax_period")
+
+
+@given(name=st.sampled_from(POSITIVE_FIELDS),
+       value=st.one_of(st.floats(max_value=0.0), st.sampled_from([math.nan, math.inf, -math.inf])))
+@DETERMINISTIC
+def test_sweep_settings_refuse_nonpositive_or_nonfinite_values_naming_the_field(name, value):
+    with pytest.raises(ValueError, match=f"{name} = .* is out of range"):
+        SweepSettings(**{name: value})

@@ -59,6 +59,7 @@ from ._kernels import (
 from ._laws import mesh_force
 from .dofs import E_CLUTCH, E_MESH12, E_MESH34, N_BODIES, TH1, TH4, W1, W4
 from .equations import P_B1, P_B2, P_C12, P_C34, P_I1, P_I4, P_RB1, P_RB2, P_RB3, P_RB4, P_WINDUP_REF, P_Z1
+from .point_runner import steps_per_mesh_period
 
 __all__ = [
     "C_SIZE",
@@ -274,5 +275,5 @@ def step_size_s(omega_m1: float, w_max: float, *, min_steps: int = 64, steps_per
     cap = 2.0 * math.pi / (steps_per_wmax * w_max)
     if not omega_m1 > 0.0 or not math.isfinite(omega_m1):
         return cap
-    n = max(min_steps, math.ceil(steps_per_wmax * w_max / omega_m1 - 1e-9))
+    n = steps_per_mesh_period(omega_m1, w_max, min_steps=min_steps, steps_per_wmax_period=steps_per_wmax)
     return min(2.0 * math.pi / (n * omega_m1), cap)
