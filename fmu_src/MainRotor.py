@@ -15,6 +15,7 @@ import math
 from typing import Any
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
 from twospeed_fmi_support import DEFAULT_STEP_BUDGET, LOG_CATEGORIES, Range, ranged_setter, require_keys, write_ranges
 
 from twospeed.components import MainRotor as RotorModel
@@ -38,6 +39,10 @@ INPUTS = {
 SPEED_LIMIT_RAD_S = 1.0e4
 #: Largest |angle| (rad) of the transmission output: 1e4 rad/s for a day.
 ANGLE_LIMIT_RAD = 1.0e9
+
+#: Largest RK4 sub-step times the rotor's fastest rate (mast frequency + aerodynamic damping rate, 1/s):
+#: RK4 is stable for an undamped oscillator below 2.83; at 1 it loses 0.5 % amplitude per sub-step.
+STABLE_STEP_RATE = 1.0
 
 #: min/max of every parameter and input.
 RANGES: dict[str, Range] = {
@@ -134,10 +139,23 @@ class MainRotor(Fmi2Slave):
         self.torque_aero_Nm = self._rotor.aero_torque_Nm(self._rotor.omega, float(self.collective))
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        """Advance by step_size (s); False (fmi2Discard, nothing changed) if the RK4 sub-step is too long."""
         check_communication_step(current_time, step_size, self._time)
         self._check_inputs()
-        assert self._rotor is not None
-        self._rotor.step(step_size, float(self.theta_in_rad), float(self.omega_in_rad_s), float(self.collective))
+        rotor = self._rotor
+        assert rotor is not None  # the export library allows fmi2DoStep only after initialization
+        s = rotor.s
+        drag = s.drag_profile_Nms2 + s.drag_collective_Nms2 * float(self.collective)
+        rate = math.sqrt(s.mast_stiffness_Nm_per_rad / s.inertia_kgm2) + 2.0 * drag * abs(rotor.omega) / s.inertia_kgm2
+        sub_step = step_size / s.substeps
+        if sub_step * rate > STABLE_STEP_RATE:
+            needed = math.ceil(step_size * rate / STABLE_STEP_RATE)
+            self.log(f"doStep refused: a communication step of {step_size:.9g} s in {s.substeps} RK4 sub-steps of "
+                     f"{sub_step:.6g} s exceeds {STABLE_STEP_RATE / rate:.6g} s (1 / {rate:.6g} rad/s, the mast "
+                     f"frequency plus the aerodynamic damping rate); use a shorter communication step or "
+                     f"substeps >= {needed}", Fmi2Status.discard)
+            return False
+        rotor.step(step_size, float(self.theta_in_rad), float(self.omega_in_rad_s), float(self.collective))
         self._time = current_time + step_size
         self._write()
         return True

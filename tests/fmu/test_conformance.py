@@ -239,6 +239,13 @@ def test_companions_refuse_the_audit_values(unzipped):
     assert all(math.isfinite(v) for v in rotor[-1]["value"].values())
 
 
+def test_rotor_refuses_a_step_its_rk4_cannot_take(unzipped):
+    """Found by the property test: a 1e6 s step in 10 sub-steps gave non-finite outputs with fmi2OK."""
+    r = _run(unzipped["MainRotor"], [*INIT, ["outputs"], ["doStep", 0.0, 1e6], ["outputs"], ["reset"]])
+    assert r[-3]["status"] == DISCARD and "substeps >= " in messages(r[-3]) and r[-3]["log"][0][0] == DISCARD
+    assert r[-2]["value"] == r[-4]["value"]  # nothing changed
+
+
 # ---- 3b and 4. the work budget, Discard, retry, reset and the status functions ----------------
 
 def test_step_budget_refuses_up_front_and_status_follows_discard_retry_and_reset(unzipped):

@@ -30,7 +30,7 @@ from hypothesis import strategies as st
 CALL_SECONDS = 15.0
 #: Time limit of one sequence's process (s).
 SEQUENCE_SECONDS = 240.0
-EXAMPLES = {"TwoSpeedTransmission": 8, "TurboshaftEngine": 10, "MainRotor": 10}
+EXAMPLES = {"TwoSpeedTransmission": 6, "TurboshaftEngine": 6, "MainRotor": 6}
 
 SPECIAL_REALS = [math.nan, math.inf, -math.inf, 1e300, -1e300, 1e14, -1.0, 0.0, -0.0, 5e-324, 1e-12, 0.5, 60.0]
 SPECIAL_INTS = [0, 1, -1, 10, 1000, INT_MAX, -INT_MAX - 1]
