@@ -68,6 +68,7 @@ class FmuInstance:
         self._slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         self.time = 0.0
         self._freed = False
+        self._stepping = False  # initialized and no failed step: the FMI 2.0 states fmi2Terminate is allowed in
 
     def _make_callbacks(self):
         from fmpy.fmi2 import (
@@ -106,14 +107,20 @@ class FmuInstance:
         self.set(start_values or {})
         self._call("fmi2ExitInitializationMode", self._slave.exitInitializationMode)
         self.time = start_time
+        self._stepping = True
 
     def reset(self) -> None:
         self._call("fmi2Reset", self._slave.reset)
         self.time = 0.0
+        self._stepping = False
 
     def step(self, h: float) -> None:
         """One communication step from the current time; raises FmuCallError on Error/Discard."""
-        self._call(f"fmi2DoStep(t={self.time:.9g}, h={h:.6g})", self._slave.doStep, self.time, h)
+        try:
+            self._call(f"fmi2DoStep(t={self.time:.9g}, h={h:.6g})", self._slave.doStep, self.time, h)
+        except FmuCallError:
+            self._stepping = False  # Discard or Error: close() frees without fmi2Terminate
+            raise
         self.time += h
 
     def _refs(self, names) -> dict[str, list]:
@@ -170,7 +177,8 @@ class FmuInstance:
             return
         self._freed = True
         try:
-            self._slave.terminate()
+            if self._stepping:
+                self._slave.terminate()
         finally:
             self._slave.freeInstance()
 
