@@ -1,8 +1,9 @@
 """What the three slaves share: value ranges, their min/max in modelDescription.xml, log categories.
 
-Carried in each FMU's ``resources/`` next to the slave (``build_fmu.py``); the
-module name is unique so that it never meets another FMU's module of the same
-name in one process. The export library (``buildtools/pythonfmu-export``)
+Carried in each FMU's ``resources/`` next to the slave (``build_fmu.py``). The
+module name is this project's own, so no other vendor's FMU shadows it; our
+three FMUs in one process share the first one's copy (Python caches modules by
+name), which is the same file when they come from one build. The export library (``buildtools/pythonfmu-export``)
 enforces the FMI 2.0 call sequence and who may set what; this module refuses
 values: a setter raises ValueError naming the variable, its value and the
 allowed range, which the export library returns as fmi2Error with the message
