@@ -156,5 +156,5 @@ def test_system_scenario_with_an_out_of_range_fmu_parameter_is_one_line_and_writ
     assert main(["run", str(scenario), "--out", str(out), "--quiet"]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("twospeed: error:")
-    assert "transmission" in lines[0] and "module_m = -1.0 is out of range; allowed: > 0" in lines[0]
+    assert "transmission" in lines[0] and "module_m = -1.0 is out of range; allowed: >=" in lines[0]
     assert not out.exists()

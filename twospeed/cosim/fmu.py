@@ -68,6 +68,9 @@ class FmuInstance:
         self._slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         self.time = 0.0
         self._freed = False
+        # fmi2Terminate is allowed only after initialization and before any error status (FMI 2.0 state machine)
+        self._initialized = False
+        self._failed = False
 
     def _make_callbacks(self):
         from fmpy.fmi2 import (
@@ -96,6 +99,7 @@ class FmuInstance:
         try:
             return fn(*args)
         except Exception as exc:  # fmpy raises FMICallException with the status
+            self._failed = True
             tail = " | ".join(self.log[-3:])
             raise FmuCallError(f"{self.path.name}: {what} failed ({exc}); log: {tail or '(empty)'}") from None
 
@@ -105,10 +109,12 @@ class FmuInstance:
         self._call("fmi2EnterInitializationMode", self._slave.enterInitializationMode)
         self.set(start_values or {})
         self._call("fmi2ExitInitializationMode", self._slave.exitInitializationMode)
+        self._initialized = True
         self.time = start_time
 
     def reset(self) -> None:
         self._call("fmi2Reset", self._slave.reset)
+        self._initialized = self._failed = False  # back to the instantiated state
         self.time = 0.0
 
     def step(self, h: float) -> None:
@@ -170,7 +176,8 @@ class FmuInstance:
             return
         self._freed = True
         try:
-            self._slave.terminate()
+            if self._initialized and not self._failed:
+                self._slave.terminate()
         finally:
             self._slave.freeInstance()
 

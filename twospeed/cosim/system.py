@@ -11,6 +11,7 @@ names connects the same way; nothing in the scenario is executed.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -130,6 +131,9 @@ def simulate_system(scenario: Scenario, *, progress: bool = False) -> SystemRun:
             inst.close()
 
 
+_RAISED = re.compile(r"\w+Error\(['\"](.*)['\"]\)")
+
+
 def _initialize(instances: dict[str, FmuInstance], ref: FmuRef, where: str) -> None:
     """Initialize with the scenario's start values; a rejection is a scenario error naming the FMU and the reason.
 
@@ -141,6 +145,8 @@ def _initialize(instances: dict[str, FmuInstance], ref: FmuRef, where: str) -> N
     except FmuCallError as exc:
         messages = [m for inst in instances.values() for m in inst.log]
         reason = messages[0] if messages else str(exc)
+        raised = _RAISED.search(reason)  # the slave's own message inside the export library's report
+        reason = raised.group(1) if raised else reason
         raise ScenarioError(f"{where}: [[system.fmus]] {ref.name} ({ref.path.name}) rejected its parameters: "
                             f"{reason}") from None
 
