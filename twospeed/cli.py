@@ -314,9 +314,14 @@ def _cmd_continue(args: argparse.Namespace) -> int:
               f"{'' if b.changes_stability else '  (between unstable orbits)'}")
     if not args.no_plots:
         sweeps = [sweep(p, d, settings=grid, progress=not args.quiet) for d in ("up", "down")]  # drawn as dots
+        heading = f"Periodic orbits, {plotting.parameter_set_text([p])}"
         for metric in plotting.METRIC_LABELS:
-            plotting.save(plotting.plot_response(result, metric, sweeps=sweeps), out / f"continuation_{metric}.png")
-        plotting.save(plotting.plot_multipliers(result), out / "continuation_multipliers.png")
+            title = f"{heading}: {plotting.METRIC_LABELS[metric]}\nsolid stable, dashed unstable, dots: sweeps"
+            plotting.save(plotting.plot_response(result, metric, sweeps=sweeps, title=title),
+                          out / f"continuation_{metric}.png")
+        title = f"Stability of the periodic orbits, {plotting.parameter_set_text([p])}: stable while the largest " \
+                f"multiplier is below 1"
+        plotting.save(plotting.plot_multipliers(result, title=title), out / "continuation_multipliers.png")
         print(f"figures in {out}/")
     return 0
 

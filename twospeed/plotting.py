@@ -460,14 +460,15 @@ def plot_response(result: ContinuationResult, metric: str = "odte1_um", *,
                 mec="black" if bif.changes_stability else "grey", ms=7 if bif.changes_stability else 5,
                 label=kind.replace("_", " ") if kind not in seen else None)
         seen.add(kind)
-    for sw in sweeps:
+    for sw in sweeps:  # light markers drawn under the branches, so the branches stay readable
         ax.plot(sw.column("omega_h"), sw.column(metric), "." if sw.direction == "up" else "+",
-                color="grey" if sw.direction == "up" else "black", ms=3, label=f"sweep {sw.direction}")
+                color="0.55" if sw.direction == "up" else "0.35", ms=2.5, zorder=1, label=f"{sw.direction} sweep")
     ax.set_xlabel(OMEGA_H_LABEL if par == "omega_h" else par)
     ax.set_ylabel(METRIC_LABELS.get(metric, metric))
-    ax.set_title(title or f"continuation: {METRIC_LABELS.get(metric, metric)} (solid stable, dashed unstable)")
+    ax.set_title(title or f"Periodic orbits: {METRIC_LABELS.get(metric, metric)}\nsolid stable, dashed unstable",
+                 fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, **_LEGEND_OUTSIDE)
     return fig
 
 

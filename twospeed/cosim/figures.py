@@ -92,8 +92,8 @@ def scenario_figures(scenario: Scenario, table, out: Path, *,
         curves = plotting.frame_curves(frame)
         heading = f"{scenario.title}\n{plotting.parameter_set_text(variants.values())}"
         for metric in plotting.METRIC_LABELS:
-            fig = plotting.plot_sweeps(curves, metric, variants=variants,
-                                       title=f"{heading}: {plotting.METRIC_LABELS[metric]}")
+            label = plotting.RELATIVE_LABELS.get(metric, plotting.METRIC_LABELS[metric])
+            fig = plotting.plot_sweeps(curves, metric, variants=variants, title=f"{heading}: {label}")
             paths.append(plotting.save(fig, out / f"{metric}.png"))
         return paths
     table = _smoothed(table, group="variant")
