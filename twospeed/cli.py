@@ -249,6 +249,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 #: A wait shorter than this (s) shows no status line: errors found at once stay one-line messages.
 STATUS_DELAY_S = 2.0
+#: Refresh period (s) of the status line on a terminal, and written to a log file or pipe (one line each time).
+STATUS_PERIOD_S = {"terminal": 1.0, "file": 60.0}
 
 
 @contextlib.contextmanager
@@ -271,7 +273,8 @@ def _elapsed(label: str, enabled: bool):
             return f"{label}: {tqdm.format_interval(time.time() - start)} elapsed"
 
         bars.append(tqdm(total=None, desc=text(), bar_format="{desc}"))
-        while not stop.wait(1.0):
+        period = STATUS_PERIOD_S["terminal" if sys.stderr.isatty() else "file"]
+        while not stop.wait(period):
             bars[0].set_description_str(text())
 
     ticker = threading.Thread(target=tick, daemon=True)
