@@ -76,8 +76,8 @@ def test_continue_writes_branches_bifurcations_and_figures(tmp_path):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (("sweep", "--module", "0"), "--module = 0 is out of range; allowed: 1 to 50 (mm)"),
-        (("sweep", "--module", "1e6"), "--module = 1e+06 is out of range; allowed: 1 to 50 (mm)"),
+        (("sweep", "--module", "0"), "--module = 0 is out of range; allowed: 0.2 to 50 (mm)"),
+        (("sweep", "--module", "1e6"), "--module = 1e+06 is out of range; allowed: 0.2 to 50 (mm)"),
         (("sweep", "--set", "clutch_stifness=1"), "unknown parameter 'clutch_stifness'"),
         (("sweep", "--set", "backlash_half_1_m=-1"), "backlash_half_1_m = -1.0 is out of range"),
         (("sweep", "--set", "teeth_1=abc"), "teeth_1 = 'abc' is not an integer"),

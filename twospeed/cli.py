@@ -21,9 +21,9 @@ from .parameters import FIELD_NAMES, Parameters, load_toml, parameter_field
 __all__ = ["main"]
 
 
-#: Gear modules ``--module`` accepts (mm): the range of ISO 54's module series; any positive value in metres
-#: can still be set with ``--set module_m=...``.
-MODULE_RANGE_MM = (1.0, 50.0)
+#: Gear modules ``--module`` accepts (mm): the library's range of module_m, in mm.
+MODULE_RANGE_MM = tuple(1e3 * x for x in (Parameters.field_info()["module_m"].minimum,
+                                          Parameters.field_info()["module_m"].maximum))
 #: The README's way to build the FMUs, named in hints.
 BUILD_FMU_COMMAND = ".venv/bin/python build_fmu.py"
 
