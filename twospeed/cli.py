@@ -21,9 +21,9 @@ from .parameters import FIELD_NAMES, Parameters, load_toml, parameter_field
 __all__ = ["main"]
 
 
-#: Gear modules ``--module`` accepts (mm): the range of ISO 54's module series; any positive value in metres
-#: can still be set with ``--set module_m=...``.
-MODULE_RANGE_MM = (1.0, 50.0)
+#: Gear modules ``--module`` accepts (mm): the library's range of module_m, in mm.
+MODULE_RANGE_MM = tuple(1e3 * x for x in (Parameters.field_info()["module_m"].minimum,
+                                          Parameters.field_info()["module_m"].maximum))
 #: The README's way to build the FMUs, named in hints.
 BUILD_FMU_COMMAND = ".venv/bin/python build_fmu.py"
 
@@ -249,6 +249,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 #: A wait shorter than this (s) shows no status line: errors found at once stay one-line messages.
 STATUS_DELAY_S = 2.0
+#: Refresh period (s) of the status line on a terminal, and written to a log file or pipe (one line each time).
+STATUS_PERIOD_S = {"terminal": 1.0, "file": 60.0}
 
 
 @contextlib.contextmanager
@@ -271,7 +273,8 @@ def _elapsed(label: str, enabled: bool):
             return f"{label}: {tqdm.format_interval(time.time() - start)} elapsed"
 
         bars.append(tqdm(total=None, desc=text(), bar_format="{desc}"))
-        while not stop.wait(1.0):
+        period = STATUS_PERIOD_S["terminal" if sys.stderr.isatty() else "file"]
+        while not stop.wait(period):
             bars[0].set_description_str(text())
 
     ticker = threading.Thread(target=tick, daemon=True)
@@ -314,9 +317,14 @@ def _cmd_continue(args: argparse.Namespace) -> int:
               f"{'' if b.changes_stability else '  (between unstable orbits)'}")
     if not args.no_plots:
         sweeps = [sweep(p, d, settings=grid, progress=not args.quiet) for d in ("up", "down")]  # drawn as dots
+        heading = f"Periodic orbits, {plotting.parameter_set_text([p])}"
         for metric in plotting.METRIC_LABELS:
-            plotting.save(plotting.plot_response(result, metric, sweeps=sweeps), out / f"continuation_{metric}.png")
-        plotting.save(plotting.plot_multipliers(result), out / "continuation_multipliers.png")
+            title = f"{heading}: {plotting.METRIC_LABELS[metric]}\nsolid stable, dashed unstable, dots: sweeps"
+            plotting.save(plotting.plot_response(result, metric, sweeps=sweeps, title=title),
+                          out / f"continuation_{metric}.png")
+        title = f"Stability of the periodic orbits, {plotting.parameter_set_text([p])}: stable while the largest " \
+                f"multiplier is below 1"
+        plotting.save(plotting.plot_multipliers(result, title=title), out / "continuation_multipliers.png")
         print(f"figures in {out}/")
     return 0
 
