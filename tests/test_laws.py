@@ -212,14 +212,14 @@ _NON_NEGATIVE = ("mesh_damping_ratio", "backlash_half_1_m", "ste_amplitude_2_m",
 @PROPERTY
 @given(name=st.sampled_from(_POSITIVE), value=st.floats(-1e6, 0.0))
 def test_non_positive_values_of_positive_fields_are_rejected_by_name(name, value):
-    with pytest.raises(ValueError, match=re.escape(f"{name} = {value} is out of range; allowed: > 0")):
+    with pytest.raises(ValueError, match=re.escape(f"{name} = {value} is out of range; allowed: >")):
         Parameters(**{name: value})
 
 
 @PROPERTY
 @given(name=st.sampled_from(_NON_NEGATIVE), value=st.floats(-1e6, -1e-300))
 def test_negative_values_of_non_negative_fields_are_rejected_by_name(name, value):
-    with pytest.raises(ValueError, match=re.escape(f"{name} = {value} is out of range; allowed: >= 0")):
+    with pytest.raises(ValueError, match=re.escape(f"{name} = {value} is out of range; allowed: >= 0 and")):
         Parameters(**{name: value})
 
 

@@ -61,7 +61,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._laws import SPRAG, clutch_engaged, clutch_torque, mesh_excitation, mesh_force, shaft_torque
+from ._laws import SPRAG, clutch_engaged, clutch_torque, mesh_excitation, mesh_excitation_cs, mesh_force, shaft_torque
 from .dofs import E_CLUTCH, E_MESH12, E_MESH34, E_SHAFT1, E_SHAFT2, N_BODIES, N_ELEMENTS, N_STATES, RIGID
 from .equations import (
     P_A1,
@@ -306,24 +306,66 @@ def _row(tab, j, omega_m1, omega_m2):
 
 
 @njit(cache=True, inline="always")
-def _angle_excitation(p, w, wref, c, m12, m34):
-    """Excitation at the phases of the stage's rotation angles: psi_1 = z_1 theta_1, psi_2 = z_3 theta_3."""
-    th1 = p[RIGID]
-    om1 = w[RIGID]
+def _gear3(first, q, c):
+    """Gear 3's value (angle or rate) from gear 1's value and element values q along the chain (_chain_to_bodies)."""
     inv = M_INV_G_NEXT
-    th2 = (c[M_G_OWN] * th1 - p[0]) * c[inv]
-    om2 = (c[M_G_OWN] * om1 - w[0]) * c[inv]
-    thc1 = (c[M_G_OWN + 1] * th2 - p[1]) * c[inv + 1]
-    omc1 = (c[M_G_OWN + 1] * om2 - w[1]) * c[inv + 1]
-    thc2 = (c[M_G_OWN + 2] * thc1 - (p[2] + wref)) * c[inv + 2]
-    omc2 = (c[M_G_OWN + 2] * omc1 - w[2]) * c[inv + 2]
-    th3 = (c[M_G_OWN + 3] * thc2 - p[3]) * c[inv + 3]
-    om3 = (c[M_G_OWN + 3] * omc2 - w[3]) * c[inv + 3]
-    z1 = c[M_Z1]
-    z3 = c[M_Z3]
-    k1, e1, de1 = mesh_excitation(z1 * th1, m12)
-    k2, e2, de2 = mesh_excitation(z3 * th3, m34)
-    return k1, e1, de1 * (z1 * om1), k2, e2, de2 * (z3 * om3)
+    b1 = (c[M_G_OWN] * first - q[0]) * c[inv]
+    b2 = (c[M_G_OWN + 1] * b1 - q[1]) * c[inv + 1]
+    b3 = (c[M_G_OWN + 2] * b2 - q[2]) * c[inv + 2]
+    return (c[M_G_OWN + 3] * b3 - q[3]) * c[inv + 3]
+
+
+@njit(cache=True, inline="always")
+def _phases(p, wref, c):
+    """(cos psi_1, sin psi_1, cos psi_2, sin psi_2) of the mesh phases psi_1 = z_1 theta_1, psi_2 = z_3 theta_3."""
+    th3 = _gear3(p[RIGID], (p[0], p[1], p[2] + wref, p[3]), c)
+    psi1 = c[M_Z1] * p[RIGID]
+    psi2 = c[M_Z3] * th3
+    return math.cos(psi1), math.sin(psi1), math.cos(psi2), math.sin(psi2)
+
+
+@njit(cache=True, inline="always")
+def _excitation_at(ph, omega1, omega3, c, m12, m34):
+    """Stage excitation at phases ph (see _phases), gear speeds omega1, omega3 (rad/s) for the STE rates."""
+    k1, e1, de1 = mesh_excitation_cs(ph[0], ph[1], m12)
+    k2, e2, de2 = mesh_excitation_cs(ph[2], ph[3], m34)
+    return k1, e1, de1 * (c[M_Z1] * omega1), k2, e2, de2 * (c[M_Z3] * omega3)
+
+
+#: Largest phase increment (rad) rotated by the series of _rotation: its first omitted term, 0.25^14 / 14!,
+#: is 4e-20; a step of the FMU's step rule advances a phase by at most 2 pi / 64 = 0.098 rad.
+ROTATION_SERIES_MAX_RAD = 0.25
+
+
+@njit(cache=True, inline="always")
+def _rotation(delta):
+    """(cos delta, sin delta) of a phase increment within one step: Taylor series to delta^13 (libm beyond 0.25 rad)."""
+    if abs(delta) > ROTATION_SERIES_MAX_RAD:
+        return math.cos(delta), math.sin(delta)
+    d2 = delta * delta
+    cd = 1.0 + d2 * (-1.0 / 2.0 + d2 * (1.0 / 24.0 + d2 * (-1.0 / 720.0 + d2 * (
+        1.0 / 40320.0 + d2 * (-1.0 / 3628800.0 + d2 * (1.0 / 479001600.0))))))
+    sd = delta * (1.0 + d2 * (-1.0 / 6.0 + d2 * (1.0 / 120.0 + d2 * (-1.0 / 5040.0 + d2 * (
+        1.0 / 362880.0 + d2 * (-1.0 / 39916800.0 + d2 * (1.0 / 6227020800.0)))))))
+    return cd, sd
+
+
+@njit(cache=True, inline="always")
+def _stage_excitation(ph, dtheta1, w, c, m12, m34):
+    """Excitation of a stage whose angles lie dtheta1 (gear 1) and the chain's share of it past the step start
+    (phases ph there), at stage rates w: the start phases rotated, two sincos per step instead of eight."""
+    dtheta3 = _gear3(dtheta1[0], dtheta1[1], c)
+    cd1, sd1 = _rotation(c[M_Z1] * dtheta1[0])
+    cd2, sd2 = _rotation(c[M_Z3] * dtheta3)
+    rotated = (ph[0] * cd1 - ph[1] * sd1, ph[1] * cd1 + ph[0] * sd1,
+               ph[2] * cd2 - ph[3] * sd2, ph[3] * cd2 + ph[2] * sd2)
+    return _excitation_at(rotated, w[RIGID], _gear3(w[RIGID], w, c), c, m12, m34)
+
+
+@njit(cache=True, inline="always")
+def _angle_excitation(p, w, wref, c, m12, m34):
+    """Excitation at the phases of the rotation angles of (p, w): psi_1 = z_1 theta_1, psi_2 = z_3 theta_3."""
+    return _excitation_at(_phases(p, wref, c), w[RIGID], _gear3(w[RIGID], w, c), c, m12, m34)
 
 
 @njit(cache=True)
@@ -375,35 +417,46 @@ def _rk4_sum6(x, a, k1, k2, k3, k4):
 
 
 @njit(cache=True, inline="always")
-def _rk4_step(p, w, ex1, ex_mid, ex_end, h, c, general, wref, m12, m34, by_angle):
+def _rk4_step(p, w, ex1, ex_mid, ex_end, ph, h, c, general, wref, m12, m34, by_angle):
     """One classical RK4 step of (p, w) of size h (s).
 
     ex1 is the excitation at the step's start. by_angle None (constant speed):
-    ex_mid serves stages 2 and 3, ex_end stage 4 and the step's end. Otherwise
-    every stage's excitation comes from its own angles (:func:`_angle_excitation`,
-    with the windup reference wref, rad) and ex_mid, ex_end are ignored.
-    Returns the new positions, rates, the excitation at the new state and the
-    force slopes of the four stages (kp1, kw1, ..., kp4, kw4) for :func:`_rk4_tangent`.
+    ex_mid serves stages 2 and 3, ex_end stage 4 and the step's end, ph is
+    ignored. Otherwise every stage's excitation comes from its own angles:
+    ph holds the phases at the step's start (see _phases), the stages rotate
+    them by their angle increments (:func:`_stage_excitation`), the step's end
+    takes fresh phases (windup reference wref, rad); ex_mid, ex_end are ignored.
+    Returns the new positions, rates, the excitation and phases at the new
+    state and the force slopes of the four stages (kp1, kw1, ..., kp4, kw4)
+    for :func:`_rk4_tangent`.
     """
     hh = 0.5 * h
     a1, kp1, kw1 = _stage(p, w, ex1, c, general)
     p2 = _axpy6(p, hh, w)
     w2 = _axpy6(w, hh, a1)
-    ex2 = ex_mid if by_angle is None else _angle_excitation(p2, w2, wref, c, m12, m34)
+    ex2 = ex_mid if by_angle is None else _stage_excitation(ph, (hh * w[RIGID], _scale4(hh, w)), w2, c, m12, m34)
     a2, kp2, kw2 = _stage(p2, w2, ex2, c, general)
     p3 = _axpy6(p, hh, w2)
     w3 = _axpy6(w, hh, a2)
-    ex3 = ex_mid if by_angle is None else _angle_excitation(p3, w3, wref, c, m12, m34)
+    ex3 = ex_mid if by_angle is None else _stage_excitation(ph, (hh * w2[RIGID], _scale4(hh, w2)), w3, c, m12, m34)
     a3, kp3, kw3 = _stage(p3, w3, ex3, c, general)
     p4 = _axpy6(p, h, w3)
     w4 = _axpy6(w, h, a3)
-    ex4 = ex_end if by_angle is None else _angle_excitation(p4, w4, wref, c, m12, m34)
+    ex4 = ex_end if by_angle is None else _stage_excitation(ph, (h * w3[RIGID], _scale4(h, w3)), w4, c, m12, m34)
     a4, kp4, kw4 = _stage(p4, w4, ex4, c, general)
     h6 = h / 6.0
     p_new = _rk4_sum6(p, h6, w, w2, w3, w4)
     w_new = _rk4_sum6(w, h6, a1, a2, a3, a4)
-    ex_new = ex_end if by_angle is None else _angle_excitation(p_new, w_new, wref, c, m12, m34)
-    return p_new, w_new, ex_new, (kp1, kw1, kp2, kw2, kp3, kw3, kp4, kw4)
+    ph_new = ph if by_angle is None else _phases(p_new, wref, c)
+    ex_new = ex_end if by_angle is None else _excitation_at(ph_new, w_new[RIGID], _gear3(w_new[RIGID], w_new, c),
+                                                            c, m12, m34)
+    return p_new, w_new, ex_new, ph_new, (kp1, kw1, kp2, kw2, kp3, kw3, kp4, kw4)
+
+
+@njit(cache=True, inline="always")
+def _scale4(a, w):
+    """a times the first four element rates of w (the chain's part of an angle increment a w)."""
+    return a * w[0], a * w[1], a * w[2], a * w[3]
 
 
 @njit(cache=True, inline="always")
@@ -500,11 +553,13 @@ def _integrate(x, v, torque_drive, torque_load, h, n_skip, n_record, stats, hist
         steps_in_table = m // 2
         j = j_start % steps_in_table
         ex = _row(tab, 2 * j, omega_m1, omega_m2)
+        ph = (0.0, 0.0, 0.0, 0.0)
     else:
         m = 0
         steps_in_table = 1
         j = 0
-        ex = _angle_excitation(p, w, wref, c, m12, m34)
+        ph = _phases(p, wref, c)
+        ex = _excitation_at(ph, w[RIGID], _gear3(w[RIGID], w, c), c, m12, m34)
     keep_history = history.shape[0] > 0
     keep_stats = stats.shape[0] == S_SIZE
     b1 = c[M_B12]
@@ -535,7 +590,7 @@ def _integrate(x, v, torque_drive, torque_load, h, n_skip, n_record, stats, hist
         else:
             ex_mid = ex
             ex_end = ex
-        p, w, ex, _ = _rk4_step(p, w, ex, ex_mid, ex_end, h, c, general, wref, m12, m34, by_angle)
+        p, w, ex, ph, _ = _rk4_step(p, w, ex, ex_mid, ex_end, ph, h, c, general, wref, m12, m34, by_angle)
         if ratchet and p[E_CLUTCH] < 0.0:  # overrunning: the sprags slip, the spring's zero follows
             wref += p[E_CLUTCH]
             p = (p[0], p[1], 0.0, p[3], p[4], p[5])

@@ -28,7 +28,8 @@ from .parameters import N_HARMONICS
 
 __all__ = [
     "DISPLACEMENT", "VELOCITY", "LOCKED", "SPRAG",
-    "dead_zone", "mesh_force", "mesh_excitation", "shaft_torque", "clutch_engaged", "clutch_torque",
+    "dead_zone", "mesh_force", "mesh_excitation", "mesh_excitation_cs", "shaft_torque", "clutch_engaged",
+    "clutch_torque",
 ]
 
 #: Clutch law codes (CLUTCH_LAW_CODE), as module constants numba folds into the code.
@@ -63,11 +64,14 @@ def mesh_excitation(psi, m):
 
     k = k_tp (eps + sum_i A_i cos(i psi - phi_i)), e = e_a cos(psi + phi_e);
     m = (k_tp, eps, (A_i), (cos phi_i), (sin phi_i), e_a, cos phi_e, sin phi_e)
-    (see :func:`twospeed._kernels.mesh_constants`). One cos and one sin: the
-    harmonics come by angle addition, cos(i psi - phi_i) expanded.
+    (see :func:`twospeed._kernels.mesh_constants`).
     """
-    c1 = math.cos(psi)
-    s1 = math.sin(psi)
+    return mesh_excitation_cs(math.cos(psi), math.sin(psi), m)
+
+
+@njit(cache=True, inline="always")
+def mesh_excitation_cs(c1, s1, m):
+    """:func:`mesh_excitation` from c1 = cos(psi), s1 = sin(psi): the harmonics by angle addition."""
     ck = c1
     sk = s1
     s = m[1]

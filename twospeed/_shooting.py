@@ -49,6 +49,8 @@ __all__ = ["N_REDUCED", "absolute_state", "chain_period", "chain_segments", "osc
 
 #: Number of reduced states (5 deflections + 5 rates).
 N_REDUCED = 2 * N_ELEMENTS
+#: The step's phase argument, unused at constant speed (the table holds the excitation).
+NO_PHASES = (0.0, 0.0, 0.0, 0.0)
 
 
 @njit(cache=True)
@@ -95,7 +97,7 @@ def _chain_period(y, tab, j_start, n_steps, h, omega_m1, omega_m2, v, sens, ncol
             j2 = 0
         ex_mid = _row(tab, j0 + 1, omega_m1, omega_m2)
         ex_end = _row(tab, j2, omega_m1, omega_m2)
-        p, w, ex, slopes = _rk4_step(p, w, ex, ex_mid, ex_end, h, c, general, 0.0, m12, m34, None)
+        p, w, ex, _, slopes = _rk4_step(p, w, ex, ex_mid, ex_end, NO_PHASES, h, c, general, 0.0, m12, m34, None)
         if ncol > 0:
             _rk4_tangent(sens, slopes, h, c, ncol, work)
         if _blown_up(p, w, ex, c):
