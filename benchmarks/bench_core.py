@@ -16,8 +16,8 @@ Figures, in order:
 7. the FMU's variable-speed kernel (``twospeed._drive.communication_step`` called from Python, one call per
    mesh period at omega_h = 1.0), per RK4 step and as a ratio to the sweep kernel's step;
 8. with ``--against DIR`` (another checkout, e.g. ``git worktree add /tmp/base <commit>``): the sweep kernel,
-   the FMU kernel and a short continuation, timed in fresh interpreters alternating between DIR and this
-   checkout (best of each), with the ratios this / DIR.
+   the FMU kernel, the shooting map with its Jacobian and a short continuation, timed in fresh interpreters
+   alternating between DIR and this checkout (best of each), with the ratios this / DIR.
 
 All times are the best of a few repetitions (the minimum is the least disturbed by other load) unless
 said otherwise; everything is measured in this one run.
@@ -180,7 +180,7 @@ import numpy as np
 from twospeed import Parameters
 from twospeed import _drive as D
 from twospeed import _kernels as K
-from twospeed.continuation import continue_response
+from twospeed.continuation import TransmissionProblem, continue_response
 from twospeed.eigen import highest_frequency_rad_s
 from twospeed.equations import P_TD, P_TL, pack, static_state
 from twospeed.metrics import new_statistics
@@ -220,9 +220,13 @@ def fmu_run():
                              weights, window, general)
 
 fmu_s = best(fmu_run, 5)
-cont_s = best(lambda: continue_response(p, omega_h_start=0.8, omega_h_stop=0.85, seed_from_sweeps=False), 1)
+problem = TransmissionProblem(p)
+key = problem.grid_key(0.95)
+y0 = problem.initial_state(0.95)
+shooting_s = best(lambda: problem.evaluate(y0, 0.95, key, True), 20)
+cont_s = best(lambda: continue_response(p, omega_h_start=0.8, omega_h_stop=0.85, seed_from_sweeps=False), 3)
 print(json.dumps({"sweep_ns_per_step": sweep_s / steps * 1e9, "fmu_ns_per_step": fmu_s / (150 * n_fmu) * 1e9,
-                  "continuation_s": cont_s}))
+                  "shooting_ms": shooting_s * 1e3, "continuation_s": cont_s}))
 """
 
 
@@ -240,7 +244,8 @@ def compare_against(other: str, rounds: int = 3) -> None:
     print(f"\n8. before ({other}) / after (this checkout): best of {rounds} alternating fresh interpreters")
     for key, unit in (("sweep_ns_per_step", "ns per RK4 step, sweep kernel (omega_h = 1.0, 150 periods)"),
                       ("fmu_ns_per_step", "ns per RK4 step, FMU kernel (omega_h = 1.0, one call per period)"),
-                      ("continuation_s", "s, continue_response over omega_h 0.8 .. 0.85")):
+                      ("shooting_ms", "ms, one shooting map with its 10 x 10 Jacobian (omega_h = 0.95, 1024 steps)"),
+                      ("continuation_s", "s, continue_response over omega_h 0.8 .. 0.85 (the whole pipeline)")):
         b, a = best["before"][key], best["after"][key]
         print(f"  {b:9.2f} -> {a:9.2f} {unit}: ratio after/before {a / b:5.2f}")
     for label in ("before", "after"):
