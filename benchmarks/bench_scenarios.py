@@ -1,7 +1,7 @@
-"""Benchmark of the scenario runner (issue 4): prints figures, asserts nothing.
+"""Benchmark of the scenario runner: prints figures, asserts nothing.
 
     .venv/bin/python benchmarks/bench_scenarios.py          # reduced grid (omega_h step 0.05), ~3 min
-    .venv/bin/python benchmarks/bench_scenarios.py --full   # MODEL.md's grid (step 0.01), ~15 min
+    .venv/bin/python benchmarks/bench_scenarios.py --full   # the standard grid (step 0.01), ~15 min
 
 1. Speed-up of 2 local workers over 1 on the module study through the FMU (target >= 1.8x).
 2. Wall time of the seed's whole study set (module + clutch-stiffness studies, up + down) through the
@@ -58,7 +58,7 @@ def _timed(fn):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--full", action="store_true", help="MODEL.md's omega_h step 0.01 instead of 0.05")
+    parser.add_argument("--full", action="store_true", help="the standard omega_h step 0.01 instead of 0.05")
     args = parser.parse_args()
     step = 0.01 if args.full else 0.05
     print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; omega_h step {step}")

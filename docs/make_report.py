@@ -132,11 +132,11 @@ def jumps(df: pd.DataFrame, factor: float = 3.0, min_rel: float = 0.005) -> list
 
 
 def section_checks() -> None:
-    """MODEL.md's checks with measured numbers (the same procedures as tests/test_physics.py)."""
+    """The checks of docs/model.md section 11 with measured numbers (the same procedures as tests/test_physics.py)."""
     from twospeed import _kernels as K
     from twospeed.equations import P_TD, P_TL, energy_py, pack, static_state
 
-    log("MODEL.md checks")
+    log("docs/model.md checks")
     d = P.derived
     note("contact_ratio_12", round(d.contact_ratio[0], 5))
     note("contact_ratio_34", round(d.contact_ratio[1], 5))
@@ -298,7 +298,7 @@ def section_standard() -> None:
     axes[0, 0].legend(title="x: sweep end state not periodic (1, 2, 4 common periods)", fontsize=7, title_fontsize=7)
     for ax in axes[-1]:
         ax.set_xlabel(XLABEL)
-    fig.suptitle("Standard set: up (acceleration) and down (deceleration) sweeps, MODEL.md procedure")
+    fig.suptitle("Standard set: up (acceleration) and down (deceleration) sweeps, docs/model.md procedure")
     savefig(fig, "standard_sweeps.png")
 
 
@@ -355,7 +355,7 @@ def section_studies() -> None:
     res = study(module_variants(P), name="module_study", workers=2)
     note("module_study_wall_s", round(res.wall_time_s, 2))
     res.to_csv(DATA / "module_study.csv")
-    _study_figures(res, "module_study", "Module study (seed section 3.1): m = 2 .. 8 mm, all else MODEL.md standard")
+    _study_figures(res, "module_study", "Module study (seed section 3.1): m = 2 .. 8 mm, all else standard")
     _study_numbers(res, "module_study")
     for label, pm in module_variants(P).items():
         mm = modes(pm)
@@ -366,7 +366,7 @@ def section_studies() -> None:
     _study_figures(
         res,
         "clutch_stiffness_study",
-        "Clutch-stiffness study (seed section 3.2): K_c = 2e5 N m/rad x 0.1, 1, 5, 10, MODEL.md clutch line",
+        "Clutch-stiffness study (seed section 3.2): K_c = 2e5 N m/rad x 0.1, 1, 5, 10, standard clutch line",
     )
     summ = _study_numbers(res, "clutch_stiffness_study")
     _clutch_effect(res, "standard")
@@ -526,12 +526,12 @@ def section_transient() -> None:
     axes[1].legend(fontsize=8)
     axes[2].legend(fontsize=8, ncol=2)
     axes[2].set_xlabel(XLABEL)
-    fig.suptitle("Transient per point: MODEL.md's 100 mesh periods against 1000 and 20000 (standard up sweep)")
+    fig.suptitle("Transient per point: the standard 100 mesh periods against 1000 and 20000 (standard up sweep)")
     savefig(fig, "transient_length.png")
 
 
 def section_record_window() -> None:
-    log("record window: up vs down on the same branch, 50 (MODEL.md) and 48 (= 3 x 16) recorded periods")
+    log("record window: up vs down on the same branch, 50 (standard) and 48 (= 3 x 16) recorded periods")
     res = {}
     for rp in (50, 48):
         s = SweepSettings(record_periods=rp)
@@ -644,7 +644,7 @@ def section_step() -> None:
                 float(f"{r.median_nonperiodic:.3g}"),
             ),
         )
-    ax.axhline(5e-3, color="k", lw=0.8, label="0.5 % (MODEL.md)")
+    ax.axhline(5e-3, color="k", lw=0.8, label="0.5 % (docs/model.md)")
     ax.set_xlabel(XLABEL)
     ax.set_ylabel("largest rel. change of RMS DTE1, ODTE1, Kv1, RMS windup")
     ax.set_title("Step halving (n -> 2n steps per mesh period), full standard sweeps")
@@ -1207,7 +1207,7 @@ def section_system(tmp: Path) -> None:
         ax.axvline(1.0, color="k", lw=0.6)
         ax.axvline(2.0, color="k", lw=0.6)
     fig.suptitle(
-        "Engine power loss at 1 s, power back at 2 s: clutch_law = 'sprag' (ratchet) vs MODEL.md 'displacement'"
+        "Engine power loss at 1 s, power back at 2 s: clutch_law = 'sprag' (ratchet) vs 'displacement'"
     )
     savefig(fig, "power_loss_clutch_laws.png")
 

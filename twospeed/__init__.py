@@ -1,8 +1,8 @@
 """twospeed: nonlinear dynamics of a helicopter two-speed transmission in low-gear mode.
 
 Two spur gear pairs joined by shafts and a one-way (sprag) clutch, after the
-seed paper and ``MODEL.md``: parameters from gear geometry, equations of
-motion, a compiled fixed-step RK4 integrator, frequency sweeps with
+seed paper, as specified in ``docs/model.md``: parameters from gear geometry,
+equations of motion, a compiled fixed-step RK4 integrator, frequency sweeps with
 continuation, metrics, linear eigen-analysis and plots.
 """
 

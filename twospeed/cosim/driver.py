@@ -4,9 +4,9 @@ A stepped sweep moves from one speed set point to the next with a shaped
 torque pulse (split between gear 1 and gear 4 by the inertia on either side of
 the clutch) and holds the speed with a PI governor on the driving torque, both
 acting on the FMU's rigid-body speed output, for which
-I_eff d omega/dt = T_D - r_4 T_L holds exactly. It then waits MODEL.md's
-transient periods and computes the point's metrics from the FMU's
-per-communication-step statistics (max/min force, RMS and mean of DTE and
+I_eff d omega/dt = T_D - r_4 T_L holds exactly. It then waits the transient
+periods of docs/model.md section 7.5 and computes the point's metrics from the
+FMU's per-communication-step statistics (max/min force, RMS and mean of DTE and
 windup, loss fractions, weighted by the internal steps). The FMU state runs on
 from point to point. A run-up applies a constant torque surplus instead.
 
