@@ -2,7 +2,8 @@
 
 Run as ``python fmu_runner.py <scenario> <json-args>``; the last stdout line is
 the scenario's JSON result. The tests start a fresh process per scenario so
-that the module-name cache of ECOSYSTEM.md never mixes builds, and so that
+that pythonfmu's module-name cache (a second FMU whose slave module has the
+same name runs the first one's cached code) never mixes builds, and so that
 each process's exit code shows whether unloading the FMU is clean (the
 process exits normally, never through os._exit).
 """
