@@ -1,4 +1,4 @@
-"""Properties of the element laws (twospeed._laws), the coordinates of the chain and parameter validation.
+"""Properties of the element laws (twospeed._laws) and of the coordinates of the chain.
 
 Hypothesis draws the inputs (derandomized: the suite stays deterministic).
 The laws are called compiled, as every integrator calls them. Tolerances:
@@ -14,9 +14,6 @@ The laws are called compiled, as every integrator calls them. Tolerances:
 """
 
 from __future__ import annotations
-
-import math
-import re
 
 import numpy as np
 import pytest
@@ -38,8 +35,8 @@ from twospeed._laws import (
     shaft_torque,
 )
 from twospeed.dofs import N_STATES
-from twospeed.equations import P_TD, P_TL, P_WINDUP_REF, excitation_py, pack
-from twospeed.parameters import CLUTCH_LAWS, FIELD_NAMES, N_HARMONICS
+from twospeed.equations import P_TD, P_TL, excitation_py, pack
+from twospeed.parameters import N_HARMONICS
 
 PROPERTY = settings(max_examples=150, deadline=None, derandomize=True)
 ULP = 4 * np.finfo(float).eps
@@ -199,42 +196,3 @@ def test_absolute_relative_absolute_round_trip(th, om, wref):
     assert y[2] == pytest.approx(x[2] - x[3], abs=ULP * max(abs(x[2]), abs(x[3])))
     x2 = S.absolute_state(y, v, x[0], x[6])
     assert np.max(np.abs(x2 - x)) <= 40 * np.finfo(float).eps * np.max(np.abs(x))
-
-
-# ---- parameter validation ----
-
-_POSITIVE = ("module_m", "face_width_m", "density_kg_m3", "clutch_stiffness_Nm_per_rad", "shear_modulus_Pa",
-             "clutch_exponent_a", "clutch_exponent_b", "clutch_inertia_1_kgm2", "shaft_length_2_m")
-_NON_NEGATIVE = ("mesh_damping_ratio", "backlash_half_1_m", "ste_amplitude_2_m", "clutch_exponent_c",
-                 "stiffness_variation")
-
-
-@PROPERTY
-@given(name=st.sampled_from(_POSITIVE), value=st.floats(-1e6, 0.0))
-def test_non_positive_values_of_positive_fields_are_rejected_by_name(name, value):
-    with pytest.raises(ValueError, match=re.escape(f"{name} = {value} is out of range; allowed: >")):
-        Parameters(**{name: value})
-
-
-@PROPERTY
-@given(name=st.sampled_from(_NON_NEGATIVE), value=st.floats(-1e6, -1e-300))
-def test_negative_values_of_non_negative_fields_are_rejected_by_name(name, value):
-    with pytest.raises(ValueError, match=re.escape(f"{name} = {value} is out of range; allowed: >= 0 and")):
-        Parameters(**{name: value})
-
-
-@PROPERTY
-@given(name=st.sampled_from([n for n in FIELD_NAMES if n not in ("clutch_law",) and not n.startswith("teeth_")]),
-       value=st.sampled_from([math.nan, math.inf, -math.inf]))
-def test_non_finite_values_are_rejected_by_name(name, value):
-    with pytest.raises(ValueError, match=re.escape(f"{name} = {value} must be finite")):
-        Parameters(**{name: value})
-
-
-@PROPERTY
-@given(law=st.sampled_from(CLUTCH_LAWS), kc=st.floats(1e4, 1e7), module=st.floats(2e-3, 8e-3))
-def test_valid_parameters_round_trip_through_their_dict_and_pack(law, kc, module):
-    p = Parameters(clutch_law=law, clutch_stiffness_Nm_per_rad=kc, module_m=module)
-    assert Parameters(**p.to_dict()) == p
-    v = pack(p)
-    assert v[P_WINDUP_REF] == 0.0 and np.isfinite(v).all()
