@@ -18,8 +18,11 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
+import os
 import re
 import shutil
+import subprocess
 import sys
 import tempfile
 import xml.etree.ElementTree as ET
@@ -66,6 +69,8 @@ def build_one(name: str, dest: Path) -> Path:
         # the FMU carries the library's sources only: no bytecode or numba caches of this machine
         stage = Path(tmp) / "twospeed"
         shutil.copytree(ROOT / "twospeed", stage, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        if name in SHIPS_KERNELS:
+            ship_kernels(name, stage)
         fmu = FmuBuilder.build_FMU(
             FMU_SRC / f"{name}.py",
             dest=dest,
@@ -76,6 +81,48 @@ def build_one(name: str, dest: Path) -> Path:
             canSerializeFMUstate=True,
         )
     return Path(fmu)
+
+
+#: slaves whose FMU carries its compiled kernels (twospeed._numba_cache), and the runs that compile them:
+#: every clutch law, with the linear and a power-law clutch (two specializations of the compiled loop)
+SHIPS_KERNELS = ("TwoSpeedTransmission",)
+_WARM_UP_RUNS = tuple({"clutch_law": law, "clutch_exponent_a": a, "clutch_exponent_b": b, "clutch_exponent_c": c}
+                      for law in ("displacement", "velocity", "locked", "sprag")
+                      for a, b, c in ((1.0, 1.0, 0.0), (1.5, 0.7, 0.5)))
+_WARM_UP_SCRIPT = r"""
+import importlib.util, json, sys
+stage, slave_file, name, runs = sys.argv[1], sys.argv[2], sys.argv[3], json.loads(sys.argv[4])
+sys.path.insert(0, stage)
+import twospeed
+assert twospeed.__file__.startswith(stage), f"warm-up imported {twospeed.__file__}, not the FMU's copy"
+spec = importlib.util.spec_from_file_location(name + "_warm_up", slave_file)
+module = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(module)
+for run in runs:
+    slave = getattr(module, name)(instance_name="warm-up")
+    for key, value in run.items():
+        setattr(slave, key, value)
+    slave.setup_experiment(0.0)
+    slave.exit_initialization_mode()
+    if not slave.do_step(0.0, 1e-3):
+        raise SystemExit(f"warm-up run {run} failed")
+"""
+
+
+def ship_kernels(name: str, stage: Path) -> None:
+    """Compile the slave's numba kernels into the staged package copy (see twospeed/_numba_cache.py).
+
+    A fresh interpreter imports the staged copy with NUMBA_CACHE_DIR in it and runs
+    the slave once per entry of _WARM_UP_RUNS; the FMU then starts without compiling.
+    """
+    from twospeed._numba_cache import SHIPPED_DIRNAME
+
+    shipped = stage / SHIPPED_DIRNAME
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(shipped)}
+    subprocess.run([sys.executable, "-c", _WARM_UP_SCRIPT, str(stage.parent), str(FMU_SRC / f"{name}.py"), name,
+                    json.dumps(_WARM_UP_RUNS)], env=env, check=True)
+    if not any(shipped.rglob("*.nbi")):
+        raise RuntimeError(f"the warm-up of {name} left no compiled kernels in {shipped}")
 
 
 def _unit_of(description: str) -> str | None:
