@@ -227,6 +227,27 @@ def install_fixed_library(fmu: Path) -> list[str]:
     return []
 
 
+#: modules the FMUs import at run time (pythonfmu travels in resources/): the bootstrap checks them at
+#: fmi2Instantiate and names the missing one
+REQUIRED_MODULES = ("numpy", "numba")
+
+
+def install_bootstrap(fmu: Path) -> list[str]:
+    """Put buildtools/'s bootstrap binary and the record of this Python into the FMU; returns problems."""
+    from twospeed.cosim.fmu_environment import record_of
+
+    spec = importlib.util.spec_from_file_location("twospeed_buildtools_fmu_bootstrap",
+                                                  ROOT / "buildtools" / "fmu_bootstrap.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    try:
+        module.install_bootstrap(fmu, record_of(sys.executable, requires=REQUIRED_MODULES))
+    except (module.BootstrapBuildError, ValueError, RuntimeError) as exc:
+        return [f"could not install the bootstrap binary: {exc}"]
+    return []
+
+
 def validate(fmu: Path) -> list[str]:
     """fmpy's static validation of the model description (schema, structure, units)."""
     from fmpy.validation import validate_fmu
@@ -264,6 +285,7 @@ def main(argv: list[str] | None = None) -> int:
         found = rewrite_model_description(fmu)
         if not args.stock_library:
             found += install_fixed_library(fmu)
+        found += install_bootstrap(fmu)
         found += validate(fmu)
         for problem in found:
             print(f"{fmu.name}: {problem}", file=sys.stderr)
