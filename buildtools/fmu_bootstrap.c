@@ -221,6 +221,7 @@ static int initialize_python(const Record* r, char* msg)
         status_failed(p_PyConfig_SetBytesString(&config, &config.executable, r->executable), "PyConfig executable",
                       msg))
         goto done;
+    config.site_import = 0; /* the recorded path is sys.path after site ran: exactly that, nothing else */
     config.module_search_paths_set = 1;
     for (int i = 0; i < r->n_paths; i++) {
         wchar_t* wide = p_Py_DecodeLocale(r->paths[i], NULL);
