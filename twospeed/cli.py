@@ -288,6 +288,15 @@ def _elapsed(label: str, enabled: bool):
             bar.close()
 
 
+def _cmd_fmu_configure(args: argparse.Namespace) -> int:
+    from .cosim.fmu_environment import configure_fmu, read_record
+
+    record = read_record(configure_fmu(args.fmu, args.python))
+    print(f"{args.fmu}: Python {record['version'][0]} at {record['executable'][0]} "
+          f"({len(record.get('path', []))} search-path entries; requires {', '.join(record.get('requires', []))})")
+    return 0
+
+
 def _cmd_continue(args: argparse.Namespace) -> int:
     from . import plotting
     from .continuation import ShootingError, continue_response
@@ -401,6 +410,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     _add_out_option(p, "results/continuation", "the tables and figures")
     p.set_defaults(func=_cmd_continue)
+
+    fmu = sub.add_parser("fmu", help="tools for a built FMU").add_subparsers(dest="fmu_command", required=True)
+    p = fmu.add_parser("configure", help="record the Python the FMU loads in hosts that are not Python processes "
+                                         "(resources/python_environment.txt)")
+    p.add_argument("fmu", metavar="FMU")
+    p.add_argument("--python", required=True, metavar="PATH", help="interpreter with the FMU's dependencies "
+                   "(pip install 'twospeed[fmu]'), a shared-libpython build of the FMU's Python version")
+    p.set_defaults(func=_cmd_fmu_configure)
     return parser
 
 

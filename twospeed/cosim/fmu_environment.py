@@ -53,7 +53,11 @@ def describe_interpreter(*, skip: tuple[str, ...] = ()) -> str:
 
 def record_of(python: str | os.PathLike, *, requires: tuple[str, ...] = ()) -> str:
     """The full record (header, interpreter, ``requires``) of the interpreter ``python``, which it prints itself."""
-    proc = subprocess.run([str(python), str(Path(__file__).resolve())], capture_output=True, text=True)
+    try:
+        proc = subprocess.run([str(python), str(Path(__file__).resolve())], capture_output=True, text=True)
+    except OSError as exc:
+        raise FileNotFoundError(f"--python = {str(python)!r} cannot be run ({exc.strerror}); allowed: the path of "
+                                "a Python interpreter") from None
     if proc.returncode != 0:
         raise RuntimeError(f"--python {python}: the interpreter could not describe itself "
                            f"(exit code {proc.returncode}): {proc.stderr.strip()[-500:]}")
