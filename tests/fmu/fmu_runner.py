@@ -10,21 +10,15 @@ process exits normally, never through os._exit).
 
 from __future__ import annotations
 
-import ctypes
 import json
 import math
 import sys
+from pathlib import Path
 from typing import Any
 
 from fmpy import read_model_description
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
+
+from twospeed.cosim.fmu import FmuInstance, fmi_status
 
 WINDOW = ("mesh_force_12_max_N", "mesh_force_12_min_N", "mesh_force_34_max_N", "mesh_force_34_min_N",
           "dte_12_rms_m", "dte_34_rms_m", "clutch_windup_rms_rad", "dte_12_mean_m", "dte_34_mean_m",
@@ -33,115 +27,40 @@ INSTANT = ("mesh_force_12_N", "mesh_force_34_N", "dte_12_m", "dte_34_m", "clutch
            "omega_1_rad_s", "omega_4_rad_s", "theta_1_rad", "theta_4_rad", "mesh_frequency_12_rad_s",
            "omega_rigid_rad_s", "internal_step_size_s")
 REALS = INSTANT + WINDOW
-BOOLS = ("clutch_engaged", "contact_lost_12", "contact_lost_34")
-
-_libc = ctypes.CDLL(None)
-_libc.calloc.restype = ctypes.c_void_p
-_libc.calloc.argtypes = [ctypes.c_size_t, ctypes.c_size_t]
-_libc.free.argtypes = [ctypes.c_void_p]
 
 
-class Fmu:
-    """One fmpy instance of the FMU with name-based access and a captured log."""
-
-    def __init__(self, fmu: str, unzip: str, name: str = "instance", *, logging_on: bool = True):
-        self.md = read_model_description(fmu)
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.types = {v.name: v.type for v in self.md.modelVariables}
-        self.log: list[tuple[int, str]] = []
-
-        def logger(env, instance, status, category, message):
-            self.log.append((int(status), message.decode(errors="replace")))
-
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(_libc.calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(_libc.free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(ctypes.byref(self._callbacks))
-        except Exception:  # noqa: BLE001 - fmpy without the proxy: messages arrive unformatted
-            pass
-        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=unzip,
-                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self.slave.instantiate(loggingOn=logging_on, callbacks=self._callbacks)
-        self.time = 0.0
-
-    def set(self, **values: Any) -> None:
-        for name, value in values.items():
-            kind = self.types[name]
-            if kind == "Real":
-                self.slave.setReal([self.vr[name]], [float(value)])
-            elif kind == "Integer":
-                self.slave.setInteger([self.vr[name]], [int(value)])
-            elif kind == "Boolean":
-                self.slave.setBoolean([self.vr[name]], [bool(value)])
-            else:
-                self.slave.setString([self.vr[name]], [str(value)])
-
-    def init(self, start: float = 0.0, **values: Any) -> None:
-        self.slave.setupExperiment(startTime=start)
-        self.slave.enterInitializationMode()
-        self.set(**values)
-        self.slave.exitInitializationMode()
-        self.time = start
-
-    def step(self, h: float) -> None:
-        self.slave.doStep(self.time, h)
-        self.time += h
-
-    def reals(self, names: tuple[str, ...] = REALS) -> dict[str, float]:
-        values = self.slave.getReal([self.vr[n] for n in names])
-        return dict(zip(names, values))
-
-    def outputs(self) -> dict[str, Any]:
-        out: dict[str, Any] = self.reals()
-        out.update(zip(BOOLS, self.slave.getBoolean([self.vr[n] for n in BOOLS])))
-        out["internal_steps"] = self.slave.getInteger([self.vr["internal_steps"]])[0]
-        return out
-
-    def close(self) -> None:
-        self.slave.terminate()
-        self.slave.freeInstance()
-
-
-def _status(call, *args) -> int:
-    """Status of an FMI call: 0 ok, else the failing status (fmpy raises on status > warning)."""
-    try:
-        call(*args)
-    except FMICallException as exc:
-        return int(exc.status)
-    return 0
+def _open(a: dict, name: str = "instance", *, logging_on: bool = True) -> FmuInstance:
+    """An instance of the session's FMU from its extracted folder, debug logging on."""
+    return FmuInstance(a["fmu"], name, unzip_dir=Path(a["unzip"]), logging_on=logging_on)
 
 
 # ---- scenarios ------------------------------------------------------------------------------
 
 def constant_speed(a: dict) -> dict:
     """Balanced torques at speed omega_1: transient, then record windows of one or many mesh periods."""
-    f = Fmu(a["fmu"], a["unzip"])
-    f.init(omega_1_start_rad_s=a["omega_1"])
+    f = _open(a)
+    f.initialize({"omega_1_start_rad_s": a["omega_1"]})
     period = 2.0 * math.pi / (a["teeth_1"] * a["omega_1"])
     for _ in range(a["transient_periods"] // a["chunk_periods"]):
         f.step(a["chunk_periods"] * period)
-    coarse_state = f.slave.getFMUstate()
+    coarse_state = f.get_state()
     f.step(a["record_periods"] * period)
     coarse = f.outputs()
-    f.slave.setFMUstate(coarse_state)
-    f.time -= a["record_periods"] * period
+    f.set_state(coarse_state)
     fine = []
     for _ in range(a["record_periods"]):
         f.step(period)
         fine.append(f.outputs())
-    f.slave.freeFMUstate(coarse_state)
+    f.free_state(coarse_state)
     f.close()
     return {"coarse": coarse, "fine": fine}
 
 
 def speed_ramp(a: dict) -> dict:
     """Run-up or run-down: constant torque imbalance; windows of a["step"] seconds."""
-    f = Fmu(a["fmu"], a["unzip"])
-    f.init(omega_1_start_rad_s=a["omega_1"], torque_drive_Nm=a["torque_drive"], torque_load_Nm=a["torque_load"])
+    f = _open(a)
+    f.initialize({"omega_1_start_rad_s": a["omega_1"], "torque_drive_Nm": a["torque_drive"],
+                  "torque_load_Nm": a["torque_load"]})
     rows = [f.outputs()]
     for _ in range(a["steps"]):
         f.step(a["step"])
@@ -156,35 +75,31 @@ def state_and_reset(a: dict) -> dict:
     h = a["step"]
     n = a["steps"]
 
-    def run(f: Fmu, count: int) -> list[dict]:
+    def run(f: FmuInstance, count: int) -> list[dict]:
         out = []
         for _ in range(count):
             f.step(h)
             out.append(f.outputs())
         return out
 
-    f = Fmu(a["fmu"], a["unzip"], "first")
-    f.init(torque_drive_Nm=a["torque_drive"])
+    f = _open(a, "first")
+    f.initialize({"torque_drive_Nm": a["torque_drive"]})
     start = run(f, n)
     t_mid = f.time
-    state = f.slave.getFMUstate()
-    blob = f.slave.serializeFMUstate(state)
+    state = f.get_state()
+    blob = f.serialize()
     original = run(f, n)
-    f.slave.setFMUstate(state)
-    f.time = t_mid
+    f.set_state(state)
     restored = run(f, n)
-    f.slave.freeFMUstate(state)
+    f.free_state(state)
     # reset returns to the start (parameters back to their start values too)
-    f.slave.reset()
-    f.init(torque_drive_Nm=a["torque_drive"])
+    f.reset()
+    f.initialize({"torque_drive_Nm": a["torque_drive"]})
     after_reset = run(f, n)
-    g = Fmu(a["fmu"], a["unzip"], "second")
-    g.init()
-    g_state = g.slave.deSerializeFMUstate(blob)
-    g.slave.setFMUstate(g_state)
-    g.time = t_mid
+    g = _open(a, "second")
+    g.initialize()
+    g.deserialize(blob, t_mid)
     deserialized = run(g, n)
-    g.slave.freeFMUstate(g_state)
     g.close()
     f.close()
     return {"start": start, "original": original, "restored": restored, "after_reset": after_reset,
@@ -194,10 +109,10 @@ def state_and_reset(a: dict) -> dict:
 def two_instances(a: dict) -> dict:
     """Two instances with different torques stepped alternately, then each alone in a new instance."""
     h, n = a["step"], a["steps"]
-    fa = Fmu(a["fmu"], a["unzip"], "a")
-    fb = Fmu(a["fmu"], a["unzip"], "b")
-    fa.init(torque_drive_Nm=a["torque_a"])
-    fb.init(torque_drive_Nm=a["torque_b"], module_m=a["module_b"])
+    fa = _open(a, "a")
+    fb = _open(a, "b")
+    fa.initialize({"torque_drive_Nm": a["torque_a"]})
+    fb.initialize({"torque_drive_Nm": a["torque_b"], "module_m": a["module_b"]})
     inter_a, inter_b = [], []
     for _ in range(n):
         fa.step(h)
@@ -209,8 +124,8 @@ def two_instances(a: dict) -> dict:
     solo = {}
     for key, kwargs in (("a", {"torque_drive_Nm": a["torque_a"]}),
                         ("b", {"torque_drive_Nm": a["torque_b"], "module_m": a["module_b"]})):
-        f = Fmu(a["fmu"], a["unzip"], f"solo-{key}")
-        f.init(**kwargs)
+        f = _open(a, f"solo-{key}")
+        f.initialize(kwargs)
         rows = []
         for _ in range(n):
             f.step(h)
@@ -222,7 +137,8 @@ def two_instances(a: dict) -> dict:
 
 def bad_input(a: dict) -> dict:
     """Each bad input in turn, in one instance that must survive them all."""
-    f = Fmu(a["fmu"], a["unzip"], logging_on=a.get("logging_on", True))
+    f = _open(a, logging_on=a.get("logging_on", True))
+    torque_drive_vr, module_vr = f.value_references(["torque_drive_Nm", "module_m"])
     result: dict[str, Any] = {}
 
     def logged_since(mark: int) -> list[str]:
@@ -232,69 +148,69 @@ def bad_input(a: dict) -> dict:
     mark = len(f.log)
     f.slave.setupExperiment(startTime=0.0)
     f.slave.enterInitializationMode()
-    result["bad_parameter"] = {"status": _status(f.slave.setReal, [f.vr["module_m"]], [-0.001]),
+    result["bad_parameter"] = {"status": fmi_status(f.slave.setReal, [module_vr], [-0.001]),
                                "log": logged_since(mark)}
-    result["bad_parameter_not_taken"] = f.slave.getReal([f.vr["module_m"]])[0]
-    result["bad_parameter_then_init"] = _status(f.slave.exitInitializationMode)
+    result["bad_parameter_not_taken"] = f.get(["module_m"])["module_m"]
+    result["bad_parameter_then_init"] = fmi_status(f.slave.exitInitializationMode)
     f.slave.reset()
     # a cross-field check (undercut) fails at exitInitializationMode: fmi2Error, then reset and a good start
     mark = len(f.log)
     f.slave.setupExperiment(startTime=0.0)
     f.slave.enterInitializationMode()
-    f.set(teeth_1=10)
-    result["undercut"] = {"status": _status(f.slave.exitInitializationMode), "log": logged_since(mark)}
-    f.slave.reset()
-    f.init()
+    f.set({"teeth_1": 10})
+    result["undercut"] = {"status": fmi_status(f.slave.exitInitializationMode), "log": logged_since(mark)}
+    f.reset()
+    f.initialize()
     f.step(1e-4)
     result["after_reset_ok"] = True
     # NaN / inf torques
     for key, value in (("nan_torque", math.nan), ("inf_torque", math.inf)):
         mark = len(f.log)
-        status = _status(f.slave.setReal, [f.vr["torque_drive_Nm"]], [value])
+        status = fmi_status(f.slave.setReal, [torque_drive_vr], [value])
         result[key] = {"status": status, "log": logged_since(mark)}
     f.step(1e-4)  # the torque was not taken: still finite and stepping
     # bad step sizes and communication points: fmi2Error puts the instance in the Error state (FMI 2.0);
     # restoring a state saved before brings it back
-    saved = f.slave.getFMUstate()
+    saved = f.get_state()
     for key, (t, h) in {"zero_step": (f.time, 0.0), "negative_step": (f.time, -1e-4),
                         "nan_step": (f.time, math.nan), "wrong_point": (f.time + 1e-3, 1e-4),
                         "past_point": (f.time - 1e-4, 1e-4)}.items():
         mark = len(f.log)
-        result[key] = {"status": _status(f.slave.doStep, t, h), "log": logged_since(mark)}
-        f.slave.setFMUstate(saved)
-    f.slave.freeFMUstate(saved)
+        result[key] = {"status": fmi_status(f.slave.doStep, t, h), "log": logged_since(mark)}
+        f.set_state(saved)
+    f.free_state(saved)
     f.step(1e-4)
-    result["after_bad_steps_ok"] = f.reals(("omega_1_rad_s",))["omega_1_rad_s"]
+    result["after_bad_steps_ok"] = f.get(["omega_1_rad_s"])["omega_1_rad_s"]
     # fixed parameter after initialization
     mark = len(f.log)
-    result["fixed_parameter"] = {"status": _status(f.slave.setReal, [f.vr["module_m"]], [0.004]),
+    result["fixed_parameter"] = {"status": fmi_status(f.slave.setReal, [module_vr], [0.004]),
                                  "log": logged_since(mark)}
     # blow-up: a fixed internal step far beyond RK4's stability limit; fmi2Discard, retry from a saved state
-    f.slave.reset()
-    f.init(internal_step_s=1e-3)
-    saved = f.slave.getFMUstate()
+    f.reset()
+    f.initialize({"internal_step_s": 1e-3})
+    saved = f.get_state()
     before = f.outputs()
     mark = len(f.log)
-    result["blow_up"] = {"status": _status(f.slave.doStep, f.time, 1e-2), "log": logged_since(mark),
+    result["blow_up"] = {"status": fmi_status(f.slave.doStep, f.time, 1e-2), "log": logged_since(mark),
                          "log_status": [status for status, _ in f.log[mark:]]}
     after = f.outputs()
     result["blow_up_outputs_finite"] = all(math.isfinite(v) for k, v in after.items() if isinstance(v, float))
     result["blow_up_outputs_unchanged"] = before == after
-    f.slave.setFMUstate(saved)
-    f.slave.freeFMUstate(saved)
+    f.set_state(saved)
+    f.free_state(saved)
     f.step(1e-3)
-    result["after_blow_up_ok"] = math.isfinite(f.reals(("omega_1_rad_s",))["omega_1_rad_s"])
+    result["after_blow_up_ok"] = math.isfinite(f.get(["omega_1_rad_s"])["omega_1_rad_s"])
     f.close()
     return result
 
 
 def smoke(a: dict) -> dict:
     """Load, initialize, a few steps, free: the unit of the repeated exit-code check."""
-    f = Fmu(a["fmu"], a["unzip"])
-    f.init()
+    f = _open(a)
+    f.initialize()
     for _ in range(a.get("steps", 5)):
         f.step(1e-3)
-    out = f.reals(("omega_1_rad_s", "mesh_force_12_max_N"))
+    out = f.get(["omega_1_rad_s", "mesh_force_12_max_N"])
     f.close()
     return out
 
@@ -329,12 +245,12 @@ def cosim_libcosimpy(a: dict) -> dict:
 
 def cosim_fmpy(a: dict) -> dict:
     """The reference for cosim_libcosimpy: the same run stepped by fmpy."""
-    f = Fmu(a["fmu"], a["unzip"])
-    f.init(torque_drive_Nm=a["torque_drive"])
+    f = _open(a)
+    f.initialize({"torque_drive_Nm": a["torque_drive"]})
     rows = []
-    for i in range(a["steps"]):
-        f.slave.doStep(i * a["step"], a["step"])
-        rows.append(f.reals())
+    for _ in range(a["steps"]):
+        f.step(a["step"])
+        rows.append(f.get(REALS))
     f.close()
     return {"rows": rows}
 

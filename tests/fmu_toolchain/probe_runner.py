@@ -19,59 +19,23 @@ exits normally (no os._exit): the exit code shows whether process exit is safe.
 import json
 import shutil
 import sys
-from ctypes import byref
+from pathlib import Path
 
 import fmpy
-from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
+from fmpy import extract
 
-MESSAGES = []
+from twospeed.cosim.fmu import FmuInstance, fmi_status
+
+STEP_S = 0.01
+STEPS = 100  # 1 s
 
 
-def _logger(component, instance_name, status, category, message):
-    MESSAGES.append([int(status), (message or b"").decode("utf-8", "replace")])
-
-
-def _callbacks():
-    cb = fmi2CallbackFunctions()
-    cb.logger = fmi2CallbackLoggerTYPE(_logger)
-    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
-    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-    try:
-        from fmpy.logging import addLoggerProxy
-
-        addLoggerProxy(byref(cb))
-    except Exception:  # pragma: no cover - fmpy without the proxy library
-        pass
-    return cb
-
-
-def _status(call, *args):
-    """0 if the FMI call succeeded, else the status fmpy reports."""
-    try:
-        call(*args)
-        return 0
-    except FMICallException as exc:
-        return exc.status
-
-
-def _run_ok(fmu, vr, steps=10, dt=0.01):
-    fmu.setInteger([vr["mode"]], [0])
-    fmu.setupExperiment(startTime=0.0, stopTime=1.0)
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
-    t = 0.0
+def _run_ok(fmu: FmuInstance, steps: int = 10) -> float:
+    fmu.set({"mode": 0})
+    fmu.initialize()
     for _ in range(steps):
-        fmu.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
-        t += dt
-    return fmu.getReal([vr["x"]])[0]
+        fmu.step(STEP_S)
+    return fmu.get(["x"])["x"]
 
 
 def main():
@@ -85,42 +49,35 @@ def main():
         print(json.dumps(out), flush=True)
         return
 
-    md = read_model_description(fmu_path)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
     unzipdir = extract(fmu_path)
-    fmu = FMU2Slave(
-        guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="probe"
-    )
-    cb = _callbacks()
-    fmu.instantiate(callbacks=cb, loggingOn=logging_on)
-    fmu.setInteger([vr["use_numba"]], [int(numba)])
+    fmu = FmuInstance(fmu_path, "probe", unzip_dir=Path(unzipdir), logging_on=logging_on)
+    fmu.set({"use_numba": int(numba)})
     if scenario == "exit_init":
-        fmu.setInteger([vr["mode"]], [1])
-        fmu.setupExperiment(startTime=0.0, stopTime=1.0)
-        fmu.enterInitializationMode()
-        out["status"] = _status(fmu.exitInitializationMode)
+        fmu.set({"mode": 1})
+        fmu.slave.setupExperiment(startTime=0.0, stopTime=1.0)
+        fmu.slave.enterInitializationMode()
+        out["status"] = fmi_status(fmu.slave.exitInitializationMode)
     elif scenario in ("do_step", "discard"):
-        fmu.setInteger([vr["mode"]], [2 if scenario == "do_step" else 3])
-        fmu.setupExperiment(startTime=0.0, stopTime=1.0)
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
-        t, status = 0.0, 0
-        while status == 0 and t < 1.0:
-            status = _status(fmu.doStep, t, 0.01)
-            t += 0.01
-        out["status"], out["t_fail"] = status, round(t - 0.01, 6)
+        fmu.set({"mode": 2 if scenario == "do_step" else 3})
+        fmu.initialize()
+        out["status"], out["t_fail"] = 0, None
+        for k in range(STEPS):
+            out["status"] = fmi_status(fmu.slave.doStep, k * STEP_S, STEP_S)
+            if out["status"] != 0:
+                out["t_fail"] = round(k * STEP_S, 6)
+                break
     elif scenario == "setter":
-        out["status"] = _status(fmu.setReal, [vr["u"]], [-1.0])
+        out["status"] = fmi_status(fmu.slave.setReal, fmu.value_references(["u"]), [-1.0])
     else:
         raise SystemExit(f"unknown scenario {scenario}")
-    out["messages_after_error"] = list(MESSAGES)
+    out["messages_after_error"] = [list(m) for m in fmu.log]
     print(json.dumps(out), flush=True)  # printed before the risky calls, for diagnosis
-    out["reset_status"] = _status(fmu.reset)
-    out["x_after_reset"] = _run_ok(fmu, vr)
-    out["terminate_status"] = _status(fmu.terminate)
-    fmu.freeInstance()
+    out["reset_status"] = fmi_status(fmu.slave.reset)
+    out["x_after_reset"] = _run_ok(fmu)
+    out["terminate_status"] = fmi_status(fmu.slave.terminate)
+    fmu.slave.freeInstance()
     shutil.rmtree(unzipdir, ignore_errors=True)
-    out["messages"] = MESSAGES
+    out["messages"] = [list(m) for m in fmu.log]
     print(json.dumps(out), flush=True)
 
 

@@ -31,16 +31,17 @@ from .._drive import effective_inertia_kgm2
 from ..equations import pack
 from ..metrics import METRIC_COLUMNS
 from ..parameters import Parameters
-from .fmu import FmuInstance
+from .fmu import FmuInstance, RealReader, RealWriter, steps_covering
 
 __all__ = ["Governor", "Checkpoint", "start_values", "stepped_sweep", "runup", "STAT_OUTPUTS", "RUNUP_COLUMNS"]
 
-#: FMU outputs read after every communication step: the window statistics and the rigid-body speed.
+#: FMU outputs read after every communication step (one fmi2GetReal): the window statistics, the internal
+#: step size (the window's weight is the step count h / internal_step_size_s) and the rigid-body speed.
 STAT_OUTPUTS = (
     "mesh_force_12_max_N", "mesh_force_12_min_N", "mesh_force_34_max_N", "mesh_force_34_min_N",
     "dte_12_rms_m", "dte_12_mean_m", "dte_34_rms_m", "dte_34_mean_m",
     "clutch_windup_rms_rad", "clutch_windup_mean_rad",
-    "contact_loss_fraction_12", "contact_loss_fraction_34", "overrun_fraction", "internal_steps",
+    "contact_loss_fraction_12", "contact_loss_fraction_34", "overrun_fraction", "internal_step_size_s",
     "omega_rigid_rad_s",
 )
 RUNUP_OUTPUTS = (
@@ -129,8 +130,7 @@ def _resume_payload(fmu: FmuInstance, governor: Governor, **extra: Any) -> dict[
 
 
 def _restore(fmu: FmuInstance, governor: Governor, state: dict[str, Any]) -> None:
-    fmu.deserialize(bytes.fromhex(state["fmu_state"]))
-    fmu.time = state["time_s"]
+    fmu.deserialize(bytes.fromhex(state["fmu_state"]), state["time_s"])
     governor.integral = state["integral"]
 
 
@@ -143,8 +143,9 @@ class _Window:
         self.f_max = [-math.inf, -math.inf]
         self.f_min = [math.inf, math.inf]
 
-    def add(self, s: dict[str, float]) -> None:
-        w = float(s["internal_steps"])
+    def add(self, s: dict[str, float], h: float) -> None:
+        """Add the statistics s of one communication step of h (s); h is a whole number of internal steps."""
+        w = float(round(h / s["internal_step_size_s"]))
         self.n += w
         for key in ("dte_12", "dte_34", "clutch_windup"):
             unit = "rad" if key == "clutch_windup" else "m"
@@ -236,6 +237,9 @@ def stepped_sweep(
     rows, state = checkpoint.load()
     fmu.reset()
     fmu.initialize(start_values(p, omega_h_points[0] * omega_n / z1))
+    read_stats, read_omega = RealReader(fmu, STAT_OUTPUTS), RealReader(fmu, ("omega_rigid_rad_s",))
+    set_torques = RealWriter(fmu, ("torque_drive_Nm", "torque_load_Nm"))
+    set_drive, set_load = RealWriter(fmu, ("torque_drive_Nm",)), RealWriter(fmu, ("torque_load_Nm",))
     if state is None:
         checkpoint.start()
         rows = []
@@ -246,7 +250,7 @@ def stepped_sweep(
         omega_h = float(omega_h_points[i])
         omega_ref = omega_h * omega_n / z1
         h = k * 2.0 * math.pi / (omega_h * omega_n)
-        omega = fmu.get(["omega_rigid_rad_s"])["omega_rigid_rad_s"]
+        omega = float(read_omega()[0])
         if i > 0:
             # both sides of the clutch accelerate together: the clutch torque stays, its mode stays quiet
             n_pulse = max(1, math.ceil(settings["speed_change_low_mode_periods"] * low_mode_period / h))
@@ -256,22 +260,21 @@ def stepped_sweep(
                 accel = delta * weight / h  # rad/s^2 over this step
                 hold = governor.torque(planned, omega, tau, h)  # planned speed at the start of the step
                 planned += delta * weight
-                fmu.set({"torque_drive_Nm": hold + inertia_up * accel,
-                         "torque_load_Nm": torque_load - inertia_down * accel * ratio_14})
+                set_torques(hold + inertia_up * accel, torque_load - inertia_down * accel * ratio_14)
                 fmu.step(h)
-                omega = fmu.get(["omega_rigid_rad_s"])["omega_rigid_rad_s"]
-            fmu.set({"torque_load_Nm": torque_load})
+                omega = float(read_omega()[0])
+            set_load(torque_load)
         transient = settings["first_transient_periods"] if i == 0 else settings["transient_periods"]
         window = _Window()
         n_transient = math.ceil(transient / k)
         n_record = math.ceil(settings["record_periods"] / k)
         for step in range(n_transient + n_record):
-            fmu.set({"torque_drive_Nm": governor.torque(omega_ref, omega, tau, h)})
+            set_drive(governor.torque(omega_ref, omega, tau, h))
             fmu.step(h)
-            stats = fmu.get(STAT_OUTPUTS)
+            stats = read_stats.as_dict()
             omega = stats["omega_rigid_rad_s"]
             if step >= n_transient:
-                window.add(stats)
+                window.add(stats, h)
         row = window.metrics(omega_h, p)
         row["omega_rigid_error"] = omega / omega_ref - 1.0
         rows.append(row)
@@ -310,12 +313,13 @@ def runup(
     ramp_s = 2.0 * math.pi / modes(p).modes[0].omega_rad_s
     surplus = inertia * (w1 - w0) / (settings["duration_s"] - 0.5 * ramp_s)
     h = settings["communication_step_s"]
-    n_total = int(math.ceil(settings["duration_s"] / h - 1e-9))
+    n_total = steps_covering(settings["duration_s"], h)
     every = settings["output_every"]
     governor = Governor(inertia, p.torque_drive_Nm)
     rows, state = checkpoint.load()
     fmu.reset()
     fmu.initialize(start_values(p, w0))
+    read_stats, set_drive = RealReader(fmu, STAT_OUTPUTS), RealWriter(fmu, ("torque_drive_Nm",))
     step0 = 0
     if state is None:
         checkpoint.start()
@@ -327,9 +331,9 @@ def runup(
     window = _Window()
     for step in range(step0, n_total):
         torque = p.torque_drive_Nm + surplus * min(1.0, (step + 0.5) * h / ramp_s)
-        fmu.set({"torque_drive_Nm": torque})
+        set_drive(torque)
         fmu.step(h)
-        window.add(fmu.get(STAT_OUTPUTS))
+        window.add(read_stats.as_dict(), h)
         last = step + 1 == n_total
         if (step + 1) % every == 0 or last:
             out = fmu.get(RUNUP_OUTPUTS)

@@ -1,28 +1,70 @@
-"""One FMI 2.0 co-simulation FMU instance driven through fmpy, addressed by variable name.
+"""The project's one fmpy host: an FMI 2.0 co-simulation FMU instance, addressed by variable name.
 
-The FMU is extracted once to a stable folder (so numba's on-disk cache inside
-the FMU's resources hits on later runs) and instantiated once; sweeps reuse
-the instance through reset and FMU state instead of re-extracting. Log
-messages are collected in :attr:`FmuInstance.log`.
+Used by the scenario runner, the system master, the benchmarks and the tests.
+The FMU is extracted once to a stable folder and instantiated once; sweeps
+reuse the instance through reset and FMU state instead of re-extracting.
+Communication time comes from an integer step counter (t = t_base + n h, the
+base moving only when the step size changes), never from accumulating h.
+Every message the FMU logs is kept in :attr:`FmuInstance.log` as (status,
+text); a failing call raises :class:`FmuCallError` with the last messages,
+and :func:`fmi_status` returns the status instead, for callers that expect
+failures. Repeated reads and writes go through :class:`RealReader` /
+:class:`RealWriter`, which keep their ctypes arrays from call to call.
 """
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
+import math
 import shutil
 import tempfile
 import zipfile
-from ctypes import byref
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
-__all__ = ["FmuInstance", "FmuCallError", "extract_once"]
+import numpy as np
+
+__all__ = ["FmuInstance", "FmuCallError", "FmuState", "RealReader", "RealWriter", "extract_once", "fmi_status",
+           "steps_within", "steps_covering"]
 
 EXTRACT_ROOT = Path.home() / ".cache" / "twospeed" / "fmus"
+#: FMI 2.0 status codes (fmi2Status)
+OK, WARNING, DISCARD, ERROR, FATAL = range(5)
+_LAST_MESSAGES = 3  # messages quoted in an FmuCallError
 
 
 class FmuCallError(RuntimeError):
-    """An FMI call returned an error status; the message carries the FMU's log."""
+    """An FMI call returned an error status; the message carries the FMU's last log messages."""
+
+
+def fmi_status(call: Callable[..., Any], *args: Any) -> int:
+    """Status of an FMI call through fmpy: 0 (ok) or the failing status (fmpy raises above fmi2Warning)."""
+    from fmpy.fmi1 import FMICallException
+
+    try:
+        call(*args)
+    except FMICallException as exc:
+        return int(exc.status)
+    return OK
+
+
+def _decimal(value_s: float) -> Fraction:
+    """The decimal a time was written as (its shortest repr): 0.1 is 1/10, not the binary float nearest it."""
+    return Fraction(repr(float(value_s)))
+
+
+def steps_within(duration_s: float, step_s: float) -> int:
+    """Number of whole communication steps of step_s (s) within duration_s (s), exact on the decimal values."""
+    return math.floor(_decimal(duration_s) / _decimal(step_s))
+
+
+def steps_covering(duration_s: float, step_s: float) -> int:
+    """Fewest communication steps of step_s (s) that reach duration_s (s), exact on the decimal values."""
+    return math.ceil(_decimal(duration_s) / _decimal(step_s))
 
 
 def extract_once(fmu_path: str | Path, root: Path | None = None) -> Path:
@@ -38,6 +80,8 @@ def extract_once(fmu_path: str | Path, root: Path | None = None) -> Path:
         tmp = Path(tempfile.mkdtemp(prefix=target.name + ".partial-", dir=target.parent))
         with zipfile.ZipFile(fmu_path) as z:
             z.extractall(tmp)
+        for so in (tmp / "binaries").rglob("*.so"):
+            so.chmod(0o755)
         try:
             tmp.rename(target)
         except OSError:  # another process was first
@@ -45,30 +89,91 @@ def extract_once(fmu_path: str | Path, root: Path | None = None) -> Path:
     return target
 
 
+@dataclass(frozen=True)
+class _Clock:
+    """Communication time t = base_s + steps * step_s (s): an integer count since the last change of step size."""
+
+    base_s: float = 0.0
+    steps: int = 0
+    step_s: float = 0.0
+
+    @property
+    def time_s(self) -> float:
+        return self.base_s + self.steps * self.step_s
+
+    def advanced(self, step_s: float) -> _Clock:
+        if step_s == self.step_s:
+            return _Clock(self.base_s, self.steps + 1, step_s)
+        return _Clock(self.time_s, 1, step_s)
+
+
+@dataclass(frozen=True)
+class FmuState:
+    """An FMU state (fmi2GetFMUstate) together with the master's communication time at that point."""
+
+    pointer: Any
+    clock: _Clock
+
+
+class RealReader:
+    """fmi2GetReal of a fixed list of variables into a preallocated array (returned, reused by the next call)."""
+
+    def __init__(self, fmu: FmuInstance, names: Sequence[str]) -> None:
+        self.names = tuple(names)
+        self._fmu = fmu
+        self._refs = (ctypes.c_uint * len(self.names))(*fmu.value_references(self.names, "Real"))
+        self.values = np.zeros(len(self.names))
+        self._buffer = self.values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+    def __call__(self) -> np.ndarray:
+        self._fmu._checked("fmi2GetReal", self._fmu.slave.fmi2GetReal, self._fmu.slave.component, self._refs,
+                           len(self.names), self._buffer)
+        return self.values
+
+    def as_dict(self) -> dict[str, float]:
+        """One call; the values by name."""
+        return dict(zip(self.names, self().tolist()))
+
+
+class RealWriter:
+    """fmi2SetReal of a fixed list of variables from a preallocated array."""
+
+    def __init__(self, fmu: FmuInstance, names: Sequence[str]) -> None:
+        self.names = tuple(names)
+        self._fmu = fmu
+        self._refs = (ctypes.c_uint * len(self.names))(*fmu.value_references(self.names, "Real"))
+        self._values = (ctypes.c_double * len(self.names))()
+
+    def __call__(self, *values: float) -> None:
+        self._values[:] = values
+        self._fmu._checked(f"fmi2SetReal({', '.join(self.names)})", self._fmu.slave.fmi2SetReal,
+                           self._fmu.slave.component, self._refs, len(self.names), self._values)
+
+
 class FmuInstance:
-    """A co-simulation FMU instance with name-based get/set and error-checked calls."""
+    """A co-simulation FMU instance with name-based get/set, an integer-count clock and error-checked calls.
+
+    ``slave`` is fmpy's FMU2Slave, for calls this class does not wrap.
+    """
 
     def __init__(self, fmu_path: str | Path, instance_name: str = "instance", *, unzip_dir: Path | None = None,
-                 logging_on: bool = False):
+                 logging_on: bool = False) -> None:
         from fmpy import read_model_description
         from fmpy.fmi2 import FMU2Slave
 
         self.path = Path(fmu_path)
-        self.unzip_dir = unzip_dir or extract_once(self.path)
+        self.unzip_dir = Path(unzip_dir) if unzip_dir is not None else extract_once(self.path)
         self.model_description = read_model_description(str(self.unzip_dir / "modelDescription.xml"))
         self.variables = {v.name: v for v in self.model_description.modelVariables}
-        self.log: list[str] = []
-        self._slave = FMU2Slave(
-            guid=self.model_description.guid,
-            unzipDirectory=str(self.unzip_dir),
-            modelIdentifier=self.model_description.coSimulation.modelIdentifier,
-            instanceName=instance_name,
-        )
+        self.log: list[tuple[int, str]] = []
+        self.slave = FMU2Slave(guid=self.model_description.guid, unzipDirectory=str(self.unzip_dir),
+                               modelIdentifier=self.model_description.coSimulation.modelIdentifier,
+                               instanceName=instance_name)
         self._callbacks = self._make_callbacks()
-        self._slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
-        self.time = 0.0
+        self._clock = _Clock()
         self._freed = False
         self._stepping = False  # initialized and no failed step: the FMI 2.0 states fmi2Terminate is allowed in
+        self._checked("fmi2Instantiate", self.slave.instantiate, False, self._callbacks, logging_on)
 
     def _make_callbacks(self):
         from fmpy.fmi2 import (
@@ -83,94 +188,124 @@ class FmuInstance:
 
         def logger(env, instance, status, category, message):
             text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
-            self.log.append(text)
+            self.log.append((int(status), text))
 
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(logger)
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(callbacks))
+        addLoggerProxy(ctypes.byref(callbacks))
         return callbacks
 
     # ---- calls ----
-    def _call(self, what: str, fn, *args):
+
+    def _checked(self, what: str, fn, *args):
         try:
             return fn(*args)
-        except Exception as exc:  # fmpy raises FMICallException with the status
-            tail = " | ".join(self.log[-3:])
+        except Exception as exc:  # fmpy raises FMICallException with the status; instantiate raises Exception
+            tail = " | ".join(text for _, text in self.log[-_LAST_MESSAGES:])
             raise FmuCallError(f"{self.path.name}: {what} failed ({exc}); log: {tail or '(empty)'}") from None
 
+    @property
+    def time(self) -> float:
+        """The current communication point (s)."""
+        return self._clock.time_s
+
     def initialize(self, start_values: dict[str, Any] | None = None, start_time: float = 0.0) -> None:
-        """setupExperiment, start values, enter/exit initialization mode."""
-        self._call("fmi2SetupExperiment", self._slave.setupExperiment, None, start_time)
-        self._call("fmi2EnterInitializationMode", self._slave.enterInitializationMode)
+        """setupExperiment, start values, enter/exit initialization mode; the clock starts at start_time (s)."""
+        self._checked("fmi2SetupExperiment", self.slave.setupExperiment, None, start_time)
+        self._checked("fmi2EnterInitializationMode", self.slave.enterInitializationMode)
         self.set(start_values or {})
-        self._call("fmi2ExitInitializationMode", self._slave.exitInitializationMode)
-        self.time = start_time
+        self._checked("fmi2ExitInitializationMode", self.slave.exitInitializationMode)
+        self._clock = _Clock(base_s=float(start_time))
         self._stepping = True
 
     def reset(self) -> None:
-        self._call("fmi2Reset", self._slave.reset)
-        self.time = 0.0
+        self._checked("fmi2Reset", self.slave.reset)
+        self._clock = _Clock()
         self._stepping = False
 
     def step(self, h: float) -> None:
-        """One communication step from the current time; raises FmuCallError on Error/Discard."""
+        """One communication step of h (s) from the current point; raises FmuCallError on Error/Discard."""
+        t = self.time
         try:
-            self._call(f"fmi2DoStep(t={self.time:.9g}, h={h:.6g})", self._slave.doStep, self.time, h)
+            self._checked(f"fmi2DoStep(t={t:.9g}, h={h:.6g})", self.slave.doStep, t, h)
         except FmuCallError:
             self._stepping = False  # Discard or Error: close() frees without fmi2Terminate
             raise
-        self.time += h
+        self._clock = self._clock.advanced(h)
 
-    def _refs(self, names) -> dict[str, list]:
-        groups: dict[str, list] = {"Real": [], "Integer": [], "Boolean": [], "String": []}
+    def value_references(self, names: Sequence[str], kind: str | None = None) -> list[int]:
+        """Value references of names; KeyError for an unknown name, TypeError for another type than kind."""
+        refs = []
         for name in names:
             if name not in self.variables:
                 raise KeyError(f"{self.path.name} has no variable {name!r}")
-            v = self.variables[name]
-            groups[v.type if v.type != "Enumeration" else "Integer"].append(name)
+            variable = self.variables[name]
+            if kind is not None and variable.type != kind:
+                raise TypeError(f"{self.path.name}: {name} is {variable.type}, not {kind}")
+            refs.append(variable.valueReference)
+        return refs
+
+    def _groups(self, names) -> dict[str, list[str]]:
+        groups: dict[str, list[str]] = {"Real": [], "Integer": [], "Boolean": [], "String": []}
+        self.value_references(names)
+        for name in names:
+            kind = self.variables[name].type
+            groups["Integer" if kind == "Enumeration" else kind].append(name)
         return groups
 
     def set(self, values: dict[str, Any]) -> None:
-        for kind, names in self._refs(values).items():
+        """Set variables of any type by name."""
+        for kind, names in self._groups(values).items():
             if not names:
                 continue
             refs = [self.variables[n].valueReference for n in names]
-            vals = [values[n] for n in names]
-            setter = {"Real": self._slave.setReal, "Integer": self._slave.setInteger,
-                      "Boolean": self._slave.setBoolean, "String": self._slave.setString}[kind]
-            if kind == "String":
-                vals = [str(x) for x in vals]
-            self._call(f"fmi2Set{kind}({', '.join(names)})", setter, refs, vals)
+            vals = [str(values[n]) if kind == "String" else values[n] for n in names]
+            setter = {"Real": self.slave.setReal, "Integer": self.slave.setInteger,
+                      "Boolean": self.slave.setBoolean, "String": self.slave.setString}[kind]
+            self._checked(f"fmi2Set{kind}({', '.join(names)})", setter, refs, vals)
 
-    def get(self, names) -> dict[str, Any]:
+    def get(self, names: Sequence[str]) -> dict[str, Any]:
+        """Get variables of any type by name."""
         out: dict[str, Any] = {}
-        for kind, group in self._refs(names).items():
+        for kind, group in self._groups(names).items():
             if not group:
                 continue
             refs = [self.variables[n].valueReference for n in group]
-            getter = {"Real": self._slave.getReal, "Integer": self._slave.getInteger,
-                      "Boolean": self._slave.getBoolean, "String": self._slave.getString}[kind]
-            out.update(zip(group, self._call(f"fmi2Get{kind}", getter, refs)))
+            getter = {"Real": self.slave.getReal, "Integer": self.slave.getInteger,
+                      "Boolean": self.slave.getBoolean, "String": self.slave.getString}[kind]
+            out.update(zip(group, self._checked(f"fmi2Get{kind}", getter, refs)))
         return out
 
-    def get_state(self):
-        return self._call("fmi2GetFMUstate", self._slave.getFMUstate)
+    def outputs(self) -> dict[str, Any]:
+        """Every output variable by name."""
+        return self.get([name for name, v in self.variables.items() if v.causality == "output"])
 
-    def set_state(self, state) -> None:
-        self._call("fmi2SetFMUstate", self._slave.setFMUstate, state)
+    # ---- FMU state ----
+
+    def get_state(self) -> FmuState:
+        return FmuState(self._checked("fmi2GetFMUstate", self.slave.getFMUstate), self._clock)
+
+    def set_state(self, state: FmuState) -> None:
+        self._checked("fmi2SetFMUstate", self.slave.setFMUstate, state.pointer)
+        self._clock = state.clock
+
+    def free_state(self, state: FmuState) -> None:
+        self._checked("fmi2FreeFMUstate", self.slave.freeFMUstate, state.pointer)
 
     def serialize(self) -> bytes:
+        """The serialized current FMU state (its communication point is :attr:`time`)."""
         state = self.get_state()
-        data = self._call("fmi2SerializeFMUstate", self._slave.serializeFMUstate, state)
-        self._slave.freeFMUstate(state)
+        data = self._checked("fmi2SerializeFMUstate", self.slave.serializeFMUstate, state.pointer)
+        self.free_state(state)
         return bytes(data)
 
-    def deserialize(self, data: bytes) -> None:
-        state = self._call("fmi2DeSerializeFMUstate", self._slave.deSerializeFMUstate, bytes(data))
-        self.set_state(state)
-        self._slave.freeFMUstate(state)
+    def deserialize(self, data: bytes, time_s: float) -> None:
+        """Restore a serialized state, taken at communication point time_s (s)."""
+        pointer = self._checked("fmi2DeSerializeFMUstate", self.slave.deSerializeFMUstate, bytes(data))
+        self.set_state(FmuState(pointer, _Clock(base_s=float(time_s))))
+        self.free_state(FmuState(pointer, self._clock))
 
     def close(self) -> None:
         if self._freed:
@@ -178,9 +313,9 @@ class FmuInstance:
         self._freed = True
         try:
             if self._stepping:
-                self._slave.terminate()
+                self.slave.terminate()
         finally:
-            self._slave.freeInstance()
+            self.slave.freeInstance()
 
     def __enter__(self) -> FmuInstance:
         return self

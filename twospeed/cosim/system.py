@@ -10,13 +10,12 @@ names connects the same way; nothing in the scenario is executed.
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .fmu import FmuCallError, FmuInstance
+from .fmu import FmuCallError, FmuInstance, steps_covering, steps_within
 from .scenario import FmuRef, ScenarioError
 
 if TYPE_CHECKING:
@@ -70,7 +69,7 @@ def simulate_system(scenario: Scenario, *, progress: bool = False) -> SystemRun:
     events = sorted(spec["events"], key=lambda e: e["time"])
     outputs = [tuple(o.split(".", 1)) for o in spec["outputs"]]
     h = float(spec["step_s"])
-    n_steps = int(math.floor(spec["stop_s"] / h + 1e-9))
+    n_steps = steps_within(spec["stop_s"], h)
     order = [ref.name for ref in scenario.fmus]
     instances: dict[str, FmuInstance] = {}
     try:
@@ -104,8 +103,7 @@ def simulate_system(scenario: Scenario, *, progress: bool = False) -> SystemRun:
         bar = tqdm(total=n_steps, desc=f"system {scenario.path.stem}", disable=not progress, unit="step",
                    mininterval=0.5)
         for k in range(n_steps):
-            t = k * h
-            while pending and pending[0]["time"] <= t + 1e-12:
+            while pending and steps_covering(pending[0]["time"], h) <= k:  # events at or before t = k h
                 for key, value in pending.pop(0)["set"].items():
                     f, v = key.split(".", 1)
                     instances[f].set({v: value})
@@ -143,7 +141,7 @@ def _initialize(instances: dict[str, FmuInstance], ref: FmuRef, where: str) -> N
     try:
         instances[ref.name].initialize(dict(ref.parameters))
     except FmuCallError as exc:
-        messages = [m for inst in instances.values() for m in inst.log]
+        messages = [text for inst in instances.values() for _, text in inst.log]
         reason = messages[0] if messages else str(exc)
         raised = _RAISED.search(reason)  # the slave's own message inside the export library's report
         reason = raised.group(1) if raised else reason
