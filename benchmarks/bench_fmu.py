@@ -1,23 +1,31 @@
-"""Benchmark of the TwoSpeedTransmission FMU under fmpy (prints figures, asserts nothing).
+"""Benchmark of the TwoSpeedTransmission FMU under fmpy: prints figures (and ratios) from one run, asserts nothing.
 
-    python benchmarks/bench_fmu.py [path/to/TwoSpeedTransmission.fmu]
+    python benchmarks/bench_fmu.py [FMU] [--before OLD.fmu]
 
-Figures: microseconds per doStep at communication steps of one pair-12 mesh
-period and of 1 ms; the FMU-driven cost of one sweep point (400 + 50 mesh
-periods at constant speed, one doStep per period) against the library's direct
-kernel, and the same 450 periods through the FMU's kernel alone
-(``twospeed._drive.communication_step`` called from Python, no FMI layer: the
-floor of the FMU's figure, since the torque-driven kernel evaluates the mesh
-excitation from the angles at every RK4 stage where the sweep kernel reads a
-table); load-to-first-step time (instantiate + initialize + first doStep) in a
-fresh process, cold (FMU extracted to a new folder: numba's cache misses) and
-warm (extracted once to a stable folder, cache filled by an earlier process).
+With ``--before`` both FMUs are measured in the same run, side by side (for
+example one built from an older commit). Every figure comes from processes of
+their own (one slave module per process):
+
+- start-up, each in a new process: a fresh extraction folder reaching its
+  first doStep (instantiate + initialize + first doStep), on a machine that has
+  never run the FMU (empty per-user cache: a new HOME) and on one that has;
+  ``fmpy.simulate_fmu`` of the default 0.1 s (fmpy extracts to a new folder);
+- per FMI call (preallocated ctypes arrays, as a C host calls them; best of
+  several rounds): doStep of one pair-12 mesh period (64 internal RK4 steps at
+  omega_h = 1) and of 1 ms, doStep overhead beyond the FMU's own kernel on the
+  same step, getReal of every Real output and of one, setReal of the two inputs;
+- one sweep point (400 + 50 mesh periods, one doStep and one getReal of the
+  window statistics per period) against the library's sweep point;
+- the FMU's kernel alone per RK4 step against the sweep kernel's.
 """
 
 from __future__ import annotations
 
+import argparse
+import ctypes
 import json
 import math
+import os
 import subprocess
 import sys
 import tempfile
@@ -27,27 +35,40 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_FMU = ROOT / "dist" / "TwoSpeedTransmission.fmu"
+OMEGA_H = 1.0
+SWEEP_POINT_PERIODS = 450  # 400 transient + 50 recorded mesh periods (docs/model.md, sweep procedure)
+ROUNDS = 5  # best of: per-call figures
 
 _LOAD_SCRIPT = r"""
 import json, sys, time
+t0 = time.perf_counter()
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 fmu, unzip = sys.argv[1], sys.argv[2]
 md = read_model_description(fmu)
-t0 = time.perf_counter()
+t1 = time.perf_counter()
 s = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
               instanceName="bench")
 s.instantiate()
-t1 = time.perf_counter()
+t2 = time.perf_counter()
 s.setupExperiment(startTime=0.0)
 s.enterInitializationMode()
 s.exitInitializationMode()
-t2 = time.perf_counter()
-s.doStep(0.0, 1e-3)
 t3 = time.perf_counter()
+s.doStep(0.0, 1e-3)
+t4 = time.perf_counter()
 s.terminate()
 s.freeInstance()
-print(json.dumps({"instantiate": t1 - t0, "initialize": t2 - t1, "first_step": t3 - t2, "total": t3 - t0}))
+print(json.dumps({"import_fmpy": t1 - t0, "instantiate": t2 - t1, "initialize": t3 - t2, "first_step": t4 - t3,
+                  "total": t4 - t1}))
+"""
+
+_SIMULATE_SCRIPT = r"""
+import json, sys, time
+t0 = time.perf_counter()
+import fmpy
+result = fmpy.simulate_fmu(sys.argv[1])
+print(json.dumps({"total": time.perf_counter() - t0, "rows": len(result)}))
 """
 
 
@@ -59,61 +80,97 @@ def _extract(fmu: Path, folder: Path) -> Path:
     return folder
 
 
-def _load_time(fmu: Path, unzip: Path) -> dict[str, float]:
-    proc = subprocess.run([sys.executable, "-c", _LOAD_SCRIPT, str(fmu), str(unzip)], capture_output=True,
-                          text=True, timeout=300)
+def _subprocess_json(args: list[str], *, home: Path | None = None) -> dict:
+    env = dict(os.environ)
+    if home is not None:
+        env["HOME"] = str(home)  # a machine whose per-user caches are empty
+    proc = subprocess.run([sys.executable, *args], capture_output=True, text=True, timeout=600, env=env)
     if proc.returncode != 0:
-        raise RuntimeError(f"load process exited with {proc.returncode}: {proc.stderr[-2000:]}")
+        raise RuntimeError(f"{args[:2]} exited with {proc.returncode}: {proc.stderr[-2000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def _fmu_steps(fmu: Path, unzip: Path, omega_h: float) -> dict[str, float]:
-    """In this process: per-doStep cost at one mesh period and 1 ms, and one sweep point driven by doSteps."""
-    from fmpy import read_model_description
-    from fmpy.fmi2 import FMU2Slave
+def _start_up(fmu: Path, tmp: Path) -> dict[str, float]:
+    """Fresh-folder start-up on a new machine (new HOME) and on a used one; simulate_fmu of the default."""
+    home = tmp / "home"
+    home.mkdir()
+    first = _subprocess_json(["-c", _LOAD_SCRIPT, str(fmu), str(_extract(fmu, tmp / "fresh-1"))], home=home)
+    again = _subprocess_json(["-c", _LOAD_SCRIPT, str(fmu), str(_extract(fmu, tmp / "fresh-2"))], home=home)
+    simulate = _subprocess_json(["-c", _SIMULATE_SCRIPT, str(fmu)], home=home)
+    return {"fresh_new_machine_s": first["total"], "fresh_used_machine_s": again["total"],
+            "initialize_new_machine_s": first["initialize"], "simulate_fmu_s": simulate["total"]}
+
+
+def _best_us(fn, count: int) -> float:
+    best = math.inf
+    for _ in range(ROUNDS):
+        t0 = time.perf_counter()
+        for _ in range(count):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / count)
+    return best * 1e6
+
+
+def per_call(fmu: str, unzip: str) -> dict[str, float]:
+    """In this process (one FMU per process): the per-call figures, as a C host would call the FMU."""
+    import numpy as np
 
     from twospeed import Parameters
+    from twospeed.cosim.fmu import FmuInstance
 
     p = Parameters()
-    omega_1 = omega_h * p.derived.omega_n_rad_s / p.teeth_1
+    omega_1 = OMEGA_H * p.derived.omega_n_rad_s / p.teeth_1
     period = 2.0 * math.pi / (p.teeth_1 * omega_1)
-    md = read_model_description(str(fmu))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    s = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip), modelIdentifier=md.coSimulation.modelIdentifier,
-                  instanceName="bench")
-    s.instantiate()
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
-    s.setReal([vr["omega_1_start_rad_s"]], [omega_1])
-    s.exitInitializationMode()
-    outputs = [vr[n] for n in ("mesh_force_12_max_N", "dte_12_rms_m", "clutch_windup_rms_rad")]
-    state = s.getFMUstate()
+    f = FmuInstance(fmu, "bench", unzip_dir=Path(unzip))
+    f.initialize({"omega_1_start_rad_s": omega_1})
+    s, c = f.slave, f.slave.component
+    reals = [v.valueReference for v in f.variables.values() if v.type == "Real" and v.causality == "output"]
+    all_refs = (ctypes.c_uint * len(reals))(*reals)
+    all_values = (ctypes.c_double * len(reals))()
+    one_ref = (ctypes.c_uint * 1)(f.value_references(["mesh_force_12_max_N"])[0])
+    one_value = (ctypes.c_double * 1)()
+    in_refs = (ctypes.c_uint * 2)(*f.value_references(["torque_drive_Nm", "torque_load_Nm"]))
+    in_values = (ctypes.c_double * 2)(p.torque_drive_Nm, p.derived.torque_load_Nm)
+    win_refs = (ctypes.c_uint * 3)(*f.value_references(["mesh_force_12_max_N", "dte_12_rms_m",
+                                                          "clutch_windup_rms_rad"]))
+    win_values = (ctypes.c_double * 3)()
     result: dict[str, float] = {}
-    for label, h, count in (("period", period, 450), ("1ms", 1e-3, 200)):
-        s.setFMUstate(state)
-        t = 0.0
+    clock = {"n": 0}  # communication point n h
+
+    def stepper(h: float):
+        def step() -> None:
+            s.fmi2DoStep(c, clock["n"] * h, h, 1)
+            clock["n"] += 1
+        return step
+
+    state = f.get_state()
+    for label, h in (("period", period), ("1ms", 1e-3)):
+        f.set_state(state)
+        clock["n"] = 0
+        result[f"doStep_{label}_us"] = _best_us(stepper(h), 200)
+    result["internal_steps_period"] = float(f.get(["internal_steps"])["internal_steps"])
+    result["getReal_all_us"] = _best_us(lambda: s.fmi2GetReal(c, all_refs, len(reals), all_values), 2000)
+    result["getReal_one_us"] = _best_us(lambda: s.fmi2GetReal(c, one_ref, 1, one_value), 2000)
+    result["setReal_inputs_us"] = _best_us(lambda: s.fmi2SetReal(c, in_refs, 2, in_values), 2000)
+    result["n_real_outputs"] = float(len(reals))
+    # one sweep point as a master runs it: one doStep and one getReal of the window statistics per period
+    best = math.inf
+    for _ in range(3):
+        f.set_state(state)
         t0 = time.perf_counter()
-        for i in range(count):
-            s.doStep(t, h)
-            t = (i + 1) * h
-        elapsed = time.perf_counter() - t0
-        result[f"us_per_step_{label}"] = elapsed / count * 1e6
-        result[f"internal_steps_{label}"] = s.getInteger([vr["internal_steps"]])[0]
-    # one sweep point as a master would run it: 400 + 50 periods, reading the window outputs every period
-    s.setFMUstate(state)
-    t0 = time.perf_counter()
-    for i in range(450):
-        s.doStep(i * period, period)
-        s.getReal(outputs)
-    result["sweep_point_s"] = time.perf_counter() - t0
-    s.freeFMUstate(state)
-    s.terminate()
-    s.freeInstance()
+        for i in range(SWEEP_POINT_PERIODS):
+            s.fmi2DoStep(c, i * period, period, 1)
+            s.fmi2GetReal(c, win_refs, 3, win_values)
+        best = min(best, time.perf_counter() - t0)
+    result["sweep_point_s"] = best
+    f.free_state(state)
+    f.close()
+    assert np.isfinite(list(all_values)).all()
     return result
 
 
-def _kernel_point(omega_h: float) -> tuple[float, int]:
-    """The FMU's kernel alone over 450 periods, one call per period: (best time s, RK4 steps per period)."""
+def _kernel_step_ns(n_periods: int = 100) -> tuple[float, int]:
+    """The FMU's kernel alone, one call per mesh period at OMEGA_H: (best ns per RK4 step, RK4 steps per period)."""
     import numpy as np
 
     from twospeed import Parameters
@@ -123,66 +180,99 @@ def _kernel_point(omega_h: float) -> tuple[float, int]:
 
     p = Parameters()
     v0 = pack(p)
-    omega_1 = omega_h * p.derived.omega_n_rad_s / p.teeth_1
+    omega_1 = OMEGA_H * p.derived.omega_n_rad_s / p.teeth_1
     period = 2.0 * math.pi / (p.teeth_1 * omega_1)
-    n = max(1, math.ceil(period / D.step_size_s(p.teeth_1 * omega_1, highest_frequency_rad_s(p)) * (1.0 - 1e-12)))
+    n = math.ceil(period / D.step_size_s(p.teeth_1 * omega_1, highest_frequency_rad_s(p)) * (1.0 - 1e-12))
     x0 = static_state(p)
     x0[6:] = D.rigid_speeds(v0, omega_1)
     weights = D.mean_speed_weights(v0)
     acc, out, window = np.zeros(D.S_SIZE), np.zeros(D.O_SIZE), np.zeros(D.C_SIZE)
     general = D.clutch_specialization(v0)
     best = math.inf
-    for _ in range(4):  # the first run loads or compiles
+    for _ in range(ROUNDS):  # the first round loads or compiles
         x, v = x0.copy(), v0.copy()
         t0 = time.perf_counter()
-        for _ in range(450):
-            D.communication_step(x, period / n, n, p.torque_drive_Nm, p.derived.torque_load_Nm, v, acc, out, weights,
-                                 window, general)
+        for _ in range(n_periods):
+            D.communication_step(x, period / n, n, p.torque_drive_Nm, p.derived.torque_load_Nm, v, acc, out,
+                                 weights, window, general)
         best = min(best, time.perf_counter() - t0)
-    return best, n
+    return best / (n_periods * n) * 1e9, n
 
 
-def _library_point(omega_h: float) -> float:
+def _library_point(steps_per_period: int) -> tuple[float, float]:
+    """(best seconds of one library sweep point at OMEGA_H, ns per RK4 step of it)."""
     from twospeed import Parameters, SweepSettings, sweep
 
-    settings = SweepSettings(omega_h_start=omega_h, omega_h_stop=omega_h)
+    settings = SweepSettings(omega_h_start=OMEGA_H, omega_h_stop=OMEGA_H)
     sweep(Parameters(), "up", settings=settings)  # JIT / cache load
     best = math.inf
-    for _ in range(5):
+    for _ in range(ROUNDS):
         t0 = time.perf_counter()
         sweep(Parameters(), "up", settings=settings)
         best = min(best, time.perf_counter() - t0)
-    return best
+    steps = (settings.first_transient_periods + settings.record_periods) * steps_per_period
+    return best, best / steps * 1e9
+
+
+def measure(fmu: Path, tmp: Path) -> dict[str, float]:
+    figures = _start_up(fmu, tmp)
+    unzip = _extract(fmu, tmp / "stable")
+    figures.update(_subprocess_json([__file__, "--per-call", str(fmu), str(unzip)]))
+    return figures
 
 
 def main(argv: list[str]) -> int:
-    fmu = Path(argv[0]) if argv else DEFAULT_FMU
-    if not fmu.is_file():
-        print(f"{fmu} not found: run `python build_fmu.py` first", file=sys.stderr)
-        return 1
-    omega_h = 1.0
-    with tempfile.TemporaryDirectory(prefix="bench_fmu_") as tmp:
-        stable = _extract(fmu, Path(tmp) / "stable")
-        cold = _load_time(fmu, stable)  # first process on this folder: numba compiles and fills the cache
-        warm = min((_load_time(fmu, stable) for _ in range(3)), key=lambda r: r["total"])
-        fresh = _load_time(fmu, _extract(fmu, Path(tmp) / "fresh"))
-        steps = _fmu_steps(fmu, stable, omega_h)
-    lib = _library_point(omega_h)
-    kernel, n_per_period = _kernel_point(omega_h)
-    print(f"TwoSpeedTransmission FMU benchmark (fmpy, omega_h = {omega_h}, standard parameters)")
-    print(f"  doStep, one mesh period : {steps['us_per_step_period']:9.1f} us "
-          f"({steps['internal_steps_period']} internal RK4 steps)")
-    print(f"  doStep, 1 ms            : {steps['us_per_step_1ms']:9.1f} us "
-          f"({steps['internal_steps_1ms']} internal RK4 steps)")
-    print(f"  sweep point via FMU     : {steps['sweep_point_s'] * 1e3:9.2f} ms (450 doSteps of one period)")
-    print(f"  sweep point, library    : {lib * 1e3:9.2f} ms (twospeed.sweep, one point)")
-    print(f"  ratio FMU / library     : {steps['sweep_point_s'] / lib:9.2f} x   (target <= 1.3 x)")
-    print(f"  sweep point, FMU kernel : {kernel * 1e3:9.2f} ms (450 calls of communication_step, no FMI; "
-          f"{kernel / (450 * n_per_period) * 1e9:.0f} ns per RK4 step; {kernel / lib:.2f} x the library)")
-    for label, r in (("cold (fresh folder)", fresh), ("cold (first on stable)", cold), ("warm (stable folder)", warm)):
-        print(f"  load-to-first-step {label:24s}: {r['total']:6.3f} s  (instantiate {r['instantiate']:.3f}, "
-              f"initialize {r['initialize']:.3f}, first doStep {r['first_step']:.3f})")
-    print("  target: warm <= 0.5 s")
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("fmu", nargs="?", type=Path, default=DEFAULT_FMU)
+    parser.add_argument("--before", type=Path, default=None, help="an older FMU, measured in the same run")
+    parser.add_argument("--per-call", nargs=2, metavar=("FMU", "UNZIP"), help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.per_call:
+        print(json.dumps(per_call(*args.per_call)))
+        return 0
+    fmus = {"after": args.fmu} if args.before is None else {"before": args.before, "after": args.fmu}
+    for path in fmus.values():
+        if not path.is_file():
+            print(f"{path} not found: run `python build_fmu.py` first", file=sys.stderr)
+            return 1
+    print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    results = {}
+    for label, path in fmus.items():
+        with tempfile.TemporaryDirectory(prefix=f"bench_fmu_{label}_") as tmp:
+            results[label] = measure(path, Path(tmp))
+    kernel_ns, n_period = _kernel_step_ns()
+    lib_point_s, lib_ns = _library_point(n_period)
+    for r in results.values():
+        r["doStep_overhead_us"] = r["doStep_period_us"] - kernel_ns * n_period * 1e-3
+        r["sweep_point_ratio"] = r["sweep_point_s"] / lib_point_s
+    rows = [
+        ("fresh folder to first doStep, new machine", "fresh_new_machine_s", "s", "<= 1.5 s"),
+        ("  of which initialize", "initialize_new_machine_s", "s", ""),
+        ("fresh folder to first doStep, used machine", "fresh_used_machine_s", "s", ""),
+        ("fmpy.simulate_fmu of 0.1 s", "simulate_fmu_s", "s", "<= 2 s"),
+        ("doStep, one mesh period (64 RK4 steps)", "doStep_period_us", "us", ""),
+        ("doStep, 1 ms", "doStep_1ms_us", "us", ""),
+        ("doStep overhead beyond the kernel", "doStep_overhead_us", "us", "<= 5 us"),
+        ("getReal of every Real output", "getReal_all_us", "us", "<= 5 us"),
+        ("getReal of one output", "getReal_one_us", "us", ""),
+        ("setReal of the two inputs", "setReal_inputs_us", "us", ""),
+        ("sweep point through the FMU", "sweep_point_s", "s", ""),
+        ("  ratio to the library's sweep point", "sweep_point_ratio", "x", ""),
+    ]
+    labels = list(results)
+    print(f"TwoSpeedTransmission FMU (fmpy, omega_h = {OMEGA_H}, standard parameters); "
+          f"{int(results['after']['n_real_outputs'])} Real outputs")
+    print(f"  {'figure':46s}" + "".join(f"{lab:>12s}" for lab in labels) + "   target")
+    for text, key, unit, target in rows:
+        scale = 1e3 if key == "sweep_point_s" else 1.0
+        shown_unit = "ms" if key == "sweep_point_s" else unit
+        values = "".join(f"{results[lab][key] * scale:10.2f} {shown_unit:<1s}" for lab in labels)
+        print(f"  {text:46s}{values}   {target}")
+    if "before" in results:
+        for key in ("fresh_new_machine_s", "simulate_fmu_s", "doStep_period_us", "getReal_all_us", "sweep_point_s"):
+            print(f"  before / after, {key}: {results['before'][key] / results['after'][key]:.1f}x")
+    print(f"  library sweep point: {lib_point_s * 1e3:.2f} ms ({lib_ns:.0f} ns per RK4 step); FMU kernel alone: "
+          f"{kernel_ns:.0f} ns per RK4 step ({kernel_ns / lib_ns:.2f}x the sweep kernel; target <= 1.3x)")
     return 0
 
 

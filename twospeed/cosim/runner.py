@@ -2,8 +2,9 @@
 
 ``twospeed run scenarios/NAME.toml --out results/NAME`` writes CSV tables, a
 JSON sidecar (scenario, parameters, versions, timings) and PNG plots. Study
-variants run in parallel: local worker processes (one per variant, so a
-crashing FMU fails only its own variant) or, with a scheduler address, Dask
+variants run in parallel: long-lived local worker processes (each opens the
+FMU once and resets it per job; a crashing FMU fails only the job it was
+running, and a new worker takes its place) or, with a scheduler address, Dask
 distributed workers through the same job function. Every variant checkpoints
 its points as they finish; rerunning the same command resumes.
 """
@@ -71,30 +72,34 @@ def _sweep_points(settings: dict[str, Any], direction: str) -> np.ndarray:
 
 
 def run_variant(job: VariantJob, progress_file: str | None = None, *,
-                on_progress: Callable[[float, float], None] | None = None) -> dict[str, str]:
+                on_progress: Callable[[float, float], None] | None = None, fmu: Any = None) -> dict[str, str]:
     """Run one variant in this process (a worker): returns {table name: CSV path}. Resumes from checkpoints.
 
     Progress goes to ``on_progress`` (omega_h and point index of a sweep, simulated time in s and omega_h of a
-    run-up) or, without it, as JSON to ``progress_file`` for the parent process.
+    run-up) or, without it, as JSON to ``progress_file`` for the parent process. ``fmu``: an open FmuInstance
+    of the job's FMU to reuse (a long-lived worker's); the sweep and the run-up reset it first. Without one,
+    an instance is opened and closed here.
     """
     from .driver import RUNUP_COLUMNS, SWEEP_COLUMNS, Checkpoint, runup, stepped_sweep
     from .fmu import FmuInstance
 
+    if fmu is None:
+        with FmuInstance(job.fmu_path, file_stem(job.label), unzip_dir=Path(job.unzip_dir)) as own:
+            return run_variant(job, progress_file, on_progress=on_progress, fmu=own)
     p = Parameters(**job.params)
     out = Path(job.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tables: dict[str, str] = {}
-    with FmuInstance(job.fmu_path, file_stem(job.label), unzip_dir=Path(job.unzip_dir)) as fmu:
-        if job.kind == "sweep":
-            for direction in job.settings["directions"]:
-                cp = Checkpoint(out, f"sweep_{direction}", SWEEP_COLUMNS)
-                stepped_sweep(fmu, p, _sweep_points(job.settings, direction), job.settings, cp,
-                              on_point=on_progress or _progress_writer(progress_file, f"{job.label} {direction}"))
-                tables[f"sweep_{direction}"] = str(cp.csv)
-        else:
-            cp = Checkpoint(out, "runup", RUNUP_COLUMNS)
-            runup(fmu, p, job.settings, cp, on_chunk=on_progress or _progress_writer(progress_file, job.label))
-            tables["runup"] = str(cp.csv)
+    if job.kind == "sweep":
+        for direction in job.settings["directions"]:
+            cp = Checkpoint(out, f"sweep_{direction}", SWEEP_COLUMNS)
+            stepped_sweep(fmu, p, _sweep_points(job.settings, direction), job.settings, cp,
+                          on_point=on_progress or _progress_writer(progress_file, f"{job.label} {direction}"))
+            tables[f"sweep_{direction}"] = str(cp.csv)
+    else:
+        cp = Checkpoint(out, "runup", RUNUP_COLUMNS)
+        runup(fmu, p, job.settings, cp, on_chunk=on_progress or _progress_writer(progress_file, job.label))
+        tables["runup"] = str(cp.csv)
     return tables
 
 
@@ -132,64 +137,105 @@ def _progress_bar(job: VariantJob, enabled: bool):
     return bar, update
 
 
-def _child_main(job: VariantJob, result_file: str, log_file: str, progress_file: str) -> None:
-    """Entry of a local worker process: output to the variant's log, result to a JSON file."""
-    Path(result_file).with_name("pid").write_text(str(os.getpid()))
-    with open(log_file, "a") as log:
-        os.dup2(log.fileno(), 1)
-        os.dup2(log.fileno(), 2)
-        try:
-            tables = run_variant(job, progress_file)
-            Path(result_file).write_text(json.dumps({"tables": tables}))
-        except BaseException:
-            traceback.print_exc()
+def _job_files(job: VariantJob) -> tuple[Path, Path]:
+    """(log, progress) files of a job, in its output folder."""
+    out = Path(job.out_dir)
+    return out / "log.txt", out / "progress.json"
+
+
+def _worker_main(conn: Any) -> None:
+    """A long-lived local worker: opens each FMU once, runs the jobs it receives, answers (key, tables | None).
+
+    Each job's output goes to its own log file. The FMU instance is reset per job, not
+    re-created; a job that raises is reported as failed and the instance re-created. The
+    process ends with os._exit (no FMU library unload hooks at interpreter teardown).
+    """
+    from .fmu import FmuInstance
+
+    instances: dict[tuple[str, str], FmuInstance] = {}
+    while True:
+        job = conn.recv()
+        if job is None:
+            break
+        log_file, progress_file = _job_files(job)
+        Path(job.out_dir).mkdir(parents=True, exist_ok=True)
+        (Path(job.out_dir) / "pid").write_text(str(os.getpid()))  # which process runs the job (for monitoring)
+        with open(log_file, "a") as log:
+            os.dup2(log.fileno(), 1)
+            os.dup2(log.fileno(), 2)
+            try:
+                where = (job.fmu_path, job.unzip_dir)
+                if where not in instances:
+                    instances[where] = FmuInstance(job.fmu_path, "worker", unzip_dir=Path(job.unzip_dir))
+                tables: dict[str, str] | None = run_variant(job, str(progress_file), fmu=instances[where])
+            except Exception:
+                traceback.print_exc()
+                instances.pop((job.fmu_path, job.unzip_dir), None)  # not closed: it may be unusable
+                tables = None
             sys.stdout.flush()
-            os._exit(1)
-    sys.stdout.flush()
-    os._exit(0)  # skip interpreter teardown: nothing left to flush, and no FMU library unload hooks
+            sys.stderr.flush()
+        conn.send((job.key, tables))
+    os._exit(0)
 
 
 def _run_local(jobs: list[VariantJob], workers: int, progress: bool) -> tuple[dict[str, dict], dict[str, str]]:
+    """Jobs on `workers` long-lived processes; a worker that dies fails its job only and is replaced."""
+    from multiprocessing.connection import wait
+
     from tqdm import tqdm
 
     ctx = multiprocessing.get_context("spawn")
     pending = list(jobs)
-    running: dict[str, tuple[Any, VariantJob]] = {}
+    idle: list[tuple[Any, Any]] = []
+    busy: dict[Any, tuple[Any, VariantJob]] = {}  # connection -> (process, job)
     results: dict[str, dict] = {}
     failures: dict[str, str] = {}
     bar = tqdm(total=len(jobs), desc="variants", disable=not progress, unit="variant")
-    while pending or running:
-        while pending and len(running) < workers:
+
+    def start_worker() -> tuple[Any, Any]:
+        parent, child = ctx.Pipe()
+        proc = ctx.Process(target=_worker_main, args=(child,), daemon=False)
+        proc.start()
+        child.close()
+        return proc, parent
+
+    for _ in range(min(workers, len(jobs))):
+        idle.append(start_worker())
+    while pending or busy:
+        while pending and idle:
+            proc, conn = idle.pop()
             job = pending.pop(0)
-            out = Path(job.out_dir)
-            out.mkdir(parents=True, exist_ok=True)
-            proc = ctx.Process(target=_child_main, args=(job, str(out / "result.json"), str(out / "log.txt"),
-                                                         str(out / "progress.json")), daemon=False)
-            (out / "result.json").unlink(missing_ok=True)
-            proc.start()
-            running[job.key] = (proc, job)
-        time.sleep(0.2)
-        for key, (proc, job) in list(running.items()):
-            if proc.is_alive():
-                continue
-            proc.join()
-            del running[key]
-            out = Path(job.out_dir)
-            if proc.exitcode == 0 and (out / "result.json").exists():
-                results[key] = json.loads((out / "result.json").read_text())["tables"]
+            conn.send(job)
+            busy[conn] = (proc, job)
+        for conn in wait(list(busy), timeout=0.5):
+            proc, job = busy.pop(conn)
+            try:
+                key, tables = conn.recv()
+            except (EOFError, OSError):  # the worker died: its job fails, a new worker takes its place
+                proc.join()
+                failures[job.key] = (f"worker exited with code {proc.exitcode}; log {_job_files(job)[0]}:\n"
+                                     + _tail(_job_files(job)[0]))
+                if pending:
+                    idle.append(start_worker())
             else:
-                failures[key] = f"worker exited with code {proc.exitcode}; log {out / 'log.txt'}:\n" + \
-                    _tail(out / "log.txt")
+                if tables is None:
+                    failures[key] = f"the job raised; log {_job_files(job)[0]}:\n" + _tail(_job_files(job)[0])
+                else:
+                    results[key] = tables
+                idle.append((proc, conn))
             bar.update(1)
-        bar.set_postfix_str(_progress_text(running))
+        bar.set_postfix_str(_progress_text([job for _, job in busy.values()]))
+    for proc, conn in idle:
+        conn.send(None)
+        proc.join()
     bar.close()
     return results, failures
 
 
-def _progress_text(running: dict[str, tuple[Any, VariantJob]]) -> str:
+def _progress_text(running: list[VariantJob]) -> str:
     parts = []
-    for _, job in running.values():
-        f = Path(job.out_dir) / "progress.json"
+    for job in running:
+        f = _job_files(job)[1]
         try:
             info = json.loads(f.read_text())
             parts.append(f"{info['label']} @ {info['value']:.4g}")
