@@ -148,7 +148,7 @@ def per_call(fmu: str, unzip: str) -> dict[str, float]:
         f.set_state(state)
         clock["n"] = 0
         result[f"doStep_{label}_us"] = _best_us(stepper(h), 200)
-    result["internal_steps_period"] = float(f.get(["internal_steps"])["internal_steps"])
+        result[f"internal_steps_{label}"] = float(f.get(["internal_steps"])["internal_steps"])
     result["getReal_all_us"] = _best_us(lambda: s.fmi2GetReal(c, all_refs, len(reals), all_values), 2000)
     result["getReal_one_us"] = _best_us(lambda: s.fmi2GetReal(c, one_ref, 1, one_value), 2000)
     result["setReal_inputs_us"] = _best_us(lambda: s.fmi2SetReal(c, in_refs, 2, in_values), 2000)

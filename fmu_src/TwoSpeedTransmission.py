@@ -102,7 +102,7 @@ OUTPUTS: dict[str, tuple[str, type]] = {
     "internal_step_size_s": ("Internal RK4 step size used in the last communication step [s]", float),
 }
 
-_STATE_KEYS = ("_time", "_initialized", "torque_drive_Nm", "torque_load_Nm", *OUTPUTS)
+_STATE_KEYS = ("_clock", "_initialized", "torque_drive_Nm", "torque_load_Nm", *OUTPUTS)
 
 #: Real outputs in the layout of the kernel's window vector (twospeed._drive.C_*): one assignment per doStep.
 _WINDOW_REALS: tuple[str, ...] = tuple(name for name, _ in sorted({
@@ -118,6 +118,20 @@ _WINDOW_REALS: tuple[str, ...] = tuple(name for name, _ in sorted({
     "omega_rigid_rad_s": D.C_OMEGA_RIGID,
 }.items(), key=lambda item: item[1]))
 assert len(_WINDOW_REALS) == D.C_ENGAGED and set(_WINDOW_REALS) <= set(OUTPUTS)
+
+#: The slave keeps its Real outputs and inputs in two arrays that the export library reads and writes directly
+#: (FastReals.hpp: getReal/setReal without a Python call): outputs in the order of the kernel's window vector,
+#: then the internal step size; the inputs with the library's allowed range, checked on the fast path too.
+_REAL_OUTPUTS = (*_WINDOW_REALS, "internal_step_size_s")
+_STEP_SIZE_SLOT = len(_WINDOW_REALS)
+_INPUTS = ("torque_drive_Nm", "torque_load_Nm")
+_INPUT_BOUNDS = np.array([[Parameters.field_info()[n].minimum, Parameters.field_info()[n].maximum] for n in _INPUTS])
+assert set(_REAL_OUTPUTS) == {name for name, (_, kind) in OUTPUTS.items() if kind is float}
+
+#: A communication point may differ from the expected one (the slave's integer-count clock) by this fraction of
+#: the step: masters that count time exactly (t = t0 + n h, integer nanoseconds) differ from it by rounding, a
+#: skipped or repeated step by the whole step.
+COMMUNICATION_POINT_TOLERANCE = 1e-6
 
 
 def _unit_free(description: str) -> str:
@@ -137,6 +151,8 @@ class TwoSpeedTransmission(Fmi2Slave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
+        self._real_outputs = np.zeros(len(_REAL_OUTPUTS))  # before any output or input is assigned
+        self._inputs = np.zeros(len(_INPUTS))
         for name in PARAMETERS:
             setattr(self, name, getattr(_DEFAULTS, name))
         self.omega_1_start_rad_s = 100.0
@@ -149,7 +165,7 @@ class TwoSpeedTransmission(Fmi2Slave):
             setattr(self, name, kind(0))
         self._initialized = False
         self._start_time = 0.0
-        self._time = 0.0
+        self._clock = (0.0, 0, 0.0)  # communication time = base (s) + count * step (s)
         self._x = np.zeros(N_STATES)
         self._model: Any = None  # _Model, built at exit_initialization_mode
         self._preview_speeds()
@@ -173,6 +189,7 @@ class TwoSpeedTransmission(Fmi2Slave):
             self.register_variable(cls(name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated,
                                        variability=Fmi2Variability.continuous if kind is float
                                        else Fmi2Variability.discrete, description=text))
+        self._fmi_fast_reals = self._publish_reals()
 
     # ---- registration helpers ----
 
@@ -220,7 +237,7 @@ class TwoSpeedTransmission(Fmi2Slave):
         if not math.isfinite(start_time):
             raise ValueError(f"start time = {start_time} is not allowed; allowed: finite [s]")
         self._start_time = float(start_time)
-        self._time = float(start_time)
+        self._clock = (self._start_time, 0, 0.0)
 
     def exit_initialization_mode(self) -> None:
         """Validate the parameters, build the model (JIT on first use) and set the initial state."""
@@ -231,7 +248,7 @@ class TwoSpeedTransmission(Fmi2Slave):
             raise
         self._model = model
         self._x = model.initial_state(self.omega_1_start_rad_s, self.torque_drive_Nm, self.start_static)
-        self._time = self._start_time
+        self._clock = (self._start_time, 0, 0.0)
         model.write_instant(self, self._x)
         self._initialized = True
 
@@ -241,10 +258,11 @@ class TwoSpeedTransmission(Fmi2Slave):
             raise RuntimeError("doStep before fmi2ExitInitializationMode")
         if not (math.isfinite(step_size) and step_size > 0.0):
             raise ValueError(f"communication step size = {step_size!r} is not allowed; allowed: finite and > 0 [s]")
-        tol = 1e-9 * max(1.0, abs(self._time))
-        if not (math.isfinite(current_time) and abs(current_time - self._time) <= tol):
+        expected = self._time
+        if not (math.isfinite(current_time)
+                and abs(current_time - expected) <= COMMUNICATION_POINT_TOLERANCE * step_size):
             raise ValueError(f"communication point t = {current_time!r} s is not the expected one, "
-                             f"t = {self._time!r} s (previous point + step size)")
+                             f"t = {expected!r} s (previous point + step size)")
         model = self._model
         x = model.work
         x[:] = self._x
@@ -263,7 +281,8 @@ class TwoSpeedTransmission(Fmi2Slave):
                      f"state: {state}; the step is rolled back to t = {current_time:.9g} s", Fmi2Status.discard)
             return False
         model.work, self._x = self._x, x  # x becomes the state; the old state array is the next step's buffer
-        self._time = current_time + step_size
+        base, count, last = self._clock
+        self._clock = (base, count + 1, last) if step_size == last else (current_time, 1, step_size)
         model.write(self, n_steps, h)
         return True
 
@@ -284,6 +303,7 @@ class TwoSpeedTransmission(Fmi2Slave):
             setattr(self, name, params[name])
         for key in _STATE_KEYS:
             setattr(self, key, state[key])
+        self._clock = tuple(self._clock)  # JSON made it a list
         self._x = np.array(state["_x"], dtype=np.float64)
         self._start_time = state["_start_time"]
         self._model = _Model.build(self) if self._initialized else None
@@ -293,6 +313,38 @@ class TwoSpeedTransmission(Fmi2Slave):
 
     def _parameter_names(self) -> tuple[str, ...]:
         return (*PARAMETERS, "omega_1_start_rad_s", "internal_step_s", "start_static", "max_internal_steps")
+
+    @property
+    def _time(self) -> float:
+        """The expected communication point (s): base + count * step of the integer-count clock."""
+        base, count, step = self._clock
+        return base + count * step
+
+    def _publish_reals(self) -> tuple[np.ndarray, ...]:
+        """The arrays FastReals.hpp reads: (outputs, slot of each vr in them, inputs, slots, input bounds)."""
+        refs = {variable.name: vr for vr, variable in self.vars.items()}
+        output_slot = np.full(len(self.vars), -1, dtype=np.int32)
+        input_slot = np.full(len(self.vars), -1, dtype=np.int32)
+        output_slot[[refs[name] for name in _REAL_OUTPUTS]] = np.arange(len(_REAL_OUTPUTS))
+        input_slot[[refs[name] for name in _INPUTS]] = np.arange(len(_INPUTS))
+        return self._real_outputs, output_slot, self._inputs, input_slot, _INPUT_BOUNDS
+
+
+def _array_element(array: str, index: int) -> property:
+    """A float attribute that lives in element index of the slave's array (so the export library sees it)."""
+    def get(self: TwoSpeedTransmission) -> float:
+        return float(getattr(self, array)[index])
+
+    def put(self: TwoSpeedTransmission, value: float) -> None:
+        getattr(self, array)[index] = value
+
+    return property(get, put)
+
+
+for _slot, _name in enumerate(_REAL_OUTPUTS):
+    setattr(TwoSpeedTransmission, _name, _array_element("_real_outputs", _slot))
+for _slot, _name in enumerate(_INPUTS):
+    setattr(TwoSpeedTransmission, _name, _array_element("_inputs", _slot))
 
 
 class _Model:
@@ -373,12 +425,12 @@ class _Model:
         self.write(slave, 0, 0.0)
 
     def write(self, slave: TwoSpeedTransmission, n_steps: int, h: float) -> None:
-        """Copy the window vector of the last communication_step into the slave's outputs."""
-        values = self.window.tolist()
-        vars(slave).update(zip(_WINDOW_REALS, values))  # plain instance attributes, read by the getters
-        slave.clutch_engaged = values[D.C_ENGAGED] != 0.0
-        slave.contact_lost_12 = values[D.C_LOSS1] != 0.0
-        slave.contact_lost_34 = values[D.C_LOSS2] != 0.0
+        """Copy the window vector of the last communication_step into the slave's outputs (one array copy)."""
+        window, outputs = self.window, slave._real_outputs
+        outputs[:_STEP_SIZE_SLOT] = window[:_STEP_SIZE_SLOT]
+        outputs[_STEP_SIZE_SLOT] = h
+        slave.clutch_engaged = bool(window[D.C_ENGAGED] != 0.0)
+        slave.contact_lost_12 = bool(window[D.C_LOSS1] != 0.0)
+        slave.contact_lost_34 = bool(window[D.C_LOSS2] != 0.0)
         slave.internal_steps = n_steps
-        slave.internal_step_size_s = h
-        self.omega_rigid = values[D.C_OMEGA_RIGID]
+        self.omega_rigid = float(window[D.C_OMEGA_RIGID])

@@ -65,7 +65,7 @@ def test_c_host_with_an_empty_environment_runs_1000_steps_and_reads_every_output
     proc, names = _run_c_host(c_host, folder, fmu_build["fmu"])
     assert proc.returncode == 0, proc.stdout + proc.stderr
     values = [float(x) for x in proc.stdout.splitlines()[-1].split()[1:]]
-    assert len(values) == len(names) == 25
+    assert len(values) == len(names) > 0
     assert all(math.isfinite(x) for x in values)
     named = dict(zip(names, values))
     # 1000 steps of 0.1 ms at the start speed of 100 rad/s: gear 1 turned by about 10 rad

@@ -1,6 +1,7 @@
 
 #include "fmu_except.hpp"
 
+#include "pythonfmu/FastReals.hpp"
 #include "pythonfmu/Logger.hpp"
 #include "pythonfmu/PyState.hpp"
 #include "pythonfmu/SlaveInstance.hpp"
@@ -206,6 +207,7 @@ public:
 
     void initialize(PyGILState_STATE gilState)
     {
+        fastReals_.release();
         Py_CLEAR(pInstance_); // fmi2Reset: no dangling pointer if the new instance fails
         Py_CLEAR(pMessages_);
 
@@ -225,6 +227,7 @@ public:
         if (pMessages_ == nullptr) {
             handle_py_exception("[initialize] _get_log_queue", gilState);
         }
+        fastReals_.attach(pInstance_);
     }
 
     void SetupExperiment(double startTime, std::optional<double> stop, std::optional<double> tolerance) override
@@ -305,6 +308,7 @@ public:
 
     void SetReal(const fmi2ValueReference* vr, std::size_t nvr, const fmi2Real* values) override
     {
+        if (fastReals_.set(vr, nvr, values)) return;
         py_safe_run([this, &vr, nvr, &values](PyGILState_STATE gilState) {
             PyObject* vrs = PyList_New(nvr);
             PyObject* refs = PyList_New(nvr);
@@ -389,6 +393,7 @@ public:
 
     void GetReal(const fmi2ValueReference* vr, std::size_t nvr, fmi2Real* values) const override
     {
+        if (fastReals_.get(vr, nvr, values)) return;
         py_safe_run([this, &vr, nvr, &values](PyGILState_STATE gilState) {
             PyObject* vrs = PyList_New(nvr);
             for (int i = 0; i < nvr; i++) {
@@ -566,6 +571,7 @@ public:
     ~PySlaveInstance() override
     {
         py_safe_run([this](PyGILState_STATE) {
+            fastReals_.release();
             cleanPyObject();
         });
     }
@@ -575,6 +581,7 @@ private:
 
     PyObject* pClass_;
     PyObject* pInstance_{};
+    FastReals fastReals_; // the slave's published Real outputs and inputs (FastReals.hpp)
     PyObject* pMessages_{};
 
     mutable std::vector<PyObject*> strBuffer;
