@@ -3,15 +3,20 @@
     python build_fmu.py [--dest dist] [--stock-library]
 
 Steps: pythonfmu builds the co-simulation FMU (no external tool, FMU state get/
-set and serialize) with its own copy of ``twospeed/`` in resources; the
-modelDescription.xml gets unit definitions and ``unit`` attributes (taken from
-the ``[unit]`` at the end of each variable's description) and a default
-experiment, and every output computed by initialization (``initial="calculated"``)
-is listed in ModelStructure/InitialUnknowns; our export library of ``buildtools/``
-replaces the stock binary (exit crash, exceptions, the FMI state machine) and
-the binaries of other platforms (pythonfmu's stock win64 DLL) are dropped; the
-FMU file is written with mode 0644; then fmpy validates the FMU. The exit code
-is the number of problems found (0 = valid FMU).
+set and serialize) with its own copy of ``twospeed/`` in resources, into which
+the slave's numba kernels are compiled first (twospeed/_numba_cache.py: the FMU
+starts without compiling, from any folder); the modelDescription.xml gets unit
+definitions and ``unit`` attributes (taken from the ``[unit]`` at the end of
+each variable's description) and a default experiment, and every output
+computed by initialization (``initial="calculated"``) is listed in
+ModelStructure/InitialUnknowns; our export library of ``buildtools/`` replaces
+the stock binary (exit crash, exceptions, the FMI state machine, getReal/setReal
+of published values without Python) and the binaries of other platforms
+(pythonfmu's stock win64 DLL) are dropped; the bootstrap binary of
+``buildtools/fmu_bootstrap.c`` goes in front of it, with the record of this
+Python (resources/python_environment.txt: hosts that are not Python processes
+load it); the FMU file is written with mode 0644; then fmpy validates the FMU.
+The exit code is the number of problems found (0 = valid FMU).
 """
 
 from __future__ import annotations
