@@ -97,7 +97,7 @@ _WARM_UP_RUNS = tuple({"clutch_law": law, "clutch_exponent_a": a, "clutch_expone
 _WARM_UP_SCRIPT = r"""
 import importlib.util, json, sys
 stage, slave_file, name, runs = sys.argv[1], sys.argv[2], sys.argv[3], json.loads(sys.argv[4])
-sys.path.insert(0, stage)
+sys.path[:0] = [stage, str(__import__("pathlib").Path(slave_file).parent)]  # the FMU's copy, then the slave's helpers
 import twospeed
 assert twospeed.__file__.startswith(stage), f"warm-up imported {twospeed.__file__}, not the FMU's copy"
 spec = importlib.util.spec_from_file_location(name + "_warm_up", slave_file)
