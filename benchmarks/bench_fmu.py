@@ -37,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_FMU = ROOT / "dist" / "TwoSpeedTransmission.fmu"
 OMEGA_H = 1.0
 SWEEP_POINT_PERIODS = 450  # 400 transient + 50 recorded mesh periods (docs/model.md, sweep procedure)
-ROUNDS = 5  # best of: per-call figures
+ROUNDS = 15  # best of: per-call figures (many short rounds: some land in a quiet moment of a shared machine)
 
 _LOAD_SCRIPT = r"""
 import json, sys, time
@@ -111,29 +111,37 @@ def _best_us(fn, count: int) -> float:
     return best * 1e6
 
 
-def per_call(fmu: str, unzip: str) -> dict[str, float]:
-    """In this process (one FMU per process): the per-call figures, as a C host would call the FMU."""
-    import numpy as np
+def per_call(fmu: str, unzip: str, omega_1: float) -> dict[str, float]:
+    """In this process (one FMU per process): the per-call figures, as a C host would call the FMU.
 
-    from twospeed import Parameters
-    from twospeed.cosim.fmu import FmuInstance
+    Imports nothing of the library (a slave imports the FMU's own copy of it, and one copy per process).
+    """
+    from fmpy import read_model_description
+    from fmpy.fmi2 import FMU2Slave
 
-    p = Parameters()
-    omega_1 = OMEGA_H * p.derived.omega_n_rad_s / p.teeth_1
-    period = 2.0 * math.pi / (p.teeth_1 * omega_1)
-    f = FmuInstance(fmu, "bench", unzip_dir=Path(unzip))
-    f.initialize({"omega_1_start_rad_s": omega_1})
-    s, c = f.slave, f.slave.component
-    reals = [v.valueReference for v in f.variables.values() if v.type == "Real" and v.causality == "output"]
+    md = read_model_description(fmu)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    period = 2.0 * math.pi / (md_start(md, "teeth_1") * omega_1)
+    s = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="bench")
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.setReal([vr["omega_1_start_rad_s"]], [omega_1])
+    s.exitInitializationMode()
+    c = s.component
+    reals = [v.valueReference for v in md.modelVariables if v.type == "Real" and v.causality == "output"]
     all_refs = (ctypes.c_uint * len(reals))(*reals)
     all_values = (ctypes.c_double * len(reals))()
-    one_ref = (ctypes.c_uint * 1)(f.value_references(["mesh_force_12_max_N"])[0])
+    one_ref = (ctypes.c_uint * 1)(vr["mesh_force_12_max_N"])
     one_value = (ctypes.c_double * 1)()
-    in_refs = (ctypes.c_uint * 2)(*f.value_references(["torque_drive_Nm", "torque_load_Nm"]))
-    in_values = (ctypes.c_double * 2)(p.torque_drive_Nm, p.derived.torque_load_Nm)
-    win_refs = (ctypes.c_uint * 3)(*f.value_references(["mesh_force_12_max_N", "dte_12_rms_m",
-                                                          "clutch_windup_rms_rad"]))
+    in_refs = (ctypes.c_uint * 2)(vr["torque_drive_Nm"], vr["torque_load_Nm"])
+    in_values = (ctypes.c_double * 2)()
+    s.fmi2GetReal(c, in_refs, 2, in_values)  # set them to what they are
+    win_refs = (ctypes.c_uint * 3)(vr["mesh_force_12_max_N"], vr["dte_12_rms_m"], vr["clutch_windup_rms_rad"])
     win_values = (ctypes.c_double * 3)()
+    steps_ref = (ctypes.c_uint * 1)(vr["internal_steps"])
+    steps_value = (ctypes.c_int * 1)()
     result: dict[str, float] = {}
     clock = {"n": 0}  # communication point n h
 
@@ -143,30 +151,37 @@ def per_call(fmu: str, unzip: str) -> dict[str, float]:
             clock["n"] += 1
         return step
 
-    state = f.get_state()
+    state = s.getFMUstate()
     for label, h in (("period", period), ("1ms", 1e-3)):
-        f.set_state(state)
+        s.setFMUstate(state)
         clock["n"] = 0
-        result[f"doStep_{label}_us"] = _best_us(stepper(h), 200)
-        result[f"internal_steps_{label}"] = float(f.get(["internal_steps"])["internal_steps"])
-    result["getReal_all_us"] = _best_us(lambda: s.fmi2GetReal(c, all_refs, len(reals), all_values), 2000)
-    result["getReal_one_us"] = _best_us(lambda: s.fmi2GetReal(c, one_ref, 1, one_value), 2000)
-    result["setReal_inputs_us"] = _best_us(lambda: s.fmi2SetReal(c, in_refs, 2, in_values), 2000)
+        result[f"doStep_{label}_us"] = _best_us(stepper(h), 50)
+        s.fmi2GetInteger(c, steps_ref, 1, steps_value)
+        result[f"internal_steps_{label}"] = float(steps_value[0])
+    result["getReal_all_us"] = _best_us(lambda: s.fmi2GetReal(c, all_refs, len(reals), all_values), 500)
+    result["getReal_one_us"] = _best_us(lambda: s.fmi2GetReal(c, one_ref, 1, one_value), 500)
+    result["setReal_inputs_us"] = _best_us(lambda: s.fmi2SetReal(c, in_refs, 2, in_values), 500)
     result["n_real_outputs"] = float(len(reals))
     # one sweep point as a master runs it: one doStep and one getReal of the window statistics per period
     best = math.inf
     for _ in range(3):
-        f.set_state(state)
+        s.setFMUstate(state)
         t0 = time.perf_counter()
         for i in range(SWEEP_POINT_PERIODS):
             s.fmi2DoStep(c, i * period, period, 1)
             s.fmi2GetReal(c, win_refs, 3, win_values)
         best = min(best, time.perf_counter() - t0)
     result["sweep_point_s"] = best
-    f.free_state(state)
-    f.close()
-    assert np.isfinite(list(all_values)).all()
+    s.freeFMUstate(state)
+    s.terminate()
+    s.freeInstance()
+    assert all(math.isfinite(x) for x in all_values)
     return result
+
+
+def md_start(md, name: str) -> float:
+    """The start value of a variable of the model description."""
+    return float(next(v.start for v in md.modelVariables if v.name == name))
 
 
 def _kernel_step_ns(n_periods: int = 100) -> tuple[float, int]:
@@ -215,9 +230,13 @@ def _library_point(steps_per_period: int) -> tuple[float, float]:
 
 
 def measure(fmu: Path, tmp: Path) -> dict[str, float]:
+    from twospeed import Parameters
+
+    p = Parameters()
+    omega_1 = OMEGA_H * p.derived.omega_n_rad_s / p.teeth_1
     figures = _start_up(fmu, tmp)
     unzip = _extract(fmu, tmp / "stable")
-    figures.update(_subprocess_json([__file__, "--per-call", str(fmu), str(unzip)]))
+    figures.update(_subprocess_json([__file__, "--per-call", str(fmu), str(unzip), repr(omega_1)]))
     return figures
 
 
@@ -225,10 +244,11 @@ def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("fmu", nargs="?", type=Path, default=DEFAULT_FMU)
     parser.add_argument("--before", type=Path, default=None, help="an older FMU, measured in the same run")
-    parser.add_argument("--per-call", nargs=2, metavar=("FMU", "UNZIP"), help=argparse.SUPPRESS)
+    parser.add_argument("--per-call", nargs=3, metavar=("FMU", "UNZIP", "OMEGA_1"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.per_call:
-        print(json.dumps(per_call(*args.per_call)))
+        fmu, unzip, omega_1 = args.per_call
+        print(json.dumps(per_call(fmu, unzip, float(omega_1))))
         return 0
     fmus = {"after": args.fmu} if args.before is None else {"before": args.before, "after": args.fmu}
     for path in fmus.values():

@@ -16,6 +16,7 @@ import multiprocessing
 import os
 import platform
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable
@@ -315,6 +316,7 @@ def run_scenario(path: str | Path, out: str | Path, *, scheduler: str | None = N
         run_system(scenario, out, report, progress=progress)  # creates out only once the simulation succeeded
     else:
         out.mkdir(parents=True, exist_ok=True)
+        figures_ready = _load_plotting_in_background()
         unzip_dir = extract_once(scenario.fmu_path)
         jobs = _jobs(scenario, out, unzip_dir)
         if scenario.kind == "study":
@@ -332,10 +334,23 @@ def run_scenario(path: str | Path, out: str | Path, *, scheduler: str | None = N
                 finally:
                     bar.close()
         report.failures.update(failures)
+        figures_ready.join()
         _collect(report, jobs, results)
     report.wall_time_s = time.perf_counter() - t0
     _write_sidecar(report)
     return report
+
+
+def _load_plotting_in_background() -> threading.Thread:
+    """Import what the tables and figures at the end need (pandas, the plotting modules) while the jobs run."""
+    def load() -> None:
+        import pandas  # noqa: F401
+
+        from . import figures  # noqa: F401
+
+    thread = threading.Thread(target=load, name="load-plotting", daemon=True)
+    thread.start()
+    return thread
 
 
 def _collect(report: RunReport, jobs: list[VariantJob], results: dict[str, dict]) -> None:
