@@ -330,7 +330,8 @@ def test_only_our_linux64_binary_and_mode_0644(fmu_dist, name):
     assert stat.S_IMODE(os.stat(fmu).st_mode) == 0o644
     with zipfile.ZipFile(fmu) as zf:
         binaries = [n for n in zf.namelist() if n.startswith("binaries/") and not n.endswith("/")]
-    assert binaries == [f"binaries/linux64/{name}.so"]
+    # the bootstrap (buildtools/fmu_bootstrap.c) and the export library it loads, beside it
+    assert sorted(binaries) == [f"binaries/linux64/{name}.so", f"binaries/linux64/{name}_pythonfmu.so"]
 
 
 @pytest.mark.parametrize("name", FMUS)
