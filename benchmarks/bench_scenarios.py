@@ -6,7 +6,8 @@
 Per FMU (with ``--before``, an older FMU is measured in the same run, by the same runner):
 
 1. the standard stepped sweep (up and down) through the FMU against the library's ``sweep`` over the same
-   points (target: within 1.5x), and the agreement of the two per point;
+   points (target: within 1.5x), and the agreement of the two per point; runs without figures (the library's
+   sweep draws none), whose time is printed apart;
 2. the seed's study set (module and clutch-stiffness studies, 11 variants, up + down = 22 jobs, 2 workers)
    through the FMU against the library's direct ``study`` of the same set (target: within 2x).
 
@@ -72,22 +73,24 @@ def _agreement(table_csv: Path, settings: SweepSettings) -> str:
 def measure(fmu: Path, tmp: Path, step: float, settings: SweepSettings, library: dict[str, float]) -> dict:
     tmp.mkdir()
     # warm: extraction, per-user kernel cache
-    run_scenario(_scenario_file(tmp, "warm", fmu, 0.5), tmp / "warm_out", progress=False)
+    run_scenario(_scenario_file(tmp, "warm", fmu, 0.5), tmp / "warm_out", progress=False, figures=False)
     t_sweep, r_sweep = _timed(lambda: run_scenario(_scenario_file(tmp, "standard", fmu, step), tmp / "standard",
-                                                   progress=False))
+                                                   progress=False, figures=False))
     t_mod, r_mod = _timed(lambda: run_scenario(_scenario_file(tmp, "module", fmu, step,
                                                               study_of=("module_m", MODULES_M)),
-                                               tmp / "module", progress=False))
+                                               tmp / "module", progress=False, figures=False))
     t_clu, r_clu = _timed(lambda: run_scenario(_scenario_file(tmp, "clutch", fmu, step,
                                                               study_of=("clutch_stiffness_Nm_per_rad",
                                                                         CLUTCH_NM_PER_RAD)),
-                                               tmp / "clutch", progress=False))
+                                               tmp / "clutch", progress=False, figures=False))
+    t_figures, _ = _timed(lambda: run_scenario(_scenario_file(tmp, "standard", fmu, step), tmp / "standard",
+                                               progress=False))  # resumes from the finished checkpoints: figures
     failures = {**r_sweep.failures, **r_mod.failures, **r_clu.failures}
     if failures:
         raise RuntimeError(f"{fmu}: {failures}")
     return {"sweep_s": t_sweep, "sweep_ratio": t_sweep / library["sweep_s"], "study_s": t_mod + t_clu,
             "study_ratio": (t_mod + t_clu) / library["study_s"],
-            "agreement": _agreement(r_sweep.tables["sweep"], settings)}
+            "agreement": _agreement(r_sweep.tables["sweep"], settings), "figures_s": t_figures}
 
 
 def main() -> None:
@@ -112,10 +115,10 @@ def main() -> None:
         if args.speed_up:
             one, _ = _timed(lambda: run_scenario(_scenario_file(Path(tmp), "module_1", args.fmu, step, workers=1,
                                                                 study_of=("module_m", MODULES_M)),
-                                                 Path(tmp) / "m1", progress=False))
+                                                 Path(tmp) / "m1", progress=False, figures=False))
             two, _ = _timed(lambda: run_scenario(_scenario_file(Path(tmp), "module_2", args.fmu, step, workers=2,
                                                                 study_of=("module_m", MODULES_M)),
-                                                 Path(tmp) / "m2", progress=False))
+                                                 Path(tmp) / "m2", progress=False, figures=False))
             print(f"module study through the FMU, 1 worker {one:.1f} s, 2 workers {two:.1f} s: speed-up "
                   f"{one / two:.2f}x")
     print(f"library: standard sweep up + down {library['sweep_s']:.2f} s; seed study set (2 workers) "
@@ -123,7 +126,7 @@ def main() -> None:
     for label, r in results.items():
         print(f"{label:6s}: standard sweep through the FMU {r['sweep_s']:.2f} s = {r['sweep_ratio']:.1f}x the "
               f"library (target <= 1.5x); seed study set {r['study_s']:.1f} s = {r['study_ratio']:.1f}x "
-              f"(target <= 2x)")
+              f"(target <= 2x); the standard sweep's figures (not in these times) {r['figures_s']:.1f} s")
         print(f"        FMU against library: {r['agreement']}")
 
 

@@ -302,8 +302,11 @@ def _jobs(scenario: Scenario, out: Path, unzip_dir: Path) -> list[VariantJob]:
 
 
 def run_scenario(path: str | Path, out: str | Path, *, scheduler: str | None = None, workers: int | None = None,
-                 progress: bool = True) -> RunReport:
-    """Validate and run a scenario file into out; returns the report (failures listed, not raised)."""
+                 progress: bool = True, figures: bool = True) -> RunReport:
+    """Validate and run a scenario file into out; returns the report (failures listed, not raised).
+
+    ``figures=False`` writes the tables and the sidecar only (of sweeps, run-ups and studies).
+    """
     from .fmu import extract_once
 
     scenario = load_scenario(path)
@@ -316,7 +319,7 @@ def run_scenario(path: str | Path, out: str | Path, *, scheduler: str | None = N
         run_system(scenario, out, report, progress=progress)  # creates out only once the simulation succeeded
     else:
         out.mkdir(parents=True, exist_ok=True)
-        figures_ready = _load_plotting_in_background()
+        figures_ready = _load_plotting_in_background() if figures else None
         unzip_dir = extract_once(scenario.fmu_path)
         jobs = _jobs(scenario, out, unzip_dir)
         if scenario.kind == "study":
@@ -334,8 +337,9 @@ def run_scenario(path: str | Path, out: str | Path, *, scheduler: str | None = N
                 finally:
                     bar.close()
         report.failures.update(failures)
-        figures_ready.join()
-        _collect(report, jobs, results)
+        if figures_ready is not None:
+            figures_ready.join()
+        _collect(report, jobs, results, figures=figures)
     report.wall_time_s = time.perf_counter() - t0
     _write_sidecar(report)
     return report
@@ -353,11 +357,9 @@ def _load_plotting_in_background() -> threading.Thread:
     return thread
 
 
-def _collect(report: RunReport, jobs: list[VariantJob], results: dict[str, dict]) -> None:
-    """Combine the variants' tables into one CSV per kind and draw the figures."""
+def _collect(report: RunReport, jobs: list[VariantJob], results: dict[str, dict], *, figures: bool = True) -> None:
+    """Combine the variants' tables into one CSV per kind and (with figures) draw the figures."""
     import pandas as pd
-
-    from . import figures
 
     frames = []
     for job in jobs:
@@ -373,8 +375,11 @@ def _collect(report: RunReport, jobs: list[VariantJob], results: dict[str, dict]
     path = report.out / f"{name}.csv"
     combined.to_csv(path, index=False, float_format="%.12g")
     report.tables[name] = path
-    variants = {job.label: Parameters(**job.params) for job in jobs}
-    report.figures.extend(figures.scenario_figures(report.scenario, combined, report.out, variants=variants))
+    if figures:
+        from .figures import scenario_figures
+
+        variants = {job.label: Parameters(**job.params) for job in jobs}
+        report.figures.extend(scenario_figures(report.scenario, combined, report.out, variants=variants))
 
 
 def _versions() -> dict[str, str]:
