@@ -6,8 +6,8 @@ folder (an FMU extracted by a host to a fresh temporary folder) never finds
 the kernels compiled before. :func:`use_package_cache` points numba at
 ``~/.cache/twospeed/numba/<hash of the kernels' sources>/`` and files the
 kernels there by their folder *inside* the package: every copy of the same
-sources shares one cache, and a change anywhere in the package (a kernel that
-inlines a function of another module) starts a new one.
+sources shares one cache, and a change to a kernel module or to a package
+module it imports (numba inlines and freezes those) starts a new one.
 
 An FMU ships its kernels: ``build_fmu.py`` compiles them into the package
 copy's :data:`SHIPPED_DIRNAME` folder, and the first process that imports that
