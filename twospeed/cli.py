@@ -411,7 +411,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_out_option(p, "results/continuation", "the tables and figures")
     p.set_defaults(func=_cmd_continue)
 
-    fmu = sub.add_parser("fmu", help="tools for a built FMU").add_subparsers(dest="fmu_command", required=True)
+    fmu = sub.add_parser("fmu", help="tools for a built FMU").add_subparsers(
+        dest="fmu_command", required=True, help="what to do with the FMU")
     p = fmu.add_parser("configure", help="record the Python the FMU loads in hosts that are not Python processes "
                                          "(resources/python_environment.txt)")
     p.add_argument("fmu", metavar="FMU")
