@@ -110,6 +110,9 @@ def _add_sweep_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--direction", choices=("up", "down", "both"), default="both",
                         help="sweep omega_h upward, downward or both, each from the static state (default both)")
     parser.add_argument("--fresh", action="store_true", help="start every point from the static state")
+    parser.add_argument("--settled", action="store_true",
+                        help="also give every point's metrics on the settled response (settled_* columns: the "
+                             "periodic orbit by Newton, or band statistics of a non-periodic one)")
     parser.add_argument("--omega-h", type=float, nargs=3, metavar=("START", "STOP", "STEP"),
                         help="omega_h grid (default 0.1 2.5 0.01)")
     parser.add_argument("--step-refinement", type=int, default=1, metavar="K",
@@ -171,7 +174,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         csv_path = out / f"sweep_{direction}.csv"
         try:
             result = sweep(p, direction, settings=settings, fresh=args.fresh, csv_path=csv_path,
-                           progress=not args.quiet)
+                           progress=not args.quiet, settled=args.settled)
         except IntegrationError as exc:
             print(f"twospeed: error: {exc} (finished points kept in {csv_path})", file=sys.stderr)
             return 1
@@ -218,7 +221,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     base = _parameters(args)
     name, title, variants = _study_variants(args.which, base)
     result = study(variants, name=name, directions=_directions(args), settings=_settings(args), fresh=args.fresh,
-                   workers=args.workers, progress=not args.quiet)
+                   settled=args.settled, workers=args.workers, progress=not args.quiet)
     out = Path(args.out)
     csv_path = result.to_csv(out / f"{name}.csv")
     for label, direction, res in result.ordered():
@@ -298,12 +301,15 @@ def _cmd_continue(args: argparse.Namespace) -> int:
     grid = SweepSettings(omega_h_start=start, omega_h_stop=stop, omega_h_step=step,
                          step_refinement=args.step_refinement)
     out = Path(args.out)
-    stage = f"continuation over omega_h {start:g}-{stop:g}" + ("" if args.no_seeds else
-                                                                " (branches, then seeds from up and down sweeps)")
+    seeds = [what for what, off in (("up and down sweeps", args.no_seeds),
+                                    ("the coexisting-attractor search", args.no_attractors)) if not off]
+    stage = f"continuation over omega_h {start:g}-{stop:g}" + (f" (branches, then seeds from {' and '.join(seeds)})"
+                                                                if seeds else "")
     try:
         with _elapsed(stage, not args.quiet):
             result = continue_response(p, omega_h_start=start, omega_h_stop=stop, grid=grid,
-                                       seed_from_sweeps=not args.no_seeds, segments_per_period=args.segments)
+                                       seed_from_sweeps=not args.no_seeds, segments_per_period=args.segments,
+                                       seed_from_attractors=not args.no_attractors)
     except ShootingError as exc:
         print(f"twospeed: error: {exc}", file=sys.stderr)
         return 1
@@ -394,6 +400,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step-refinement", type=int, default=1, metavar="K",
                    help="multiply the RK4 steps per mesh period by K (convergence checks)")
     p.add_argument("--no-seeds", action="store_true", help="do not seed extra branches from up/down sweeps")
+    p.add_argument("--no-attractors", action="store_true",
+                   help="do not seed extra branches from the coexisting-attractor search (every 0.1 in omega_h)")
     p.add_argument("--segments", type=int, default=None, metavar="K",
                    help="shooting segments per excitation period, a divisor of its mesh periods (default: one "
                         "per mesh period, 16 for the standard set; 1 = single shooting)")

@@ -98,8 +98,12 @@ def sweep(
     csv_path: str | Path | None = None,
     progress: bool = False,
     on_point: Callable[[dict[str, float]], None] | None = None,
+    settled: bool = False,
 ) -> SweepResult:
     """Run one sweep; returns its table. With csv_path, each finished point is appended and flushed at once.
+
+    With ``settled``, each row also gets the metrics of the settled response
+    (:mod:`twospeed.settled`: the periodic orbit by Newton, or band statistics), beside the protocol's.
 
     On blow-up raises :class:`IntegrationError` whose ``partial`` holds the finished points.
     """
@@ -115,9 +119,18 @@ def sweep(
     bar = _progress(len(points), f"sweep {direction}", progress)
     last: list[Carry] = [grid.initial_carry()]
 
+    settler = None
+    if settled:
+        from .settled import Settler
+
+        settler = Settler(grid)
+
     def run(point: SweepPoint) -> dict[str, float]:
         last[0] = point.carry
-        return point.record()
+        row = point.record()
+        if settler is not None:
+            row.update(settler.settle(point.omega_h, point.carry))
+        return row
 
     try:
         for row in sweep_loop(grid, points, run, fresh=fresh):
@@ -168,9 +181,10 @@ def clutch_stiffness_variants(
     return {f"K_c x {f:g}": base.scaled(clutch_stiffness_Nm_per_rad=f) for f in factors}
 
 
-def _study_job(label: str, p: Parameters, direction: Direction, settings: SweepSettings, fresh: bool):
+def _study_job(label: str, p: Parameters, direction: Direction, settings: SweepSettings, fresh: bool,
+               settled: bool = False):
     try:
-        return label, direction, sweep(p, direction, settings=settings, fresh=fresh), None
+        return label, direction, sweep(p, direction, settings=settings, fresh=fresh, settled=settled), None
     except IntegrationError as exc:
         return label, direction, exc.partial, str(exc)
 
@@ -184,8 +198,11 @@ def study(
     fresh: bool = False,
     workers: int | None = None,
     progress: bool = False,
+    settled: bool = False,
 ) -> StudyResult:
-    """One sweep per variant and direction, in parallel worker processes (workers=1: in this process)."""
+    """One sweep per variant and direction, in parallel worker processes (workers=1: in this process).
+
+    ``settled``: every sweep also gives the settled-response columns (see :func:`sweep`)."""
     settings = SweepSettings() if settings is None else settings
     directions = tuple(directions)
     jobs = [(label, p, d) for label, p in variants.items() for d in directions]
@@ -196,7 +213,7 @@ def study(
     try:
         if workers <= 1:
             for label, p, d in jobs:
-                result.add(*_study_job(label, p, d, settings, fresh))
+                result.add(*_study_job(label, p, d, settings, fresh, settled))
                 bar.update(1)
         else:
             start = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
@@ -204,7 +221,7 @@ def study(
                 warm_kernels(jobs[0][1], settings)
             ctx = multiprocessing.get_context(start)
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                futures = [pool.submit(_study_job, label, p, d, settings, fresh) for label, p, d in jobs]
+                futures = [pool.submit(_study_job, label, p, d, settings, fresh, settled) for label, p, d in jobs]
                 for fut in as_completed(futures):
                     result.add(*fut.result())
                     bar.set_postfix_str(f"last done: {result.last_label}")

@@ -75,6 +75,21 @@ def _events(a: OrbitPoint, b: OrbitPoint, unit_tol: float) -> list[str]:
     return kinds
 
 
+CLOSED_LOOP = "closed loop"
+CLOSED_LOOP_MIN_POINTS = 10
+"""Orbits a branch must have before it can be found to close on its first orbit (an isola)."""
+
+
+def _passes(solver: ShootingSystem, z_first: np.ndarray, t_first: np.ndarray, z_a: np.ndarray, z_b: np.ndarray,
+            step: float) -> bool:
+    """Whether the step z_a -> z_b passes the branch's first orbit: it crosses the plane through z_first
+    normal to the first tangent, in the tangent's direction, within three steps of z_first."""
+    w = solver.weights()
+    side_a = float(np.sum(w * (z_a - z_first) * t_first))
+    side_b = float(np.sum(w * (z_b - z_first) * t_first))
+    return side_a < 0.0 <= side_b and solver.norm(z_b - z_first) <= 3.0 * step
+
+
 def _is_fold_crossing(a: OrbitPoint, b: OrbitPoint, unit_tol: float) -> bool:
     """Whether the only change of stability between a and b is one real multiplier through +1."""
     if abs(_n_unstable(a, unit_tol) - _n_unstable(b, unit_tol)) != 1:
@@ -184,10 +199,13 @@ class BranchFollower:
                     pt.tangent = -pt.tangent
                 pt.tangent_lam = -pt.tangent_lam
             branch.points = []
-            reason_back = back
+            if back.startswith(CLOSED_LOOP):  # an isola: the backward run went all the way round
+                branch.points = back_points
+                branch.stop_reason = back
+                return branch
             reason = self.run_branch(problem, first, lam_range, direction, branch, t_start)
             branch.points = back_points[:-1] + branch.points
-            branch.stop_reason = f"backward: {reason_back}; forward: {reason}"
+            branch.stop_reason = f"backward: {back}; forward: {reason}"
         else:
             branch.stop_reason = self.run_branch(problem, first, lam_range, direction, branch, t_start)
         return branch
@@ -206,6 +224,7 @@ class BranchFollower:
         ds = s.ds_initial
         cur = first
         hop_tried = False
+        z_first, t_first = solver.z_of(first), first.tangent
         while len(branch.points) < s.max_points:
             t = cur.tangent
             step = min(ds, s.ds_max)
@@ -254,6 +273,10 @@ class BranchFollower:
             branch.points.append(nxt)
             if out:
                 stop_reason = f"reached {problem.parameter} = {nxt.lam:.6g}"
+                break
+            if len(branch.points) > CLOSED_LOOP_MIN_POINTS and _passes(solver, z_first, t_first, z_cur,
+                                                                       solver.z_of(nxt), step):
+                stop_reason = f"{CLOSED_LOOP} at {problem.parameter} = {nxt.lam:.6g}"
                 break
             shorter = _shorter_period(nxt, problem.multiple, solver.sigma, 1e3 * s.newton_tol, prev=cur)
             if shorter is not None:

@@ -8,6 +8,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,6 +21,9 @@ from .results import Branch, ContinuationResult
 from .settings import ContinuationSettings
 from .shooting import solve_orbit
 from .transmission import TransmissionProblem, to_reduced
+
+if TYPE_CHECKING:
+    from ..attractors import AttractorSettings
 
 __all__ = ["SweepState", "sweep_states", "continue_response"]
 
@@ -177,10 +181,32 @@ def _start_orbit(problem: TransmissionProblem, lam: float, settings: Continuatio
     raise error
 
 
+def _seed_from_attractors(runner: BranchFollower, problem: TransmissionProblem, lam_range: tuple[float, float],
+                          omega_hs: Sequence[float] | None, settings: AttractorSettings | None) -> None:
+    """A branch, continued both ways, through every attractor found that lies on no branch so far."""
+    from ..attractors import attractor_seeds, default_seed_grid
+
+    grid = default_seed_grid(*lam_range) if omega_hs is None else list(omega_hs)
+    sigma = problem.scale()
+
+    def is_known(omega_h: float, y: np.ndarray, multiple: int) -> bool:
+        return on_known_branch(runner.branches, omega_h, multiple, y, sigma, rel=0.1)
+
+    for pb, pt in attractor_seeds(problem, grid, settings=settings, newton=runner.s, is_known=is_known):
+        if on_known_branch(runner.branches, pt.lam, pb.multiple, pt.y, sigma):
+            continue
+        n_bif = len(runner.bifurcations)
+        runner.new_branch(pb, pt, lam_range, both=True)
+        if len(runner.bifurcations) > n_bif:
+            follow_doublings(runner, problem, lam_range)
+
+
 def continue_response(p: Parameters | None = None, *, omega_h_start: float = 0.1, omega_h_stop: float = 2.5,
                       settings: ContinuationSettings | None = None, grid: SweepSettings | None = None,
                       seed_from_sweeps: bool = True, max_seeds: int = 12,
-                      transient_periods: int = 20, segments_per_period: int | None = None) -> ContinuationResult:
+                      transient_periods: int = 20, segments_per_period: int | None = None,
+                      seed_from_attractors: bool = True, attractor_omega_h: Sequence[float] | None = None,
+                      attractor_settings: AttractorSettings | None = None) -> ContinuationResult:
     """The frequency response of a parameter set in omega_h: every branch reachable from the start and the sweeps.
 
     The primary branch starts at omega_h_start from the static state (after ``transient_periods`` excitation
@@ -188,6 +214,9 @@ def continue_response(p: Parameters | None = None, *, omega_h_start: float = 0.1
     sweeps over the same range (docs/model.md section 7, ``grid``'s step) are run too; each of their points that
     is periodic (period 1, 2 or 4 excitation periods) but lies on no branch found so far seeds a new branch,
     continued both ways (at most ``max_seeds``). Period doublings start doubled-period branches.
+    With ``seed_from_attractors``, every stable orbit that :func:`twospeed.attractors.search_attractors`
+    finds at ``attractor_omega_h`` (default: every 0.1 inside the range) and that lies on no branch found so
+    far seeds a branch too: the coexisting orbits that neither sweep's history leads to.
     ``segments_per_period``: shooting segments per excitation period (default: one per mesh period).
     """
     p = Parameters() if p is None else p
@@ -222,6 +251,8 @@ def continue_response(p: Parameters | None = None, *, omega_h_start: float = 0.1
                 runner.new_branch(pb, pt, lam_range, both=True)
                 if len(runner.bifurcations) > n_bif:
                     follow_doublings(runner, problem, lam_range)
+    if seed_from_attractors:
+        _seed_from_attractors(runner, problem, lam_range, attractor_omega_h, attractor_settings)
     _merge_duplicates(runner, problem.scale(), problem)
     return ContinuationResult(problem=problem, settings=settings, branches=runner.branches,
                               bifurcations=runner.bifurcations, wall_time_s=time.perf_counter() - t0,
