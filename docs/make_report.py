@@ -15,6 +15,7 @@ scenario variants (the other clutch law) are copies in a temporary folder.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import re
@@ -132,11 +133,11 @@ def jumps(df: pd.DataFrame, factor: float = 3.0, min_rel: float = 0.005) -> list
 
 
 def section_checks() -> None:
-    """The checks of docs/model.md section 11 with measured numbers (the same procedures as tests/test_physics.py)."""
+    """MODEL.md's checks with measured numbers (the same procedures as tests/test_physics.py)."""
     from twospeed import _kernels as K
     from twospeed.equations import P_TD, P_TL, energy_py, pack, static_state
 
-    log("docs/model.md checks")
+    log("MODEL.md checks")
     d = P.derived
     note("contact_ratio_12", round(d.contact_ratio[0], 5))
     note("contact_ratio_34", round(d.contact_ratio[1], 5))
@@ -298,24 +299,8 @@ def section_standard() -> None:
     axes[0, 0].legend(title="x: sweep end state not periodic (1, 2, 4 common periods)", fontsize=7, title_fontsize=7)
     for ax in axes[-1]:
         ax.set_xlabel(XLABEL)
-    fig.suptitle("Standard set: up (acceleration) and down (deceleration) sweeps, docs/model.md procedure")
+    fig.suptitle("Standard set: up (acceleration) and down (deceleration) sweeps, MODEL.md procedure")
     savefig(fig, "standard_sweeps.png")
-
-
-def _study_figures(res, stem: str, title: str) -> None:
-    curves = res.ordered()
-    for suffix, metrics in (
-        ("pair12", ["rms_dte1_um", "odte1_um", "kv1", "contact_loss1"]),
-        ("pair34_clutch", ["rms_dte2_um", "odte2_um", "kv2", "osc_windup_mrad"]),
-    ):
-        fig, axes = plt().subplots(2, 2, figsize=(12, 8.5), sharex=True, constrained_layout=True)
-        for ax, metric in zip(axes.ravel(), metrics):
-            plotting.plot_metric(ax, curves, metric)
-            if metric.startswith("contact_loss"):
-                ax.set_ylabel("contact-loss fraction pair 12 (-)")
-        axes[0, 0].legend(fontsize=6, ncol=2, title="solid: up, dashed: down", title_fontsize=6)
-        fig.suptitle(title)
-        savefig(fig, f"{stem}_{suffix}.png")
 
 
 def _study_numbers(res, key: str) -> pd.DataFrame:
@@ -350,25 +335,88 @@ def _study_numbers(res, key: str) -> pd.DataFrame:
     return out
 
 
+# The paper's Figs. 3-16: (figure, study, metric, zoomed band of panel (b) or None, directions drawn)
+PAPER_FIGURES: tuple[tuple[str, str, str, tuple[float, float] | None, tuple[str, ...]], ...] = (
+    ("03", "module", "rms_dte1_um", (0.55, 1.2), ("up", "down")),
+    ("04", "module", "odte1_um", (0.1, 0.95), ("up",)),
+    ("05", "module", "kv1", None, ("up",)),
+    ("06", "module", "rms_dte2_um", (0.3, 1.1), ("up",)),
+    ("07", "module", "odte2_um", (0.3, 1.05), ("up",)),
+    ("08", "module", "kv2", None, ("up",)),
+    ("09", "module", "settled_rms_windup_mrad", None, ("up", "down")),
+    ("10", "module", "settled_osc_windup_mrad", None, ("up",)),
+    ("11", "clutch_stiffness", "rms_dte1_um", (0.5, 1.5), ("up",)),
+    ("12", "clutch_stiffness", "odte1_um", (0.55, 0.95), ("up",)),
+    ("13", "clutch_stiffness", "kv1", None, ("up",)),
+    ("14", "clutch_stiffness", "rms_dte2_um", (0.4, 0.85), ("up",)),
+    ("15", "clutch_stiffness", "odte2_um", (0.35, 1.5), ("up",)),
+    ("16", "clutch_stiffness", "kv2", None, ("up",)),
+)
+PAPER_CAPTION = {
+    "rms_dte1_um": "RMS DTE, pair 1", "odte1_um": "ODTE, pair 1", "kv1": "dynamic load factor Kv, pair 1",
+    "rms_dte2_um": "RMS DTE, pair 2", "odte2_um": "ODTE, pair 2", "kv2": "dynamic load factor Kv, pair 2",
+    "settled_rms_windup_mrad": "RMS clutch windup (settled response)",
+    "settled_osc_windup_mrad": "oscillating clutch windup (settled response)",
+}
+STUDY_TEXT = {"module": "gear module m = 2 .. 8 mm",
+              "clutch_stiffness": "clutch stiffness K_c x 0.1, 1, 5, 10 (m = 5 mm)"}
+
+
+def _paper_figures(results: dict[str, object]) -> None:
+    for fig_no, which, metric, zoom, directions in PAPER_FIGURES:
+        curves = [c for c in results[which].ordered() if c[1] in directions]
+        unit = plotting.METRIC_LABELS.get(metric.removeprefix("settled_"), metric).split("(")[-1]
+        fig = plotting.plot_paper_figure(
+            curves, metric, zoom=zoom, ylabel=f"{PAPER_CAPTION[metric]} ({unit}",
+            title=f"Fig. {int(fig_no)} (paper numbering): {PAPER_CAPTION[metric]}, {STUDY_TEXT[which]}, "
+                  f"{' and '.join(d + ' sweep' for d in directions)}")
+        savefig(fig, f"fig{fig_no}_{which}_{metric}.png")
+
+
+def _settled_vs_protocol(res) -> None:
+    """Protocol (100-period transient) against settled metrics, standard set (m = 5 mm) of the module study."""
+    rows = []
+    for label, direction, r in res.ordered():
+        if label != "m = 5 mm":
+            continue
+        df = r.to_dataframe()
+        for metric in ("odte1_um", "kv1", "odte2_um", "kv2", "rms_windup_mrad", "osc_windup_mrad"):
+            d = rel(df[metric], df[f"settled_{metric}"])
+            periodic = (df.settled_method != 3).to_numpy()
+            rows.append({"direction": direction, "metric": metric, "max_rel": float(d[periodic].max()),
+                         "median_rel": float(np.median(d[periodic])),
+                         "points_over_1pct": int((d[periodic] > 0.01).sum()),
+                         "at_max": float(df.omega_h[periodic].iloc[int(np.argmax(d[periodic]))])})
+        note(f"settled_{direction}_methods", df.settled_method.value_counts().sort_index().to_dict())
+        note(f"settled_{direction}_non_periodic_omega_h", [float(w) for w in df.omega_h[df.settled_method == 3]])
+        end = df.iloc[0]
+        note(f"settled_{direction}_first_point_osc_windup", (float(end.omega_h), float(f"{end.osc_windup_mrad:.3g}"),
+                                                            float(f"{end.settled_osc_windup_mrad:.3g}")))
+    out = pd.DataFrame(rows)
+    out.to_csv(DATA / "settled_vs_protocol.csv", index=False, float_format="%.4g")
+    print(out.to_string(index=False, float_format=lambda x: f"{x:.3g}"))
+    for r in out.itertuples():
+        note(f"settled_vs_protocol[{r.direction},{r.metric}]", (float(f"{r.max_rel:.3g}"), r.points_over_1pct,
+                                                               r.at_max))
+
+
 def section_studies() -> None:
-    log("module study (7 variants x up/down)")
-    res = study(module_variants(P), name="module_study", workers=2)
+    log("module study (7 variants x up/down, settled metrics beside the protocol's)")
+    results = {}
+    res = study(module_variants(P), name="module_study", workers=2, settled=True, progress=True)
     note("module_study_wall_s", round(res.wall_time_s, 2))
     res.to_csv(DATA / "module_study.csv")
-    _study_figures(res, "module_study", "Module study (seed section 3.1): m = 2 .. 8 mm, all else standard")
+    results["module"] = res
     _study_numbers(res, "module_study")
+    _settled_vs_protocol(res)
     for label, pm in module_variants(P).items():
         mm = modes(pm)
         note(f"modes_over_omega_n[{label}]", [round(x.omega_rad_s / mm.omega_n_rad_s, 3) for x in mm.modes])
     log("clutch-stiffness study (K_c x 0.1, 1, 5, 10; up/down)")
-    res = study(clutch_stiffness_variants(P), name="clutch_stiffness_study", workers=2)
+    res = study(clutch_stiffness_variants(P), name="clutch_stiffness_study", workers=2, progress=True)
     res.to_csv(DATA / "clutch_stiffness_study.csv")
-    _study_figures(
-        res,
-        "clutch_stiffness_study",
-        "Clutch-stiffness study (seed section 3.2): K_c = 2e5 N m/rad x 0.1, 1, 5, 10, standard clutch line",
-    )
-    summ = _study_numbers(res, "clutch_stiffness_study")
+    results["clutch_stiffness"] = res
+    _study_numbers(res, "clutch_stiffness_study")
     _clutch_effect(res, "standard")
     for label, pk in clutch_stiffness_variants(P).items():
         mk = modes(pk)
@@ -383,7 +431,65 @@ def section_studies() -> None:
                 for x in mk.modes
             ],
         )
-    del summ
+    _paper_figures(results)
+
+
+CLAIMS_BEGIN = "<!-- claims table: written by docs/make_report.py (section claims) -->"
+CLAIMS_END = "<!-- end of claims table -->"
+
+
+def section_claims() -> None:
+    """The paper's statements evaluated on the study tables (docs/data), the table written into validation.md."""
+    from twospeed.claims import PAPER_CLAIMS, VERDICTS, evaluate
+
+    log("claims table: the paper's statements of sections 3.1-3.3 and its conclusions, on our study tables")
+    tables = {"module": pd.read_csv(DATA / "module_study.csv"),
+              "clutch_stiffness": pd.read_csv(DATA / "clutch_stiffness_study.csv")}
+    sens = pd.read_csv(DATA / "clutch_line_sensitivity.csv")
+    classification = pd.read_csv(DATA / "bifurcation_up.csv")
+    parameter = {"module": {label: p.module_m * 1e3 for label, p in module_variants(P).items()},
+                 "clutch_stiffness": {label: f for label, f in zip(clutch_stiffness_variants(P),
+                                                                   (0.1, 1.0, 5.0, 10.0))}}
+    rows = []
+    for claim in PAPER_CLAIMS:
+        if claim.study == "standard":
+            res = evaluate(claim, tables["module"], parameter["module"], classification=classification)
+        else:
+            res = evaluate(claim, tables[claim.study], parameter[claim.study])
+        row = res.row()
+        if claim.study == "clutch_stiffness":
+            alt = evaluate(claim, sens, parameter["clutch_stiffness"])
+            row["sensitivity_verdict"] = alt.verdict
+            row["sensitivity_numbers"] = alt.numbers
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    table.to_csv(DATA / "claims.csv", index=False, float_format="%.4g")
+    counts = table.verdict.value_counts().reindex(list(VERDICTS), fill_value=0).to_dict()
+    note("claims_rows", len(table))
+    note("claims_verdicts", counts)
+    clutch = table[table.study == "clutch_stiffness"]
+    note("claims_clutch_verdicts", clutch.verdict.value_counts().to_dict())
+    note("claims_clutch_sensitivity_verdicts", clutch.sensitivity_verdict.value_counts().to_dict())
+    lines = [CLAIMS_BEGIN, "",
+             f"{len(table)} statements: " + ", ".join(f"**{v}** {n}" for v, n in counts.items()) + ".", "",
+             "| # | Fig. | the paper says (our words) | omega_h | our numbers (this run) | verdict | "
+             "with the stiffer clutch line (3.3) | what decides it |",
+             "|---|---|---|---|---|---|---|---|"]
+    for i, r in enumerate(table.itertuples(), 1):
+        sensv = (f"{r.sensitivity_verdict}: {r.sensitivity_numbers}" if isinstance(r.sensitivity_verdict, str)
+                 else "")
+        lines.append(f"| {i} | {r.figure} | {r.statement} | {r.omega_h_from:g}-{r.omega_h_to:g} | {r.our_numbers} | "
+                     f"**{r.verdict}** | {sensv} | {r.decides} |")
+    lines += ["", CLAIMS_END]
+    doc = DOCS / "validation.md"
+    text = doc.read_text()
+    if CLAIMS_BEGIN in text and CLAIMS_END in text:
+        head, rest = text.split(CLAIMS_BEGIN, 1)
+        tail = rest.split(CLAIMS_END, 1)[1]
+        doc.write_text(head + "\n".join(lines) + tail)
+        log("claims table written into docs/validation.md")
+    else:
+        log("docs/validation.md has no claims markers: table only in docs/data/claims.csv")
 
 
 def _clutch_effect(res, tag: str) -> None:
@@ -445,6 +551,57 @@ def section_clutch_line() -> None:
     axes[0, 0].legend(fontsize=6, ncol=2, title="solid: up, dashed: down", title_fontsize=6)
     fig.suptitle("Sensitivity run, changed clutch line: " + SENS_TEXT + "; K_c x 0.1, 1, 5, 10")
     savefig(fig, "clutch_line_sensitivity.png")
+
+
+VELOCITY_CONVERGED_RATIO = 4.0
+"""A metric converges with the step when each halving cuts its change by at least this (first order is 2, RK4 16)."""
+VELOCITY_SETTLED_DIFF = 1e-4
+"""... or when its last change is below this (relative)."""
+VELOCITY_RANGE = SweepSettings(omega_h_start=0.5, omega_h_stop=1.5, omega_h_step=0.05)
+VELOCITY_REFINEMENTS = (1, 2, 4, 8)
+VELOCITY_METRICS = ("overrun", "osc_windup_mrad", "rms_windup_mrad", "odte1_um", "kv1", "odte2_um", "kv2")
+
+
+def section_velocity() -> None:
+    """The velocity (printed) clutch law: do its metrics converge as the RK4 step is halved?"""
+    log("velocity clutch law: up sweeps 0.5-1.5 at n, 2n, 4n, 8n steps per mesh period")
+    pv = P.replace(clutch_law="velocity")
+    runs = {}
+    for k in VELOCITY_REFINEMENTS:
+        runs[k] = sweep(pv, "up", settings=dataclasses.replace(VELOCITY_RANGE, step_refinement=k)).to_dataframe()
+        log(f"  {k} n: {runs[k].steps_per_period.iloc[0]} steps per mesh period at omega_h 0.5")
+    rows = []
+    for metric in VELOCITY_METRICS:
+        means = [float(runs[k][metric].mean()) for k in VELOCITY_REFINEMENTS]
+        diffs = [float(np.max(np.abs(runs[b][metric] - runs[a][metric]) / np.maximum(np.abs(runs[b][metric]), 1e-12)))
+                 for a, b in zip(VELOCITY_REFINEMENTS[:-1], VELOCITY_REFINEMENTS[1:])]
+        ratios = [d0 / d1 if d1 > 0 else math.inf for d0, d1 in zip(diffs[:-1], diffs[1:])]
+        converged = all(r >= VELOCITY_CONVERGED_RATIO for r in ratios) or diffs[-1] < VELOCITY_SETTLED_DIFF
+        rows.append({"metric": metric, **{f"mean_{k}n": m for k, m in zip(VELOCITY_REFINEMENTS, means)},
+                     **{f"max_rel_change_{a}n_{b}n": d for a, b, d in zip(VELOCITY_REFINEMENTS[:-1],
+                                                                          VELOCITY_REFINEMENTS[1:], diffs)},
+                     "halving_ratios": " / ".join(f"{r:.2g}" for r in ratios), "converged": converged})
+    table = pd.DataFrame(rows)
+    table.to_csv(DATA / "velocity_law_convergence.csv", index=False, float_format="%.5g")
+    print(table.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    for r in rows:
+        note(f"velocity[{r['metric']}]", {"means": [float(f"{r[f'mean_{k}n']:.4g}") for k in VELOCITY_REFINEMENTS],
+                                          "max_rel_changes": [float(f"{r[c]:.3g}") for c in r if
+                                                              c.startswith("max_rel_change")],
+                                          "converged": bool(r["converged"])})
+    fig, axes = plt().subplots(1, 2, figsize=(12, 4.4), constrained_layout=True)
+    for k, style in zip(VELOCITY_REFINEMENTS, ("-", "--", "-.", ":")):
+        axes[0].plot(runs[k].omega_h, runs[k].overrun, style, label=f"{runs[k].steps_per_period.iloc[0]} steps/period")
+        axes[1].plot(runs[k].omega_h, runs[k].osc_windup_mrad, style, label=f"x{k}")
+    axes[0].set_ylabel("clutch overrun fraction (-)")
+    axes[1].set_ylabel("oscillating clutch windup, RMS (mrad)")
+    for ax in axes:
+        ax.set_xlabel(XLABEL)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("clutch_law = 'velocity' (engaged while the windup rate is positive): up sweep at n, 2n, 4n, 8n "
+                 "RK4 steps per mesh period")
+    savefig(fig, "velocity_law_step_halving.png")
 
 
 def section_transient() -> None:
@@ -526,12 +683,12 @@ def section_transient() -> None:
     axes[1].legend(fontsize=8)
     axes[2].legend(fontsize=8, ncol=2)
     axes[2].set_xlabel(XLABEL)
-    fig.suptitle("Transient per point: the standard 100 mesh periods against 1000 and 20000 (standard up sweep)")
+    fig.suptitle("Transient per point: MODEL.md's 100 mesh periods against 1000 and 20000 (standard up sweep)")
     savefig(fig, "transient_length.png")
 
 
 def section_record_window() -> None:
-    log("record window: up vs down on the same branch, 50 (standard) and 48 (= 3 x 16) recorded periods")
+    log("record window: up vs down on the same branch, 50 (MODEL.md) and 48 (= 3 x 16) recorded periods")
     res = {}
     for rp in (50, 48):
         s = SweepSettings(record_periods=rp)
@@ -644,7 +801,7 @@ def section_step() -> None:
                 float(f"{r.median_nonperiodic:.3g}"),
             ),
         )
-    ax.axhline(5e-3, color="k", lw=0.8, label="0.5 % (docs/model.md)")
+    ax.axhline(5e-3, color="k", lw=0.8, label="0.5 % (MODEL.md)")
     ax.set_xlabel(XLABEL)
     ax.set_ylabel("largest rel. change of RMS DTE1, ODTE1, Kv1, RMS windup")
     ax.set_title("Step halving (n -> 2n steps per mesh period), full standard sweeps")
@@ -898,6 +1055,77 @@ def section_continuation() -> None:
         savefig(fig, stem)
     fig = plot_multipliers(res)
     savefig(fig, "continuation_multipliers.png")
+    _attractors_and_landing(res)
+
+
+def _match_branch(res, omega_h: float, row, rel_tol: float = 0.01) -> int | None:
+    """The continued branch with a stable orbit within 0.006 of omega_h whose ODTE1 and Kv1 match row's."""
+    best, found = np.inf, None
+    for b in res.branches:
+        lam, st = b.lam, b.stable
+        o1, k1 = b.column("odte1_um"), b.column("kv1")
+        near = np.flatnonzero(st & (np.abs(lam - omega_h) <= 0.006))
+        for i in near:
+            d = max(abs(o1[i] - row["odte1_um"]) / row["odte1_um"], abs(k1[i] - row["kv1"]) / row["kv1"])
+            if d < best:
+                best, found = d, b.index
+    return found if best <= rel_tol else None
+
+
+def _attractors_and_landing(res) -> None:
+    from twospeed.attractors import AttractorSettings, attractor_survey, default_seed_grid
+
+    grid = default_seed_grid(0.1, 2.5)
+    settings = AttractorSettings()
+    log(f"attractor search at {len(grid)} omega_h: rest + {settings.samples} sampled mesh states each")
+    survey = attractor_survey(P, grid, settings=settings, progress=True)
+    table = survey.to_dataframe()
+    table["branch"] = [_match_branch(res, r.omega_h, r._asdict()) for r in table.itertuples()]
+    table.to_csv(DATA / "attractors.csv", index=False, float_format="%.6g")
+    note("attractors_per_omega_h", {float(w): int(n) for w, n in table.groupby("omega_h").size().items()})
+    multi = table.groupby("omega_h").size()
+    note("attractors_coexisting_omega_h", [float(w) for w in multi[multi > 1].index])
+    note("attractors_unresolved_fraction", {float(s.omega_h): round(s.unresolved / (s.samples + 1), 2)
+                                            for s in survey.sets if s.unresolved})
+    log("fresh-start sweep: which branch a start from rest lands on")
+    fresh = sweep(P, "up", fresh=True)
+    landed = [_match_branch(res, r["omega_h"], r) for r in fresh.rows]
+    fdf = fresh.to_dataframe()
+    fdf["branch"] = landed
+    fdf.to_csv(DATA / "fresh_start_landing.csv", index=False, float_format="%.6g")
+    counts = pd.Series([-1 if b is None else b for b in landed]).value_counts().to_dict()
+    note("landing_counts_by_branch", {int(k): int(v) for k, v in counts.items()})
+    fig = plotting.plot_landing(res, fresh, landed, "kv1",
+                                title="Start from rest (400 transient periods) at every omega_h: the stable branch "
+                                      "it lands on (Kv, pair 1)")
+    savefig(fig, "landing_from_rest.png")
+    # every stable branch: its stable omega_h ranges, largest Kv1, basin fraction where the search measured it
+    rows = []
+    for b in res.branches:
+        segs = [b.lam[s] for s in res.stable_segments(b)]
+        if not segs:
+            continue
+        found = table[table.branch == b.index]
+        rows.append({"branch": b.index, "period_multiple": b.multiple,
+                     "stable_ranges": "; ".join(f"{x.min():.3f}-{x.max():.3f}" for x in segs if len(x) > 1),
+                     "kv1_max_stable": float(np.nanmax(np.concatenate([b.column("kv1")[s]
+                                                                       for s in res.stable_segments(b)]))),
+                     "odte1_max_stable_um": float(np.nanmax(np.concatenate([b.column("odte1_um")[s]
+                                                                            for s in res.stable_segments(b)]))),
+                     "found_by_search_at": ", ".join(f"{w:g}" for w in found.omega_h),
+                     "basin_fraction": ", ".join(f"{f:.2f}" for f in found.basin_fraction),
+                     "from_rest_at": ", ".join(f"{w:g}" for w in found.omega_h[found.from_rest.astype(bool)]),
+                     "stop_reason": b.stop_reason})
+    stable = pd.DataFrame(rows)
+    stable.to_csv(DATA / "stable_branches.csv", index=False, float_format="%.4g")
+    print(stable.to_string(index=False))
+    for r in rows:
+        note(f"stable_branch[{r['branch']}]", {k: r[k] for k in ("period_multiple", "stable_ranges", "kv1_max_stable",
+                                                                 "found_by_search_at", "basin_fraction")})
+    for omega_h in (1.3, 1.7):
+        at = table[np.isclose(table.omega_h, omega_h)]
+        note(f"attractors_at_{omega_h}", [(round(r.odte1_um, 2), round(r.kv1, 3), round(r.basin_fraction, 2),
+                                           bool(r.from_rest)) for r in at.itertuples()])
 
 
 def _stable_segments(res) -> list[pd.DataFrame]:
@@ -1207,7 +1435,7 @@ def section_system(tmp: Path) -> None:
         ax.axvline(1.0, color="k", lw=0.6)
         ax.axvline(2.0, color="k", lw=0.6)
     fig.suptitle(
-        "Engine power loss at 1 s, power back at 2 s: clutch_law = 'sprag' (ratchet) vs 'displacement'"
+        "Engine power loss at 1 s, power back at 2 s: clutch_law = 'sprag' (ratchet) vs MODEL.md 'displacement'"
     )
     savefig(fig, "power_loss_clutch_laws.png")
 
@@ -1232,10 +1460,12 @@ SECTIONS = [
     "standard",
     "studies",
     "clutch_line",
+    "velocity",
     "transient",
     "record_window",
     "step",
     "nonlinear",
+    "claims",
     "continuation",
     "fmu",
     "system",

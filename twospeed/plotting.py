@@ -35,7 +35,7 @@ __all__ = [
     "METRIC_LABELS", "RELATIVE_LABELS", "OMEGA_H_LABEL", "plot_metric", "plot_study", "plot_sweeps", "plot_campbell",
     "plot_time_history", "frame_curves", "save", "add_sweep_legend", "parameter_set_text", "static_windup_mrad",
     "COORDINATES", "KIND_COLORS", "plot_bifurcation", "plot_phase_portrait",
-    "BIFURCATION_MARKERS", "plot_response", "plot_multipliers",
+    "BIFURCATION_MARKERS", "plot_response", "plot_multipliers", "plot_paper_figure", "plot_landing",
 ]
 
 #: Metric column -> axis label with unit (the seed's figures 3-16).
@@ -486,5 +486,69 @@ def plot_multipliers(result: ContinuationResult, *, title: str = "") -> Figure:
     ax.set_title(title or "Stability of the periodic orbits: an orbit is stable while its largest multiplier "
                           "is below 1", fontsize=10)
     ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, **_LEGEND_OUTSIDE)
+    return fig
+
+
+def plot_paper_figure(curves: Sequence[Curve], metric: str, *, zoom: tuple[float, float] | None = None,
+                      title: str = "", ylabel: str = "") -> Figure:
+    """A figure laid out like the paper's Figs. 3-16: (a) the full omega_h range and, with ``zoom``, (b) the
+    zoomed band, y limits taken from the curves inside it. Colour = variant, line style = direction."""
+    plt = _pyplot()
+    panels = 2 if zoom is not None else 1
+    fig, axes = plt.subplots(1, panels, figsize=(6.2 * panels + 1.8, 4.6), constrained_layout=True, squeeze=False)
+    for i, ax in enumerate(axes[0]):
+        plot_metric(ax, curves, metric)
+        if ylabel:
+            ax.set_ylabel(ylabel)
+        ax.set_title(f"({'ab'[i]}) " + ("full range" if i == 0 else f"zoom, omega_h {zoom[0]:g}-{zoom[1]:g}"),
+                     fontsize=9, loc="left")
+    if zoom is not None:
+        ax = axes[0, 1]
+        ax.set_xlim(*zoom)
+        inside = [result.column(metric)[(result.column("omega_h") >= zoom[0]) & (result.column("omega_h") <= zoom[1])]
+                  for _, _, result in curves]
+        values = np.concatenate([v[np.isfinite(v)] for v in inside]) if inside else np.array([])
+        if values.size:
+            lo, hi = float(values.min()), float(values.max())
+            pad = 0.05 * (hi - lo) if hi > lo else 0.05 * max(abs(hi), 1e-12)
+            ax.set_ylim(lo - pad, hi + pad)
+        axes[0, 0].axvspan(*zoom, color="0.85", alpha=0.5, lw=0)
+    add_sweep_legend(axes[0, -1], curves)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def plot_landing(result: ContinuationResult, fresh: SweepResult, landed: Sequence[int | None], metric: str, *,
+                 title: str = "") -> Figure:
+    """Which continued branch a start from rest lands on: the stable parts of every branch (lines) and the
+    fresh-start sweep's points coloured by the branch they were matched to (grey crosses: none)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(10.0, 5.0), constrained_layout=True)
+    for b in result.branches:
+        if not b.points:
+            continue
+        x, y, stable = b.lam, b.column(metric), b.stable
+        color = _color_cycle()[b.index % len(_color_cycle())]
+        label = f"branch {b.index} (period x{b.multiple}), stable"
+        for start, stop in _runs(stable):
+            if stable[start]:
+                ax.plot(x[start:stop], y[start:stop], "-", color=color, lw=1.3, label=label)
+                label = None
+            else:
+                ax.plot(x[start:stop], y[start:stop], ":", color=color, lw=0.6)
+    w, v = fresh.column("omega_h"), fresh.column(metric)
+    for index in sorted({i for i in landed if i is not None}):
+        mask = np.array([i == index for i in landed])
+        ax.plot(w[mask], v[mask], "o", ms=3.5, mfc="none", color=_color_cycle()[index % len(_color_cycle())],
+                label=f"start from rest lands on branch {index}")
+    none = np.array([i is None for i in landed])
+    if none.any():
+        ax.plot(w[none], v[none], "x", ms=3.5, color="0.4", label="start from rest: on no stable branch")
+    ax.set_xlabel(OMEGA_H_LABEL)
+    ax.set_ylabel(METRIC_LABELS.get(metric, metric))
+    ax.grid(True, alpha=0.3)
+    ax.set_title(title or "Where a start from rest lands (dotted: unstable parts)", fontsize=10)
     ax.legend(fontsize=7, **_LEGEND_OUTSIDE)
     return fig
