@@ -18,6 +18,7 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import re
 import shutil
 import subprocess
@@ -28,6 +29,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+for _threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    # one BLAS thread: the report runs two worker processes on a shared 2-core machine, and threaded BLAS
+    # turns the shooting's 100-600-unknown solves from 0.5 ms into 0.2 s there
+    os.environ.setdefault(_threads, "1")
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -133,11 +139,11 @@ def jumps(df: pd.DataFrame, factor: float = 3.0, min_rel: float = 0.005) -> list
 
 
 def section_checks() -> None:
-    """MODEL.md's checks with measured numbers (the same procedures as tests/test_physics.py)."""
+    """The checks of docs/model.md with measured numbers (the same procedures as tests/test_physics.py)."""
     from twospeed import _kernels as K
     from twospeed.equations import P_TD, P_TL, energy_py, pack, static_state
 
-    log("MODEL.md checks")
+    log("checks of docs/model.md")
     d = P.derived
     note("contact_ratio_12", round(d.contact_ratio[0], 5))
     note("contact_ratio_34", round(d.contact_ratio[1], 5))
@@ -299,7 +305,7 @@ def section_standard() -> None:
     axes[0, 0].legend(title="x: sweep end state not periodic (1, 2, 4 common periods)", fontsize=7, title_fontsize=7)
     for ax in axes[-1]:
         ax.set_xlabel(XLABEL)
-    fig.suptitle("Standard set: up (acceleration) and down (deceleration) sweeps, MODEL.md procedure")
+    fig.suptitle("Standard set: up (acceleration) and down (deceleration) sweeps, docs/model.md procedure")
     savefig(fig, "standard_sweeps.png")
 
 
@@ -402,6 +408,7 @@ def _settled_vs_protocol(res) -> None:
 
 def section_studies() -> None:
     log("module study (7 variants x up/down, settled metrics beside the protocol's)")
+    sweep(P, "up", settings=SweepSettings(omega_h_start=2.0, omega_h_stop=2.0), settled=True)  # compile once here
     results = {}
     res = study(module_variants(P), name="module_study", workers=2, settled=True, progress=True)
     note("module_study_wall_s", round(res.wall_time_s, 2))
@@ -683,12 +690,12 @@ def section_transient() -> None:
     axes[1].legend(fontsize=8)
     axes[2].legend(fontsize=8, ncol=2)
     axes[2].set_xlabel(XLABEL)
-    fig.suptitle("Transient per point: MODEL.md's 100 mesh periods against 1000 and 20000 (standard up sweep)")
+    fig.suptitle("Transient per point: the protocol's 100 mesh periods against 1000 and 20000 (standard up sweep)")
     savefig(fig, "transient_length.png")
 
 
 def section_record_window() -> None:
-    log("record window: up vs down on the same branch, 50 (MODEL.md) and 48 (= 3 x 16) recorded periods")
+    log("record window: up vs down on the same branch, 50 (the protocol) and 48 (= 3 x 16) recorded periods")
     res = {}
     for rp in (50, 48):
         s = SweepSettings(record_periods=rp)
@@ -801,7 +808,7 @@ def section_step() -> None:
                 float(f"{r.median_nonperiodic:.3g}"),
             ),
         )
-    ax.axhline(5e-3, color="k", lw=0.8, label="0.5 % (MODEL.md)")
+    ax.axhline(5e-3, color="k", lw=0.8, label="0.5 % (docs/model.md)")
     ax.set_xlabel(XLABEL)
     ax.set_ylabel("largest rel. change of RMS DTE1, ODTE1, Kv1, RMS windup")
     ax.set_title("Step halving (n -> 2n steps per mesh period), full standard sweeps")
@@ -1435,7 +1442,8 @@ def section_system(tmp: Path) -> None:
         ax.axvline(1.0, color="k", lw=0.6)
         ax.axvline(2.0, color="k", lw=0.6)
     fig.suptitle(
-        "Engine power loss at 1 s, power back at 2 s: clutch_law = 'sprag' (ratchet) vs MODEL.md 'displacement'"
+        "Engine power loss at 1 s, power back at 2 s: clutch_law = 'sprag' (ratchet) vs 'displacement' "
+        "(docs/model.md)"
     )
     savefig(fig, "power_loss_clutch_laws.png")
 
@@ -1487,8 +1495,6 @@ def main() -> None:
     numbers_path = DATA / "numbers.json"
     if args.only and numbers_path.exists():
         NUMBERS.update(json.loads(numbers_path.read_text()))
-    import os
-
     log(f"sections: {', '.join(chosen)}; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory(prefix="twospeed_report_") as tmpdir:
         tmp = Path(tmpdir)

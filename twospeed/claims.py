@@ -11,9 +11,10 @@ Relations (``kind``) and what is measured over the grid points of the range:
 
 - ``with_parameter`` (sign +1: the metric grows with the parameter, -1: falls):
   Spearman's rank correlation between the variants' parameter values and the
-  metric at each omega_h; the share of points with sign * rho >= 0.5;
+  metric at each omega_h; the share of points with sign * rho >= 0.5 where the
+  variants differ by at least :data:`MIN_EFFECT`;
 - ``peak_with_parameter``: the same correlation of each variant's largest value
-  over the range (one number; share 1 or 0);
+  over the range (one number; share 1 or 0; the peaks must differ by MIN_EFFECT);
 - ``insensitive``: the share of points where the variants' spread
   (max - min) / mean is below :data:`INSENSITIVE_SPREAD`;
 - ``trend``: the share of steps of the metric along omega_h with the claimed
@@ -48,6 +49,9 @@ __all__ = ["Claim", "ClaimResult", "PAPER_CLAIMS", "evaluate", "jumps", "spearma
 
 INSENSITIVE_SPREAD = 0.05
 """A metric is 'not affected' by the parameter at a point where the variants differ by less than 5 % of the mean."""
+MIN_EFFECT = 0.01
+"""An ordering counts only where the variants differ by at least 1 % of their mean: smaller differences are
+within what the step size, the transient and the record window change by themselves (docs/validation.md)."""
 STRONG_RANK_CORRELATION = 0.5
 """|Spearman rho| at or above which a point shows the claimed ordering."""
 REPRODUCED_SHARE = 0.6
@@ -213,21 +217,26 @@ def evaluate(claim: Claim, frame: pd.DataFrame, parameter: Mapping[str, float], 
                            f"{len(spread)} points; median spread {np.median(spread):.1%}, largest {spread.max():.0%}",
                            {"median_spread": float(np.median(spread)), "max_spread": float(spread.max())})
     if k == "with_parameter":
-        rho = np.array([spearman(x, row) for row in wide.to_numpy()])
-        ok = np.nan_to_num(claim.sign * rho, nan=0.0) >= STRONG_RANK_CORRELATION
+        vals = wide.to_numpy()
+        rho = np.array([spearman(x, row) for row in vals])
+        spread = np.ptp(vals, axis=1) / np.maximum(np.abs(vals.mean(axis=1)), 1e-300)
+        ok = (np.nan_to_num(claim.sign * rho, nan=0.0) >= STRONG_RANK_CORRELATION) & (spread >= MIN_EFFECT)
         first, last = wide.iloc[:, 0], wide.iloc[:, -1]
         change = float(np.median(last / first - 1.0))
         share = float(ok.mean()) if len(ok) else float("nan")
-        return ClaimResult(claim, share, len(ok), f"ordering as claimed at {share:.0%} of {len(ok)} points (median "
+        return ClaimResult(claim, share, len(ok), f"ordering as claimed, by >= {MIN_EFFECT:.0%}, at {share:.0%} of "
+                           f"{len(ok)} points (median "
                            f"rho {np.nanmedian(rho):+.2f}); median change {wide.columns[0]} -> {wide.columns[-1]}: "
                            f"{change:+.1%}", {"median_rho": float(np.nanmedian(rho)), "median_change": change})
     if k == "peak_with_parameter":
         peaks = wide.max(axis=0)
         rho = spearman(x, peaks.to_numpy())
-        share = 1.0 if np.isfinite(rho) and claim.sign * rho >= STRONG_RANK_CORRELATION else 0.0
+        effect = float(np.ptp(peaks.to_numpy()) / max(abs(float(peaks.mean())), 1e-300))
+        share = 1.0 if (np.isfinite(rho) and claim.sign * rho >= STRONG_RANK_CORRELATION
+                        and effect >= MIN_EFFECT) else 0.0
         listing = ", ".join(f"{_fmt(v)}" for v in peaks.to_numpy())
-        return ClaimResult(claim, share, 1, f"peaks {listing} ({' / '.join(wide.columns)}); rho {rho:+.2f}",
-                           {"rho": rho})
+        return ClaimResult(claim, share, 1, f"peaks {listing} ({' / '.join(wide.columns)}); rho {rho:+.2f}, "
+                           f"spread {effect:.1%}", {"rho": rho, "spread": effect})
     if k == "fluctuation_with_parameter":
         fluct = wide.diff().std(axis=0)
         rho = spearman(x, fluct.to_numpy())
