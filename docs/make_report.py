@@ -374,7 +374,7 @@ def _paper_figures(results: dict[str, object]) -> None:
         unit = plotting.METRIC_LABELS.get(metric.removeprefix("settled_"), metric).split("(")[-1]
         fig = plotting.plot_paper_figure(
             curves, metric, zoom=zoom, ylabel=f"{PAPER_CAPTION[metric]} ({unit}",
-            title=f"Fig. {int(fig_no)} (paper numbering): {PAPER_CAPTION[metric]}, {STUDY_TEXT[which]}, "
+            title=f"Fig. {int(fig_no)} (paper numbering): {PAPER_CAPTION[metric]}\n{STUDY_TEXT[which]}, "
                   f"{' and '.join(d + ' sweep' for d in directions)}")
         savefig(fig, f"fig{fig_no}_{which}_{metric}.png")
 
@@ -441,13 +441,15 @@ def section_studies() -> None:
     _paper_figures(results)
 
 
+BRANCHES_BEGIN = "<!-- stable branches: written by docs/make_report.py (section claims) -->"
+BRANCHES_END = "<!-- end of stable branches -->"
 CLAIMS_BEGIN = "<!-- claims table: written by docs/make_report.py (section claims) -->"
 CLAIMS_END = "<!-- end of claims table -->"
 
 
 def section_claims() -> None:
     """The paper's statements evaluated on the study tables (docs/data), the table written into validation.md."""
-    from twospeed.claims import PAPER_CLAIMS, VERDICTS, evaluate
+    from twospeed.claims import DECIDES, PAPER_CLAIMS, VERDICTS, evaluate
 
     log("claims table: the paper's statements of sections 3.1-3.3 and its conclusions, on our study tables")
     tables = {"module": pd.read_csv(DATA / "module_study.csv"),
@@ -477,8 +479,7 @@ def section_claims() -> None:
     clutch = table[table.study == "clutch_stiffness"]
     note("claims_clutch_verdicts", clutch.verdict.value_counts().to_dict())
     note("claims_clutch_sensitivity_verdicts", clutch.sensitivity_verdict.value_counts().to_dict())
-    lines = [CLAIMS_BEGIN, "",
-             f"{len(table)} statements: " + ", ".join(f"**{v}** {n}" for v, n in counts.items()) + ".", "",
+    lines = [f"{len(table)} statements: " + ", ".join(f"**{v}** {n}" for v, n in counts.items()) + ".", "",
              "| # | Fig. | the paper says (our words) | omega_h | our numbers (this run) | verdict | "
              "with the stiffer clutch line (3.3) | what decides it |",
              "|---|---|---|---|---|---|---|---|"]
@@ -487,16 +488,41 @@ def section_claims() -> None:
                  else "")
         lines.append(f"| {i} | {r.figure} | {r.statement} | {r.omega_h_from:g}-{r.omega_h_to:g} | {r.our_numbers} | "
                      f"**{r.verdict}** | {sensv} | {r.decides} |")
-    lines += ["", CLAIMS_END]
+    lines += ["", "What decides it:", ""]
+    lines += [f"- **{tag}**: {text}" for tag, text in DECIDES.items() if tag in set(table.decides)]
+    write_block(CLAIMS_BEGIN, CLAIMS_END, lines)
+    if (DATA / "stable_branches.csv").exists():
+        _stable_branch_block()
+
+
+def _stable_branch_block() -> None:
+    """The list of stable branches (docs/data/stable_branches.csv, fresh_start_landing.csv) into validation.md."""
+    lines = ["| branch | period | stable omega_h ranges | largest Kv1 / ODTE1 (um) on them | found by the search at "
+             "(basin fraction) | a start from rest lands on it at | how the branch ends |",
+             "|---|---|---|---|---|---|---|"]
+    stable = pd.read_csv(DATA / "stable_branches.csv", keep_default_na=False)
+    fdf = pd.read_csv(DATA / "fresh_start_landing.csv")
+    for r in stable.to_dict("records"):
+        pairs = zip(str(r["found_by_search_at"]).split(", "), str(r["basin_fraction"]).split(", "))
+        found = ", ".join(f"{w} ({b})" for w, b in pairs) if r["found_by_search_at"] else "-"
+        rest = fdf.omega_h[fdf.branch == r["branch"]]
+        rest_text = f"{len(rest)} points, {rest.min():.2f}-{rest.max():.2f}" if len(rest) else "-"
+        lines.append(f"| {r['branch']} | {r['period_multiple']} | {r['stable_ranges']} | {r['kv1_max_stable']:.3g} / "
+                     f"{r['odte1_max_stable_um']:.3g} | {found} | {rest_text} | {r['stop_reason']} |")
+    write_block(BRANCHES_BEGIN, BRANCHES_END, lines)
+
+
+def write_block(begin: str, end: str, lines: list[str]) -> None:
+    """Replace the text between two marker lines of docs/validation.md by lines (the generated tables)."""
     doc = DOCS / "validation.md"
     text = doc.read_text()
-    if CLAIMS_BEGIN in text and CLAIMS_END in text:
-        head, rest = text.split(CLAIMS_BEGIN, 1)
-        tail = rest.split(CLAIMS_END, 1)[1]
-        doc.write_text(head + "\n".join(lines) + tail)
-        log("claims table written into docs/validation.md")
+    if begin in text and end in text:
+        head, rest = text.split(begin, 1)
+        tail = rest.split(end, 1)[1]
+        doc.write_text(head + "\n".join([begin, "", *lines, "", end]) + tail)
+        log(f"table written into docs/validation.md after {begin!r}")
     else:
-        log("docs/validation.md has no claims markers: table only in docs/data/claims.csv")
+        log(f"docs/validation.md lacks the marker {begin!r}: table only in docs/data")
 
 
 def _clutch_effect(res, tag: str) -> None:
@@ -1126,6 +1152,7 @@ def _attractors_and_landing(res) -> None:
     stable = pd.DataFrame(rows)
     stable.to_csv(DATA / "stable_branches.csv", index=False, float_format="%.4g")
     print(stable.to_string(index=False))
+
     for r in rows:
         note(f"stable_branch[{r['branch']}]", {k: r[k] for k in ("period_multiple", "stable_ranges", "kv1_max_stable",
                                                                  "found_by_search_at", "basin_fraction")})
@@ -1473,8 +1500,8 @@ SECTIONS = [
     "record_window",
     "step",
     "nonlinear",
-    "claims",
     "continuation",
+    "claims",
     "fmu",
     "system",
     "bench",
