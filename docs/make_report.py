@@ -379,6 +379,29 @@ def _paper_figures(results: dict[str, object]) -> None:
         savefig(fig, f"fig{fig_no}_{which}_{metric}.png")
 
 
+class _StudyTable:
+    """A study read back from its CSV (docs/data): the ordered (label, direction, SweepResult) curves."""
+
+    def __init__(self, path: Path):
+        self.frame = pd.read_csv(path)
+
+    def ordered(self) -> list[tuple[str, str, object]]:
+        from twospeed.results import SweepResult
+
+        out = []
+        for (label, direction), g in self.frame.groupby(["variant", "direction"], sort=False):
+            out.append((label, direction, SweepResult(params=P, settings=SweepSettings(), direction=direction,
+                                                      fresh=False, rows=g.to_dict("records"))))
+        return out
+
+
+def section_figures() -> None:
+    """Figs. 3-16 redrawn from the study tables in docs/data (no integration)."""
+    log("the paper's Figs. 3-16 from docs/data/module_study.csv and clutch_stiffness_study.csv")
+    _paper_figures({"module": _StudyTable(DATA / "module_study.csv"),
+                    "clutch_stiffness": _StudyTable(DATA / "clutch_stiffness_study.csv")})
+
+
 def _settled_vs_protocol(res) -> None:
     """Protocol (100-period transient) against settled metrics, standard set (m = 5 mm) of the module study."""
     rows = []
@@ -409,11 +432,9 @@ def _settled_vs_protocol(res) -> None:
 def section_studies() -> None:
     log("module study (7 variants x up/down, settled metrics beside the protocol's)")
     sweep(P, "up", settings=SweepSettings(omega_h_start=2.0, omega_h_stop=2.0), settled=True)  # compile once here
-    results = {}
     res = study(module_variants(P), name="module_study", workers=2, settled=True, progress=True)
     note("module_study_wall_s", round(res.wall_time_s, 2))
     res.to_csv(DATA / "module_study.csv")
-    results["module"] = res
     _study_numbers(res, "module_study")
     _settled_vs_protocol(res)
     for label, pm in module_variants(P).items():
@@ -422,7 +443,6 @@ def section_studies() -> None:
     log("clutch-stiffness study (K_c x 0.1, 1, 5, 10; up/down)")
     res = study(clutch_stiffness_variants(P), name="clutch_stiffness_study", workers=2, progress=True)
     res.to_csv(DATA / "clutch_stiffness_study.csv")
-    results["clutch_stiffness"] = res
     _study_numbers(res, "clutch_stiffness_study")
     _clutch_effect(res, "standard")
     for label, pk in clutch_stiffness_variants(P).items():
@@ -438,7 +458,6 @@ def section_studies() -> None:
                 for x in mk.modes
             ],
         )
-    _paper_figures(results)
 
 
 BRANCHES_BEGIN = "<!-- stable branches: written by docs/make_report.py (section claims) -->"
@@ -625,7 +644,8 @@ def section_velocity() -> None:
     fig, axes = plt().subplots(1, 2, figsize=(12, 4.4), constrained_layout=True)
     for k, style in zip(VELOCITY_REFINEMENTS, ("-", "--", "-.", ":")):
         axes[0].plot(runs[k].omega_h, runs[k].overrun, style, label=f"{runs[k].steps_per_period.iloc[0]} steps/period")
-        axes[1].plot(runs[k].omega_h, runs[k].osc_windup_mrad, style, label=f"x{k}")
+        axes[1].plot(runs[k].omega_h, runs[k].osc_windup_mrad, style,
+                     label=f"{runs[k].steps_per_period.iloc[0]} steps/period")
     axes[0].set_ylabel("clutch overrun fraction (-)")
     axes[1].set_ylabel("oscillating clutch windup, RMS (mrad)")
     for ax in axes:
@@ -1502,6 +1522,7 @@ SECTIONS = [
     "nonlinear",
     "continuation",
     "claims",
+    "figures",
     "fmu",
     "system",
     "bench",

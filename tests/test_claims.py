@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from twospeed import SweepSettings, study
-from twospeed.claims import PAPER_CLAIMS, VERDICTS, Claim, evaluate, jumps, spearman
+from twospeed.claims import DECIDES, PAPER_CLAIMS, VERDICTS, Claim, evaluate, jumps, spearman
 from twospeed.settled import settled_columns
 from twospeed.sweep import module_variants
 
@@ -56,7 +56,7 @@ def test_every_paper_claim_is_well_formed():
         assert 0.1 <= c.omega_h[0] < c.omega_h[1] <= 2.5, c.key
         assert c.figure.startswith("concl.") or 3 <= int(c.figure) <= 16, c.key
         assert c.metric in columns, c.key
-        assert c.decides, c.key
+        assert c.decides in DECIDES, c.key
     assert {c.figure for c in PAPER_CLAIMS} >= {str(f) for f in range(3, 17)}
     assert set(VERDICTS) == {"reproduced", "differs", "not reproduced"}
 

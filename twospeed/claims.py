@@ -44,7 +44,7 @@ import numpy as np
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["Claim", "ClaimResult", "PAPER_CLAIMS", "evaluate", "jumps", "spearman", "INSENSITIVE_SPREAD",
+__all__ = ["Claim", "ClaimResult", "PAPER_CLAIMS", "DECIDES", "evaluate", "jumps", "spearman", "INSENSITIVE_SPREAD",
            "REPRODUCED_SHARE", "DIFFERS_SHARE", "VERDICTS"]
 
 INSENSITIVE_SPREAD = 0.05
@@ -82,7 +82,7 @@ class Claim:
     variants: tuple[str, ...] = ()
     """Variant labels the relation is about (default: all)."""
     decides: str = ""
-    """What decides the verdict: a parameter the paper does not give, a units reading, the clutch line."""
+    """A key of :data:`DECIDES`: what decides the verdict."""
 
 
 @dataclass
@@ -251,15 +251,28 @@ def _m(*mm: float) -> tuple[str, ...]:
     return tuple(f"m = {m:g} mm" for m in mm)
 
 
-_GEOMETRY = ("omega_h is normalised by each module's own omega_n, and how the modes move with m depends on the "
-             "tooth stiffness method, face width and gear-body inertias, which the paper does not give")
-_CLUTCH_LINE = ("the clutch line (shaft stiffnesses, clutch inertias, K_c), which the paper does not give: with ours "
-                "the clutch mode sits at 0.037 omega_n, far below every mesh excitation, so K_c hardly reaches the "
-                "meshes (sensitivity: a stiffer line)")
-_BACKLASH = "the backlash and STE amplitudes (not given in the paper) set where contact is lost and the jumps"
-_WINDUP = ("the windup's mean is the clutch torque over K_c, which the module does not change (same torques); "
-           "only its small oscillating part depends on the module")
-_CHAOS = "classification of the standard set's sweep (largest Lyapunov exponent, section repetition)"
+DECIDES: dict[str, str] = {
+    "module scaling": "omega_h is normalised by each module's own omega_n, and how the modes move with m depends "
+                      "on the tooth-stiffness method, face width and gear-body inertias, which the paper does not "
+                      "give (docs/model.md chooses ISO 6336 stiffness, 30 mm, solid disks)",
+    "clutch line": "the shaft stiffnesses, clutch inertias and K_c, which the paper does not give: with ours the "
+                   "clutch mode sits at 0.037 omega_n, far below every mesh excitation, so K_c hardly reaches the "
+                   "meshes (the next column evaluates the stiffer clutch line of section 3.3)",
+    "backlash": "the backlash and STE amplitudes (not given in the paper) set where contact is lost and where the "
+                "curves jump",
+    "windup statics": "the windup's mean is the clutch torque over K_c, which the module does not change (same "
+                      "torques); only its small oscillating part depends on the module",
+    "chaos test": "our classification of the standard set's up sweep (largest Lyapunov exponent, repetition of "
+                  "the Poincare section, section 4); the paper gives no criterion",
+    "branch": "which branch each sweep follows (the jumps); up and down coincide where one branch is stable, so "
+              "down > up holds at about half the points there",
+    "superharmonics": "the superharmonic resonances below omega_h 0.2, whose wiggles set the sign of each step",
+}
+"""What decides a verdict: a parameter the paper does not give, a units reading, the clutch line (the claims'
+``decides`` tags)."""
+
+_GEOMETRY, _CLUTCH_LINE, _BACKLASH, _WINDUP, _CHAOS = ("module scaling", "clutch line", "backlash",
+                                                       "windup statics", "chaos test")
 
 PAPER_CLAIMS: tuple[Claim, ...] = (
     # ---- section 3.1: module, pair 1 (Figs. 3-5)
@@ -272,10 +285,10 @@ PAPER_CLAIMS: tuple[Claim, ...] = (
     Claim("f3_hi2", "3", "Up sweep, 1.47-2.5: RMS DTE of pair 1 not affected by the module", "module",
           "rms_dte1_um", (1.47, 2.5), "insensitive", decides=_GEOMETRY),
     Claim("f3_down_low", "3", "Low band (0.1-0.94): RMS DTE of pair 1 larger on the down sweep than on the up sweep",
-          "module", "rms_dte1_um", (0.1, 0.94), "down_vs_up", +1, decides="which branch each sweep follows (jumps)"),
+          "module", "rms_dte1_um", (0.1, 0.94), "down_vs_up", +1, decides="branch"),
     Claim("f3_down_hi", "3", "High band (1.47-2.5): down sweep's RMS DTE of pair 1 consistent with the up sweep's",
           "module", "rms_dte1_um", (1.47, 2.5), "down_vs_up", +1,
-          decides="up and down lie on one branch there; the share tests down > up, so ~50 % means equal"),
+          decides="branch"),
     Claim("f4_jumps", "4", "Up sweep, 0.1-0.59: ODTE of pair 1 jumps", "module", "odte1_um", (0.1, 0.59), "jumps",
           decides=_BACKLASH),
     Claim("f4_small_m", "4", "Up sweep, 0.59-0.94: the smaller the module, the larger the ODTE of pair 1", "module",
@@ -283,7 +296,7 @@ PAPER_CLAIMS: tuple[Claim, ...] = (
     Claim("f4_hi", "4", "Up sweep, high band (1.47-2.5): the module has little effect on ODTE of pair 1", "module",
           "odte1_um", (1.47, 2.5), "insensitive", decides=_GEOMETRY),
     Claim("f5_low", "5", "Up sweep, 0.1-0.11: Kv of pair 1 falls", "module", "kv1", (0.1, 0.11), "trend", -1,
-          decides="superharmonic resonances below 0.2"),
+          decides="superharmonics"),
     Claim("f5_mid", "5", "Up sweep, 0.59-0.98: a larger module gives a larger Kv of pair 1", "module", "kv1",
           (0.59, 0.98), "with_parameter", +1, decides=_GEOMETRY),
     Claim("f5_hi", "5", "Up sweep, 0.98-2.03: a larger module gives a larger Kv of pair 1", "module", "kv1",
@@ -300,7 +313,7 @@ PAPER_CLAIMS: tuple[Claim, ...] = (
     Claim("f7_hi", "7", "Up sweep, high band (1.01-2.5): the module's effect on ODTE of pair 2 is negligible",
           "module", "odte2_um", (1.01, 2.5), "insensitive", decides=_GEOMETRY),
     Claim("f8_low", "8", "Up sweep, 0.1-0.11: Kv of pair 2 falls", "module", "kv2", (0.1, 0.11), "trend", -1,
-          decides="superharmonic resonances below 0.2"),
+          decides="superharmonics"),
     Claim("f8_mid", "8", "Up sweep, 0.7-1.08: a larger module gives a larger peak Kv of pair 2", "module", "kv2",
           (0.7, 1.08), "peak_with_parameter", +1, decides=_GEOMETRY),
     Claim("f8_hi", "8", "Up sweep, 1.08-2.5: a larger module gives a larger Kv of pair 2", "module", "kv2",
