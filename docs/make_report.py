@@ -1,6 +1,6 @@
 """Regenerate the validation report's data and figures (docs/data/*.csv, docs/figures/*.png).
 
-    .venv/bin/python docs/make_report.py            # everything, about 6-8 minutes on 2 cores
+    .venv/bin/python docs/make_report.py            # everything, 45 min on a shared 2-core machine
     .venv/bin/python docs/make_report.py --no-bench # skip the benchmark scripts
     .venv/bin/python docs/make_report.py --only continuation,fmu   # some sections (others untouched)
 

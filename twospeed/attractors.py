@@ -218,9 +218,29 @@ def _settle(problem: TransmissionProblem, y: np.ndarray, omega_h: float, s: Attr
                 except ShootingError:
                     continue
                 if pt.stable:
-                    return pt, k
+                    return _shortest_period(problem, pt, k, newton)
         y = images[-1]
     return None
+
+
+def _shortest_period(problem: TransmissionProblem, pt: OrbitPoint, multiple: int,
+                     newton: ContinuationSettings) -> tuple[OrbitPoint, int]:
+    """The orbit on its own period: Newton on k periods also converges to an orbit of a divisor of k."""
+    sigma = problem.scale()
+    one = problem.with_multiple(1)
+    for d in range(1, multiple):
+        if multiple % d:
+            continue
+        y = pt.y
+        for _ in range(d):
+            y = one.evaluate(y, pt.lam, pt.key, False)[0]
+        if float(np.max(np.abs(y - pt.y) / sigma)) < SAME_PERIOD_TOL:
+            return solve_orbit(problem.with_multiple(d), pt.y, pt.lam, settings=newton, metrics=True), d
+    return pt, multiple
+
+
+SAME_PERIOD_TOL = 1e-6
+"""An orbit of k periods is one of d | k periods when it repeats after d to this (scaled; Newton stops at 1e-9)."""
 
 
 def search_attractors(
