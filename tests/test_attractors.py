@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from twospeed.attractors import AttractorSettings, attractor_survey, default_seed_grid, search_attractors
-from twospeed.continuation import TransmissionProblem, continue_branch
+from twospeed.continuation import ContinuationSettings, TransmissionProblem, continue_branch
 from twospeed.continuation.branches import CLOSED_LOOP
 
 # The large branch at omega_h 1.30 and 1.70 (ODTE1 um, Kv1), as a second route found it: `twospeed sweep
@@ -90,7 +90,8 @@ def test_continue_finds_the_large_branch_by_default(tmp_path):
 def test_the_large_branch_is_an_isola(standard):
     problem = TransmissionProblem(standard)
     large = max(search_attractors(standard, 1.7, problem=problem).attractors, key=lambda a: a.metrics["odte1_um"])
-    res = continue_branch(problem, large.point, 1.0, 2.3)  # range 1.0-2.3 around the orbit at 1.7
+    once_round = ContinuationSettings(follow_period_doubling=False)  # the isola itself, not its offshoots
+    res = continue_branch(problem, large.point, 1.0, 2.3, settings=once_round)  # range around the orbit at 1.7
     branch = res.branches[0]
     assert branch.stop_reason.startswith(CLOSED_LOOP)
     assert branch.lam.min() == pytest.approx(1.103, abs=0.005) and branch.lam.max() == pytest.approx(2.044, abs=0.005)
