@@ -28,13 +28,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .continuation import (
-    REDUCED_NAMES,
     ContinuationSettings,
     OrbitPoint,
     ShootingError,
     TransmissionProblem,
     solve_orbit,
 )
+from .dofs import E_MESH12, E_MESH34, N_ELEMENTS
 from .parameters import Parameters
 
 if TYPE_CHECKING:
@@ -57,7 +57,7 @@ __all__ = [
 DEFAULT_SEED_GRID_STEP = 0.1
 """omega_h spacing of the attractor search that seeds the continuation (``continue_response``)."""
 
-MESH_COORDINATES: tuple[int, ...] = tuple(REDUCED_NAMES.index(n) for n in ("u12_m", "u34_m", "du12_m_s", "du34_m_s"))
+MESH_COORDINATES: tuple[int, ...] = (E_MESH12, E_MESH34, N_ELEMENTS + E_MESH12, N_ELEMENTS + E_MESH34)
 """Reduced coordinates the samples perturb: the two mesh deflections and their rates. The shafts and the
 clutch start static: the clutch mode decays over about a second, and a sampled windup would set every
 settling time without changing which mesh response is reached."""

@@ -20,7 +20,7 @@ import numpy as np
 
 __all__ = [
     "BODIES", "N_BODIES", "N_STATES", "ANGLE", "VELOCITY", "STATE_NAMES",
-    "ELEMENTS", "N_ELEMENTS", "ELEMENT_UNITS", "incidence_matrix",
+    "ELEMENTS", "N_ELEMENTS", "ELEMENT_UNITS", "ELEMENT_STATE_NAMES", "incidence_matrix",
 ]
 
 #: Bodies in the order of the power path: gear 1, gear 2, clutch input c1,
@@ -48,6 +48,12 @@ ELEMENT_UNITS: tuple[str, ...] = ("m", "rad", "rad", "rad", "m")
 E_MESH12, E_SHAFT1, E_CLUTCH, E_SHAFT2, E_MESH34 = range(N_ELEMENTS)
 #: Index of the rigid-body coordinate (the angle of gear 1) after the element coordinates.
 RIGID = N_ELEMENTS
+#: The element coordinates (deflections in :data:`ELEMENTS` order, then their rates): the elastic state of
+#: the nonlinear tools and the reduced state of shooting and continuation, one name each.
+ELEMENT_STATE_NAMES: tuple[str, ...] = (
+    "dte1_m", "shaft1_rad", "windup_rad", "shaft2_rad", "dte2_m",
+    "dte1_rate_m_s", "shaft1_rate_rad_s", "windup_rate_rad_s", "shaft2_rate_rad_s", "dte2_rate_m_s",
+)
 
 
 def incidence_matrix(base_radius_m) -> np.ndarray:

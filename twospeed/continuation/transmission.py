@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from .. import _shooting as S
+from ..dofs import ELEMENT_STATE_NAMES
 from ..equations import static_state
 from ..parameters import FIELD_NAMES, Parameters
 from ..point_runner import Carry, ConstantSpeed, IntegrationError, StepGrid
@@ -22,10 +23,7 @@ from .problem import ShootingError
 __all__ = ["REDUCED_NAMES", "to_reduced", "to_absolute", "TransmissionProblem"]
 
 #: Reduced state names (element deflections, then rates).
-REDUCED_NAMES: tuple[str, ...] = (
-    "u12_m", "s1_rad", "windup_rad", "s2_rad", "u34_m",
-    "du12_m_s", "ds1_rad_s", "dwindup_rad_s", "ds2_rad_s", "du34_m_s",
-)
+REDUCED_NAMES: tuple[str, ...] = ELEMENT_STATE_NAMES
 
 
 def to_reduced(x: np.ndarray, v: np.ndarray) -> np.ndarray:

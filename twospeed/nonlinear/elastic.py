@@ -4,17 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dofs import N_BODIES
+from ..dofs import ELEMENT_STATE_NAMES, N_BODIES, incidence_matrix
 from ..eigen import linear_matrices, modes
 from ..parameters import Parameters
 
 __all__ = ["ELASTIC_NAMES", "ElasticNorm", "least_damped_decay_rate_per_s"]
 
 #: Elastic coordinates (deflections of the elements in power-path order, then their rates).
-ELASTIC_NAMES: tuple[str, ...] = (
-    "dte1_m", "shaft1_rad", "windup_rad", "shaft2_rad", "dte2_m",
-    "dte1_rate_m_s", "shaft1_rate_rad_s", "windup_rate_rad_s", "shaft2_rate_rad_s", "dte2_rate_m_s",
-)
+ELASTIC_NAMES: tuple[str, ...] = ELEMENT_STATE_NAMES
 
 
 class ElasticNorm:
@@ -22,10 +19,7 @@ class ElasticNorm:
 
     def __init__(self, p: Parameters):
         rb = p.derived.base_radius_m
-        g = np.zeros((5, N_BODIES))
-        for row, (i, j, ci, cj) in enumerate(((0, 1, rb[0], -rb[1]), (1, 2, 1.0, -1.0), (2, 3, 1.0, -1.0),
-                                              (3, 4, 1.0, -1.0), (4, 5, rb[2], -rb[3]))):
-            g[row, i], g[row, j] = ci, cj
+        g = incidence_matrix(rb)
         self.geometry = g
         """Element deflections (mesh 12, shaft 1, clutch windup, shaft 2, mesh 34) from the six angles."""
         mass, _, stiff = linear_matrices(p)
