@@ -286,14 +286,14 @@ def section_standard() -> None:
     fig, axes = plt().subplots(3, 2, figsize=(12, 10), sharex=True, constrained_layout=True)
     for ax, col, lab in zip(
         axes.ravel(),
-        ["odte1_um", "odte2_um", "kv1", "kv2", "contact_loss1", "overrun"],
+        ["odte1_um", "odte2_um", "kv1", "kv2", "contact_loss1", "contact_loss2"],
         [
-            "ODTE pair 12 (um)",
-            "ODTE pair 34 (um)",
+            "ODTE pair 12 (µm)",
+            "ODTE pair 34 (µm)",
             "Kv pair 12 (-)",
             "Kv pair 34 (-)",
             "contact-loss fraction pair 12 (-)",
-            "clutch overrun fraction (-)",
+            "contact-loss fraction pair 34 (-)",
         ],
     ):
         for df, style, name in ((up, "-", "up"), (down, "--", "down")):
@@ -305,7 +305,10 @@ def section_standard() -> None:
     axes[0, 0].legend(title="x: sweep end state not periodic (1, 2, 4 common periods)", fontsize=7, title_fontsize=7)
     for ax in axes[-1]:
         ax.set_xlabel(XLABEL)
-    fig.suptitle("Standard set: up (acceleration) and down (deceleration) sweeps, docs/model.md procedure")
+    overrun = max(float(up.overrun.max()), float(down.overrun.max()))
+    clutch = "the clutch never overruns" if overrun == 0 else f"clutch overrun up to {overrun:.3g} of the time"
+    fig.suptitle("Standard set (5 mm module): up (acceleration) and down (deceleration) sweeps, "
+                 f"docs/model.md procedure; {clutch}")
     savefig(fig, "standard_sweeps.png")
 
 
