@@ -26,10 +26,14 @@ path = "{{dist}}/TwoSpeedTransmission.fmu"
 omega_h_start = {start}
 omega_h_stop = {stop}
 omega_h_step = {step}
+transient_periods = {transient}
 directions = {directions}
 """
-SHORT_SWEEP = SWEEP_SCENARIO.format(start=2.1, stop=2.5, step=0.1, directions='["up", "down"]')
-NINE_POINTS_UP = SWEEP_SCENARIO.format(start=1.6, stop=2.0, step=0.05, directions='["up"]')
+SHORT_SWEEP = SWEEP_SCENARIO.format(start=2.1, stop=2.5, step=0.1, transient=100, directions='["up", "down"]')
+# Long enough to be killed midway: each point holds 4000 mesh periods (0.1-0.2 s of FMU work), so the points
+# after the fourth take seconds, while the test polls the table every 50 ms.
+INTERRUPTIBLE_SWEEP = SWEEP_SCENARIO.format(start=1.6, stop=2.0, step=0.025, transient=4000, directions='["up"]')
+INTERRUPTIBLE_POINTS = 17
 COMPARED = ["rms_dte1_um", "odte1_um", "kv1", "rms_dte2_um", "odte2_um", "kv2"]
 # Agreement the model specification claims at a periodic point: halving the step changes these metrics by
 # under 0.5 % (docs/model.md, checks). The FMU differs from the library sweep by more than rounding - its mesh
@@ -77,7 +81,7 @@ def _wait_for_rows(csv_path: Path, rows: int, proc: subprocess.Popen, timeout: f
 
 @pytest.mark.slow
 def test_interrupted_run_resumes_to_the_same_table(write_scenario, tmp_path):
-    scenario = write_scenario(NINE_POINTS_UP)
+    scenario = write_scenario(INTERRUPTIBLE_SWEEP)
     reference = tmp_path / "reference"
     subprocess.run(_cli("run", str(scenario), "--out", str(reference), "--quiet"), check=True, timeout=300)
     out = tmp_path / "interrupted"
@@ -86,7 +90,7 @@ def test_interrupted_run_resumes_to_the_same_table(write_scenario, tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
     partial = pd.read_csv(out / "variants" / "standard" / "sweep_up.csv")
-    assert 4 <= len(partial) < 9  # killed midway, finished points kept
+    assert 4 <= len(partial) < INTERRUPTIBLE_POINTS  # killed midway, finished points kept
     subprocess.run(_cli("run", str(scenario), "--out", str(out), "--quiet"), check=True, timeout=300)
     resumed = pd.read_csv(out / "sweep.csv")
     pd.testing.assert_frame_equal(resumed, pd.read_csv(reference / "sweep.csv"), check_exact=True)
