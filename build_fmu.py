@@ -193,23 +193,14 @@ def _write_initial_unknowns(root: ET.Element) -> None:
 
 def rewrite_model_description(fmu: Path) -> list[str]:
     """Post-process modelDescription.xml inside the FMU in place; returns problems."""
+    from twospeed.cosim.fmu_archive import rewrite_archive
+
     with zipfile.ZipFile(fmu) as zin:
-        entries = [(info, zin.read(info.filename)) for info in zin.infolist()]
-    problems: list[str] = []
-    with tempfile.NamedTemporaryFile(dir=fmu.parent, suffix=".tmp", delete=False) as tmp:
-        tmp_path = Path(tmp.name)
-    try:
-        with zipfile.ZipFile(tmp_path, "w", zipfile.ZIP_DEFLATED) as zout:
-            for info, data in entries:
-                if info.filename.startswith("binaries/") and not info.filename.startswith(f"binaries/{PLATFORM}/"):
-                    continue  # stock binaries without our fixes: not shipped
-                if info.filename == "modelDescription.xml":
-                    data, problems = postprocess_model_description(data)
-                zout.writestr(info, data, compress_type=zipfile.ZIP_DEFLATED)
-        tmp_path.chmod(FMU_FILE_MODE)  # NamedTemporaryFile makes it 0600
-        tmp_path.replace(fmu)
-    finally:
-        tmp_path.unlink(missing_ok=True)
+        description, problems = postprocess_model_description(zin.read("modelDescription.xml"))
+        # stock binaries without our fixes are not shipped
+        foreign = [n for n in zin.namelist() if n.startswith("binaries/") and not n.startswith(f"binaries/{PLATFORM}/")]
+    rewrite_archive(fmu, {"modelDescription.xml": (description, 0o644), **dict.fromkeys(foreign)},
+                    file_mode=FMU_FILE_MODE)
     return problems
 
 

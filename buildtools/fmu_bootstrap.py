@@ -19,8 +19,6 @@ import os
 import subprocess
 import sys
 import sysconfig
-import tempfile
-import time
 import zipfile
 from pathlib import Path
 
@@ -78,6 +76,7 @@ def install_bootstrap(fmu_path: Path, record: str, library: Path | None = None) 
 
     Idempotent: an FMU that has the bootstrap already keeps its export library.
     """
+    from twospeed.cosim.fmu_archive import rewrite_archive
     from twospeed.cosim.fmu_environment import RECORD_ARCNAME
 
     boot = (library or bootstrap_library()).read_bytes()
@@ -90,25 +89,8 @@ def install_bootstrap(fmu_path: Path, record: str, library: Path | None = None) 
         arcname = binaries[0]
         export_arcname = arcname[: -len(".so")] + EXPORT_SUFFIX
         export = zin.read(export_arcname) if export_arcname in names else zin.read(arcname)
-        fd, tmp_name = tempfile.mkstemp(prefix=fmu_path.name + ".", suffix=".tmp", dir=fmu_path.parent)
-        os.close(fd)
-        tmp = Path(tmp_name)
-        try:
-            with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
-                for info in zin.infolist():
-                    if info.filename not in (arcname, export_arcname, RECORD_ARCNAME):
-                        zout.writestr(info, zin.read(info.filename))
-                for name, data, mode in ((arcname, boot, 0o755), (export_arcname, export, 0o755),
-                                         (RECORD_ARCNAME, record.encode(), 0o644)):
-                    entry = zipfile.ZipInfo(name, date_time=time.localtime()[:6])
-                    entry.compress_type = zipfile.ZIP_DEFLATED
-                    entry.external_attr = mode << 16
-                    zout.writestr(entry, data)
-            os.chmod(tmp, fmu_path.stat().st_mode & 0o777)
-            os.replace(tmp, fmu_path)
-        finally:
-            tmp.unlink(missing_ok=True)
-
+    rewrite_archive(fmu_path, {arcname: (boot, 0o755), export_arcname: (export, 0o755),
+                               RECORD_ARCNAME: (record.encode(), 0o644)})
 
 if __name__ == "__main__":
     print(bootstrap_library())

@@ -62,7 +62,6 @@ import shutil
 import subprocess
 import sys
 import sysconfig
-import tempfile
 import time
 import xml.etree.ElementTree as ET
 import zipfile
@@ -288,27 +287,9 @@ def install_into_fmu(fmu_path: str | os.PathLike, library: str | os.PathLike | N
         if zin.read(arcname) == lib_bytes and RESOURCE_DESCRIPTION in names and (
                 zin.read(RESOURCE_DESCRIPTION) == description):
             return fmu
-        fd, tmp_name = tempfile.mkstemp(prefix=fmu.name + ".", suffix=".tmp", dir=fmu.parent)
-        os.close(fd)
-        tmp = Path(tmp_name)
-        try:
-            with zipfile.ZipFile(tmp, "w") as zout:
-                for info in zin.infolist():
-                    if info.filename == RESOURCE_DESCRIPTION:
-                        continue
-                    if info.filename == arcname:
-                        new = zipfile.ZipInfo(arcname, date_time=time.localtime()[:6])
-                        new.compress_type = zipfile.ZIP_DEFLATED
-                        new.external_attr = 0o755 << 16
-                        zout.writestr(new, lib_bytes)
-                    else:
-                        zout.writestr(info, zin.read(info.filename))
-                zout.writestr(RESOURCE_DESCRIPTION, description, compress_type=zipfile.ZIP_DEFLATED)
-            os.chmod(tmp, fmu.stat().st_mode & 0o777)
-            os.replace(tmp, fmu)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
+    from twospeed.cosim.fmu_archive import rewrite_archive
+
+    rewrite_archive(fmu, {arcname: (lib_bytes, 0o755), RESOURCE_DESCRIPTION: (description, 0o644)})
     return fmu
 
 

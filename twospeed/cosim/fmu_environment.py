@@ -21,7 +21,6 @@ import os
 import subprocess
 import sys
 import sysconfig
-import tempfile
 import zipfile
 from pathlib import Path
 
@@ -86,6 +85,8 @@ def configure_fmu(fmu_path: str | os.PathLike, python: str | os.PathLike) -> str
     required modules here: the FMU's binary does that at instantiation and says
     which one is missing.
     """
+    from .fmu_archive import rewrite_archive  # not at module level: this file also runs as a script (below)
+
     fmu = Path(fmu_path)
     if not fmu.is_file():
         raise FileNotFoundError(f"FMU = {str(fmu)!r} does not exist")
@@ -94,18 +95,7 @@ def configure_fmu(fmu_path: str | os.PathLike, python: str | os.PathLike) -> str
             raise ValueError(f"{fmu} has no {RECORD_ARCNAME}: it was not built by this project's build_fmu.py")
         requires = tuple(read_record(zin.read(RECORD_ARCNAME).decode()).get("requires", []))
         record = record_of(python, requires=requires)
-        fd, tmp_name = tempfile.mkstemp(prefix=fmu.name + ".", suffix=".tmp", dir=fmu.parent)
-        os.close(fd)
-        tmp = Path(tmp_name)
-        try:
-            with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
-                for info in zin.infolist():
-                    data = record.encode() if info.filename == RECORD_ARCNAME else zin.read(info.filename)
-                    zout.writestr(info, data)
-            os.chmod(tmp, fmu.stat().st_mode & 0o777)
-            os.replace(tmp, fmu)
-        finally:
-            tmp.unlink(missing_ok=True)
+    rewrite_archive(fmu, {RECORD_ARCNAME: (record.encode(), 0o644)})
     return record
 
 
