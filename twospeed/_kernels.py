@@ -306,6 +306,23 @@ def _row(tab, j, omega_m1, omega_m2):
 
 
 @njit(cache=True, inline="always")
+def _table_start(tab, j_start, omega_m1, omega_m2):
+    """(steps in the table, the table step of overall step j_start, its start excitation): the table wraps."""
+    steps_in_table = tab.shape[0] // 2
+    j = j_start % steps_in_table
+    return steps_in_table, j, _row(tab, 2 * j, omega_m1, omega_m2)
+
+
+@njit(cache=True, inline="always")
+def _step_rows(tab, j, omega_m1, omega_m2):
+    """Mid-step and end-of-step excitation of table step j: rows 2 j + 1 and 2 j + 2 (the last wraps to row 0)."""
+    j2 = 2 * j + 2
+    if j2 == tab.shape[0]:
+        j2 = 0
+    return _row(tab, 2 * j + 1, omega_m1, omega_m2), _row(tab, j2, omega_m1, omega_m2)
+
+
+@njit(cache=True, inline="always")
 def _gear3(first, q, c):
     """Gear 3's value (angle or rate) from gear 1's value and element values q along the chain (_chain_to_bodies)."""
     inv = M_INV_G_NEXT
@@ -549,13 +566,9 @@ def _integrate(x, v, torque_drive, torque_load, h, n_skip, n_record, stats, hist
     ratchet = v[P_LAW] == SPRAG
     p, w = _to_relative(x, wref, c)
     if by_angle is None:
-        m = tab.shape[0]
-        steps_in_table = m // 2
-        j = j_start % steps_in_table
-        ex = _row(tab, 2 * j, omega_m1, omega_m2)
+        steps_in_table, j, ex = _table_start(tab, j_start, omega_m1, omega_m2)
         ph = (0.0, 0.0, 0.0, 0.0)
     else:
-        m = 0
         steps_in_table = 1
         j = 0
         ph = _phases(p, wref, c)
@@ -581,12 +594,7 @@ def _integrate(x, v, torque_drive, torque_load, h, n_skip, n_record, stats, hist
     n_total = n_skip + n_record
     for i in range(n_total):
         if by_angle is None:
-            j0 = 2 * j
-            j2 = j0 + 2
-            if j2 == m:
-                j2 = 0
-            ex_mid = _row(tab, j0 + 1, omega_m1, omega_m2)
-            ex_end = _row(tab, j2, omega_m1, omega_m2)
+            ex_mid, ex_end = _step_rows(tab, j, omega_m1, omega_m2)
         else:
             ex_mid = ex
             ex_end = ex

@@ -34,7 +34,8 @@ from ._kernels import (
     _blown_up,
     _rk4_step,
     _rk4_tangent,
-    _row,
+    _step_rows,
+    _table_start,
     _to_absolute,
     _to_relative,
     clutch_specialization,
@@ -82,21 +83,13 @@ def _chain_period(y, tab, j_start, n_steps, h, omega_m1, omega_m2, v, sens, ncol
     m34 = mesh_constants(v, 1)
     p = (y[0], y[1], y[2], y[3], y[4], 0.0)
     w = (y[5], y[6], y[7], y[8], y[9], 0.0)
-    m = tab.shape[0]
-    steps_in_table = m // 2
-    j = j_start % steps_in_table
+    steps_in_table, j, ex = _table_start(tab, j_start, omega_m1, omega_m2)
     cols = max(ncol, 1)
     work = (np.empty((N_REDUCED, cols)), np.empty((N_REDUCED, cols)), np.empty((N_REDUCED, cols)),
             np.empty((N_REDUCED, cols)), np.empty((N_REDUCED, cols)))
-    ex = _row(tab, 2 * j, omega_m1, omega_m2)
     code = 0
     for i in range(n_steps):
-        j0 = 2 * j
-        j2 = j0 + 2
-        if j2 == m:
-            j2 = 0
-        ex_mid = _row(tab, j0 + 1, omega_m1, omega_m2)
-        ex_end = _row(tab, j2, omega_m1, omega_m2)
+        ex_mid, ex_end = _step_rows(tab, j, omega_m1, omega_m2)
         p, w, ex, _, slopes = _rk4_step(p, w, ex, ex_mid, ex_end, NO_PHASES, h, c, general, 0.0, m12, m34, None)
         if ncol > 0:
             _rk4_tangent(sens, slopes, h, c, ncol, work)
