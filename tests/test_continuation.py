@@ -145,6 +145,54 @@ def _oscillator_sweep(pb: BacklashOscillator, omegas: np.ndarray, y0: np.ndarray
     return np.array(out)
 
 
+def test_backlash_oscillator_samples_are_fourth_order_steps_of_the_linear_response():
+    """In contact throughout (|x| > b), the samples converge to the exact forced response at order 4.
+
+    x'' + 2 zeta x' + (x - b) = F_m + F_a cos(W t) has the periodic solution x_p = b + F_m + Re(H e^(i W t)),
+    H = F_a / (1 - W^2 + 2 i zeta W). From x_p's state at t = 0, sample i (x after step i) is compared with
+    x_p((i + 1) h). RK4's global error is C h^4 (1 + O(h)): halving h divides it by 16 up to O(h), measured
+    16 +- 0.05 at 32 -> 64 steps; 16 +- 1 leaves a wide margin and fails for any other order or a
+    sample taken at the wrong time (an error of one step is O(h), ratio 2).
+    """
+    zeta, b, f_mean, f_amp, omega = 0.05, 1.0, 0.1, 0.02, 0.5
+    response = f_amp / (1.0 - omega**2 + 2j * zeta * omega)
+
+    def exact(t):
+        return b + f_mean + (response * np.exp(1j * omega * t)).real
+
+    y0 = np.array([exact(0.0), (1j * omega * response).real])
+    errors = []
+    for n in (64, 128):
+        pb = BacklashOscillator(zeta=zeta, backlash_half=b, force_mean=f_mean, force_amplitude=f_amp,
+                                steps_per_period=n)
+        xs = pb.samples(y0, omega, n)
+        assert xs.min() > b  # linear throughout
+        assert xs[-1] == pb.evaluate(y0, omega, n, False)[0][0]  # the map's own steps
+        errors.append(np.max(np.abs(xs - exact(2.0 * math.pi / (omega * n) * np.arange(1, n + 1)))))
+    assert errors[0] / errors[1] == pytest.approx(16.0, abs=1.0), errors
+
+
+def test_backlash_oscillator_jacobian_matches_finite_differences():
+    """The exact tangent of the oscillator's map over a period with contact loss equals central differences.
+
+    Central differences at eps = 1e-5 carry a truncation error ~eps^2 times the map's third derivative
+    (~1e-10 of |J| here) and round-off ~1e-16 / eps; 1e-7 of |J| is far above both and far below the
+    error of a wrong slope (order 1).
+    """
+    pb = BacklashOscillator()
+    lam = 0.9
+    key = pb.grid_key(lam)
+    y = np.array([1.1, 0.0])
+    for _ in range(50):
+        y, _ = pb.evaluate(y, lam, key, False)
+    assert pb.metrics(y, lam, key)["contact_loss"] > 0.1  # the dead zone's slope switch is exercised
+    _, jac = pb.evaluate(y, lam, key, True)
+    eps = 1e-5
+    fd = np.column_stack([(pb.evaluate(y + eps * e, lam, key, False)[0] - pb.evaluate(y - eps * e, lam, key, False)[0])
+                          / (2.0 * eps) for e in np.eye(2)])
+    np.testing.assert_allclose(jac, fd, rtol=0.0, atol=1e-7 * np.abs(jac).max())
+
+
 def _jumps(omegas: np.ndarray, values: np.ndarray, rel: float = 0.25) -> list[tuple[float, float]]:
     change = np.abs(np.diff(values)) / np.maximum(np.abs(values[1:]), np.abs(values[:-1]))
     return [(float(omegas[i]), float(omegas[i + 1])) for i in np.flatnonzero(change > rel)]

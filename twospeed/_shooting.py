@@ -42,7 +42,7 @@ from ._kernels import (
     mesh_constants,
     model_constants,
 )
-from ._laws import dead_zone
+from ._laws import mesh_force
 from .dofs import N_ELEMENTS, N_STATES
 from .equations import P_TD, P_TL
 
@@ -123,16 +123,30 @@ def chain_period(y, tab, j_start, n_steps, h, omega_m1, omega_m2, v, sens, ncol)
 #
 #     x'' + 2 zeta x' + f(x; b) = F_m + F_a cos(Omega tau)        (dimensionless, tau = omega_n t)
 #
-# with f the dead zone of docs/model.md. The state is (x, x'); one period 2 pi / Omega
-# is n_steps RK4 steps; the forcing is evaluated at the stage times.
+# with f the dead zone of docs/model.md: the restoring and damping force is the mesh law of
+# twospeed._laws with unit stiffness and damping 2 zeta. The state is (x, x'); one period
+# 2 pi / Omega is n_steps RK4 steps; the forcing is evaluated at the stage times.
+
+@njit(cache=True, inline="always")
+def _oscillator_stage(x, xd, tau, omega, b, damping, f_mean, f_amp):
+    """x'' at (x, x', tau) and its slopes d x''/dx, d x''/dx' (the mesh law's, negated)."""
+    force, kp, kw = mesh_force(x, xd, 1.0, b, damping)
+    return f_mean + f_amp * math.cos(omega * tau) - force, -kp, -kw
+
 
 @njit(cache=True)
-def oscillator_period(y, n_steps, omega, zeta, b, f_mean, f_amp, sens, ncol):
-    """Advance (x, x') in place over one forcing period; sens (2, ncol) propagated as in :func:`chain_period`."""
+def oscillator_period(y, n_steps, omega, zeta, b, f_mean, f_amp, sens, ncol, samples):
+    """Advance (x, x') in place over one forcing period (from tau = 0) by n_steps RK4 steps.
+
+    sens (2, >= ncol) is propagated as in :func:`chain_period`; when samples has
+    n_steps entries, samples[i] is x after step i (pass an empty array to skip).
+    Returns 0, or -(1 + i) if step i gave a non-finite state.
+    """
     h = 2.0 * math.pi / (omega * n_steps)
     hh = 0.5 * h
     h6 = h / 6.0
-    c = 2.0 * zeta
+    damping = 2.0 * zeta
+    keep_samples = samples.shape[0] == n_steps
     kk = np.empty(4)
     kv = np.empty(4)
     dk = np.empty((4, 2, max(ncol, 1)))
@@ -153,8 +167,7 @@ def oscillator_period(y, n_steps, omega, zeta, b, f_mean, f_amp, sens, ncol):
             else:
                 tx, tv, ts = x + hh * kk[st - 1], xd + hh * kv[st - 1], t0 + hh
             kk[st] = tv
-            kv[st] = f_mean + f_amp * math.cos(omega * ts) - c * tv - dead_zone(tx, b)
-            slope = 1.0 if abs(tx) > b else 0.0
+            kv[st], slope_x, slope_v = _oscillator_stage(tx, tv, ts, omega, b, damping, f_mean, f_amp)
             for col in range(ncol):
                 if st == 0:
                     ax, av = s_x[col], s_v[col]
@@ -163,12 +176,14 @@ def oscillator_period(y, n_steps, omega, zeta, b, f_mean, f_amp, sens, ncol):
                 else:
                     ax, av = s_x[col] + hh * dk[st - 1, 0, col], s_v[col] + hh * dk[st - 1, 1, col]
                 dk[st, 0, col] = av
-                dk[st, 1, col] = -c * av - slope * ax
+                dk[st, 1, col] = slope_x * ax + slope_v * av
         y[0] = x + h6 * (kk[0] + 2.0 * kk[1] + 2.0 * kk[2] + kk[3])
         y[1] = xd + h6 * (kv[0] + 2.0 * kv[1] + 2.0 * kv[2] + kv[3])
         for col in range(ncol):
             sens[0, col] = s_x[col] + h6 * (dk[0, 0, col] + 2.0 * dk[1, 0, col] + 2.0 * dk[2, 0, col] + dk[3, 0, col])
             sens[1, col] = s_v[col] + h6 * (dk[0, 1, col] + 2.0 * dk[1, 1, col] + 2.0 * dk[2, 1, col] + dk[3, 1, col])
+        if keep_samples:
+            samples[i] = y[0]
         if not (math.isfinite(y[0]) and math.isfinite(y[1])):
             return -(1 + i)
     return 0

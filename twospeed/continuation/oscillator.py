@@ -12,6 +12,9 @@ from .problem import ShootingError
 
 __all__ = ["BacklashOscillator"]
 
+_NO_SENSITIVITY = np.empty((2, 0))
+_NO_SAMPLES = np.empty(0)
+
 
 class BacklashOscillator:
     """Single-degree-of-freedom backlash oscillator x'' + 2 zeta x' + f(x; b) = F_m + F_a cos(Omega tau).
@@ -41,15 +44,19 @@ class BacklashOscillator:
     def grid_key(self, lam: float) -> int:
         return self.steps_per_period
 
+    def _period(self, y: np.ndarray, lam: float, key: int, sens: np.ndarray, samples: np.ndarray) -> None:
+        """One forcing period of the compiled RK4 map, in place (:func:`twospeed._shooting.oscillator_period`)."""
+        code = S.oscillator_period(y, int(key), float(lam), self.zeta, self.backlash_half, self.force_mean,
+                                   self.force_amplitude, sens, sens.shape[1], samples)
+        if code < 0:
+            raise ShootingError(f"oscillator blew up (omega = {lam:.6g})", parameter=float(lam),
+                                iterations=0, residual=math.inf)
+
     def evaluate(self, y, lam, key, jacobian):
         out = np.array(y, dtype=float)
-        sens = np.eye(2) if jacobian else np.empty((2, 0))
+        sens = np.eye(2) if jacobian else _NO_SENSITIVITY
         for _ in range(self.multiple):
-            code = S.oscillator_period(out, int(key), float(lam), self.zeta, self.backlash_half, self.force_mean,
-                                       self.force_amplitude, sens, 2 if jacobian else 0)
-            if code < 0:
-                raise ShootingError(f"oscillator blew up (omega = {lam:.6g})", parameter=float(lam),
-                                    iterations=0, residual=math.inf)
+            self._period(out, lam, key, sens, _NO_SAMPLES)
         return out, (sens if jacobian else None)
 
     def evaluate_segments(self, ys, lam, key, jacobian):
@@ -58,33 +65,23 @@ class BacklashOscillator:
         return np.array([e[0] for e in ends]), (np.array([e[1] for e in ends]) if jacobian else None)
 
     def segment_starts(self, y, lam, key):
-        return np.array(self._period_starts(y, lam))
+        starts = np.empty((self.multiple, 2))
+        cur = np.array(y, dtype=float)
+        for k in range(self.multiple):
+            starts[k] = cur
+            self._period(cur, lam, key, _NO_SENSITIVITY, _NO_SAMPLES)
+        return starts
 
-    def _period_samples(self, y, lam) -> np.ndarray:
-        """x after every step of one period from y (plain Python, the same RK4 as the kernel)."""
-        n = self.steps_per_period
-        h = 2.0 * math.pi / (lam * n)
-        x, v = float(y[0]), float(y[1])
-        out = np.empty(n)
-        c = 2.0 * self.zeta
-        b = self.backlash_half
-
-        def acc(t, xx, vv):
-            return self.force_mean + self.force_amplitude * math.cos(lam * t) - c * vv - (xx - min(max(xx, -b), b))
-
-        for i in range(n):
-            t = i * h
-            k1x, k1v = v, acc(t, x, v)
-            k2x, k2v = v + 0.5 * h * k1v, acc(t + 0.5 * h, x + 0.5 * h * k1x, v + 0.5 * h * k1v)
-            k3x, k3v = v + 0.5 * h * k2v, acc(t + 0.5 * h, x + 0.5 * h * k2x, v + 0.5 * h * k2v)
-            k4x, k4v = v + h * k3v, acc(t + h, x + h * k3x, v + h * k3v)
-            x += h / 6.0 * (k1x + 2 * k2x + 2 * k3x + k4x)
-            v += h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
-            out[i] = x
-        return out
+    def samples(self, y: np.ndarray, lam: float, key: int) -> np.ndarray:
+        """x after every RK4 step of the ``multiple`` forcing periods from y (the map's own steps)."""
+        xs = np.empty((self.multiple, int(key)))
+        cur = np.array(y, dtype=float)
+        for k in range(self.multiple):
+            self._period(cur, lam, key, _NO_SENSITIVITY, xs[k])
+        return xs.ravel()
 
     def metrics(self, y, lam, key):
-        xs = np.concatenate([self._period_samples(yy, lam) for yy in self._period_starts(y, lam)])
+        xs = self.samples(y, lam, key)
         mean = float(xs.mean())
         return {
             "omega": float(lam),
@@ -94,13 +91,6 @@ class BacklashOscillator:
             "min_x": float(xs.min()),
             "contact_loss": float(np.mean(np.abs(xs) <= self.backlash_half)),
         }
-
-    def _period_starts(self, y, lam):
-        starts = [np.array(y, dtype=float)]
-        one = self.with_multiple(1)
-        for _ in range(self.multiple - 1):
-            starts.append(one.evaluate(starts[-1], lam, self.steps_per_period, False)[0])
-        return starts
 
     def with_multiple(self, multiple: int) -> BacklashOscillator:
         return BacklashOscillator(zeta=self.zeta, backlash_half=self.backlash_half, force_mean=self.force_mean,
