@@ -353,3 +353,32 @@ def test_same_code_runs_uncompiled(law):
     v = pack(Parameters(clutch_law=law))
     _assert_close(_relative(np.array([x_py]), v), _relative(scope["x"][None, :], v), rtol=1e-12)
     np.testing.assert_allclose(stats_py, scope["stats"], rtol=1e-10, atol=1e-15)
+
+
+_FIRST_CALLS = {
+    "sweep kernel first": "",
+    "coordinate kernels first": ("from twospeed import _shooting as S\n"
+                                 "S.absolute_state(S.reduced_state(x, v), v, 0.0, 0.0)\n"),
+}
+
+
+@pytest.mark.slow
+def test_compiled_results_do_not_depend_on_which_kernel_compiled_first(tmp_path):
+    """Two fresh numba caches, the shooting's coordinate kernels compiled before the sweep kernel or after:
+    the sweep kernel's state and statistics agree bit for bit.
+
+    numba compiles a helper that states no fastmath flags with those of the first caller that needs it, and
+    caches that; the helpers the contracted loops call (:mod:`twospeed._kernels` docstring) state their own.
+    The same code on the same input gives the same bits, so the comparison is exact.
+    """
+    body = _UNCOMPILED.format(law="displacement", omega_h=OMEGA_H)
+    body = body.replace("stats = new_statistics()", "{first}stats = new_statistics()")
+    body = body.replace("print(json.dumps([code, list(x), list(stats)]))",
+                        "print(json.dumps([code, [float(a).hex() for a in x], [float(a).hex() for a in stats]]))")
+    outputs = {}
+    for name, first in _FIRST_CALLS.items():
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / name.split()[0]))
+        run = subprocess.run([sys.executable, "-c", body.replace("{first}", first)], env=env, capture_output=True,
+                             text=True, check=True)
+        outputs[name] = json.loads(run.stdout)
+    assert outputs["sweep kernel first"] == outputs["coordinate kernels first"]

@@ -47,6 +47,11 @@ within these rules:
   multiply-add); no reassociation, no finite-math assumptions. Results agree
   with the uncompiled code and the straightforward evaluation to rounding
   (about 1e-12 relative over a short run; 1e-9 is the tested bound).
+  The helpers the loops call without inlining (model_constants,
+  mesh_constants, _to_relative, _to_absolute) state the same flags: numba
+  compiles a callee that sets none with the flags of the caller that first
+  needs it and caches that, so the compiled code, and the results in their
+  last bits, would depend on which kernel a process ran first.
 - The clutch law with the default exponents (a = b = 1, c = 0) compiles to a
   branch-free select; any other exponents compile a second specialisation
   (``general`` not None) that evaluates the power law.
@@ -138,7 +143,7 @@ M_SIZE = M_INV_G_NEXT + N_ELEMENTS
 assert N_ELEMENTS == 5 and N_HARMONICS == 5, "the tuples below spell out five elements and five harmonics"
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"contract"})
 def model_constants(v, torque_drive, torque_load):
     """The constants of a run as a tuple indexed by the M_* constants (torques in N m)."""
     i1 = v[P_I1]
@@ -168,7 +173,7 @@ def model_constants(v, torque_drive, torque_load):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"contract"})
 def mesh_constants(v, pair):
     """Constants of mesh pair 0 (gears 1-2) or 1 (gears 3-4) for :func:`twospeed._laws.mesh_excitation`."""
     ktp, eps, amp, phase, ea, phe = ((P_KTP1, P_EPS1, P_A1, P_PHI1, P_EA1, P_PHE1) if pair == 0
@@ -278,7 +283,7 @@ def _bodies_to_chain(b, c):
             c[M_G_OWN + 4] * b[4] + c[M_G_NEXT + 4] * b[5])
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"contract"})
 def _to_relative(x, wref, c):
     """Positions and rates (6-tuples) of the absolute state x; the windup is measured from wref (rad)."""
     q = _bodies_to_chain((x[0], x[1], x[2], x[3], x[4], x[5]), c)
@@ -286,7 +291,7 @@ def _to_relative(x, wref, c):
     return (q[0], q[1], q[2] - wref, q[3], q[4], x[0]), (r[0], r[1], r[2], r[3], r[4], x[N_BODIES])
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"contract"})
 def _to_absolute(p, w, wref, c, x):
     """Write the absolute state of relative positions p and rates w (windup from wref, rad) into x."""
     th = _chain_to_bodies(p[RIGID], (p[0], p[1], p[2] + wref, p[3], p[4]), c)
