@@ -20,9 +20,11 @@ docs/model.md (or a reduced omega_h grid):
 
 Every point is classified with this checkout's library (docs/model.md, "Checks"):
 
-- **periodic**: :class:`twospeed.settled.Settler` finds a stable periodic
-  orbit of k = 1, 2 or 4 excitation periods within its ``newton_distance`` of
-  the state the point ends in (the orbit the response settles to). The
+- **periodic**: :class:`twospeed.settled.Settler`, with one look at the
+  state the point ends in (``ONE_LOOK``), finds that it repeats after k = 1,
+  2 or 4 excitation periods to its ``repeat_tol``, or finds by Newton a stable
+  orbit of k periods within its ``newton_distance`` (the orbit the response
+  settles to). The
   protocol's recorded window is still on its way there: the standard set's
   clutch mode (damping ratio 0.0022) decays over about a second, longer than
   a point's 150 mesh periods; the smallest *return mismatch* (the state the
@@ -64,11 +66,16 @@ sys.path.insert(0, str(REPO))
 from twospeed.continuation import TransmissionProblem, to_reduced  # noqa: E402
 from twospeed.parameters import Parameters  # noqa: E402
 from twospeed.point_runner import Carry, StepGrid, SweepPoint, sweep_loop  # noqa: E402
-from twospeed.settled import SETTLED_METHOD_CODE, Settler  # noqa: E402
+from twospeed.settled import SETTLED_METHOD_CODE, SettledSettings, Settler  # noqa: E402
 from twospeed.sweep import SweepSettings  # noqa: E402
 
 #: Excitation-period multiples of the printed return mismatch (period-1 to period-8 responses).
 RETURN_MULTIPLES = (1, 2, 4, 8)
+#: The settled-response search with one look at a point's end state: its return after 1, 2, 4 excitation
+#: periods and one Newton attempt (the library's default integrates up to 400 periods more, for the metrics).
+ONE_LOOK = SettledSettings(max_periods=1, band_windows=1, band_window_periods=1)
+#: The settled methods that find a periodic response.
+PERIODIC_METHODS = (SETTLED_METHOD_CODE["newton"], SETTLED_METHOD_CODE["integrated"])
 #: Newton tolerance of the orbit comparison (scaled residual): three decades below AGREEMENT, so that the
 #: orbits of both builds are fixed well within it (the library's default, 1e-9, is the agreement itself).
 NEWTON_TOL = 1e-12
@@ -79,6 +86,8 @@ PERTURBATION = 1e-13
 INSENSITIVE = 1e-11
 #: The agreement the standard sweeps are held to at periodic points.
 AGREEMENT = 1e-9
+#: Points between two progress lines on stderr.
+PROGRESS_EVERY = 20
 #: Row entries that are not metrics.
 NOT_METRICS = ("omega_h", "steps_per_period")
 
@@ -169,7 +178,7 @@ def classify(settings: SweepSettings, direction: str) -> list[dict]:
     p = Parameters()
     grid = StepGrid(p, settings)
     problem = TransmissionProblem(p, settings=settings)
-    settler = Settler(grid)
+    settler = Settler(grid, ONE_LOOK)
     sigma = problem.scale()
 
     def hook(point: SweepPoint) -> dict:
@@ -188,10 +197,13 @@ def classify(settings: SweepSettings, direction: str) -> list[dict]:
                 done += 1
             mismatch = min(mismatch, float(np.max(np.abs(y - y0) / sigma)))
         settled = settler.settle(point.omega_h, point.carry)
-        periodic = settled["settled_method"] == SETTLED_METHOD_CODE["newton"]
+        periodic = settled["settled_method"] in PERIODIC_METHODS
         orbit = ({"omega_h": point.omega_h, "multiple": int(settled["settled_period_multiple"]), "y0": y0.tolist()}
                  if periodic else None)
-        return {"direction": direction, "row": row, "start": start, "return_mismatch": mismatch, "orbit": orbit}
+        if point.index % PROGRESS_EVERY == 0:
+            print(f"  {direction} sweep, point {point.index}: omega_h = {point.omega_h:g}", file=sys.stderr, flush=True)
+        return {"direction": direction, "row": row, "start": start, "return_mismatch": mismatch, "orbit": orbit,
+                "periodic": periodic}
 
     return list(sweep_loop(grid, settings.grid(direction), hook))
 
@@ -216,6 +228,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--omega-h-step", type=float, default=SweepSettings.omega_h_step,
                     help="a coarser step (e.g. 0.05) for a reduced grid; its points carry larger transients")
     ap.add_argument("--directions", nargs="+", default=["up", "down"], choices=["up", "down"])
+    ap.add_argument("--orbits-every", type=int, default=1, metavar="N",
+                    help="solve the orbits (comparison 3) at every N-th point of a sweep only (default: every one)")
     ap.add_argument("--csv", type=Path, help="write the per-point table here")
     args = ap.parse_args(argv)
     grid_settings = {"omega_h_start": args.omega_h_start, "omega_h_stop": args.omega_h_stop,
@@ -223,7 +237,15 @@ def main(argv: list[str] | None = None) -> int:
     settings = SweepSettings(**grid_settings)
     sigma = TransmissionProblem(Parameters(), settings=settings).scale()
     t0 = time.perf_counter()
-    points = [pt for d in args.directions for pt in classify(settings, d)]
+    if args.orbits_every < 1:
+        ap.error(f"--orbits-every = {args.orbits_every} is out of range; allowed: >= 1")
+    points = []
+    for direction in args.directions:
+        swept = classify(settings, direction)
+        for j, pt in enumerate(swept):
+            if j % args.orbits_every:
+                pt["orbit"] = None
+        points += swept
     t_classify = time.perf_counter() - t0
     request = {"settings": grid_settings, "directions": args.directions, "newton_tol": NEWTON_TOL,
                "starts": [pt["start"] for pt in points], "orbits": [pt["orbit"] for pt in points if pt["orbit"]]}
@@ -260,13 +282,13 @@ def main(argv: list[str] | None = None) -> int:
         sensitivity, _ = largest_difference(new["points"][i], shaken["points"][i])
         entry = {"direction": pt["direction"], "omega_h": pt["start"]["omega_h"],
                  "return_mismatch": pt["return_mismatch"],
-                 "sensitivity": sensitivity, "periodic": pt["orbit"] is not None}
+                 "sensitivity": sensitivity, "periodic": pt["periodic"]}
         entry["sweep_difference"], entry["sweep_difference_metric"] = largest_difference(rows_new[i], rows_old[i])
         entry["point_difference"], entry["point_difference_metric"] = largest_difference(new["points"][i],
                                                                                          old["points"][i])
         entry["orbit_multiple"] = pt["orbit"]["multiple"] if pt["orbit"] else 0
         entry["orbit_difference"], entry["orbit_difference_metric"], entry["orbit_state_difference"] = (
-            math.nan, "", math.nan)
+            math.nan, "not solved" if pt["periodic"] else "", math.nan)
         if pt["orbit"]:
             a, b = next(orbit_new), next(orbit_old)
             if a is None or b is None or not (a["smooth"] and b["smooth"]):
@@ -281,7 +303,8 @@ def main(argv: list[str] | None = None) -> int:
     for direction in args.directions:
         rows = [t for t in table if t["direction"] == direction]
         periodic = [t for t in rows if t["periodic"]]
-        solved = [t for t in periodic if math.isfinite(t["orbit_difference"])]
+        requested = [t for t in periodic if t["orbit_difference_metric"] != "not solved"]
+        solved = [t for t in requested if math.isfinite(t["orbit_difference"])]
         insensitive = [t for t in rows if t["sensitivity"] <= INSENSITIVE]
         first = next((t for t in rows if t["sweep_difference"] > AGREEMENT), None)
         print(f"{direction}: {len(rows)} points, {len(periodic)} periodic, {len(insensitive)} insensitive; "
@@ -298,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
         print("  2. common starts, " + summary("periodic points", periodic, "point_difference"))
         print("  3. orbits, " + summary("periodic points", solved, "orbit_difference")
               + (f"; states differ by {max(t['orbit_state_difference'] for t in solved):.1e} scaled" if solved else "")
-              + f"; {len(periodic) - len(solved)} without a smooth orbit in a build")
+              + f"; {len(requested) - len(solved)} of the {len(requested)} solved without a smooth orbit in a build")
         for members, column in ((solved, "orbit_difference"), (insensitive, "point_difference")):
             if any(t[column] > AGREEMENT for t in members):
                 failed = True
