@@ -24,12 +24,12 @@ Every point is classified with this checkout's library (docs/model.md, "Checks")
   state the point ends in (``ONE_LOOK``), finds that it repeats after k = 1,
   2 or 4 excitation periods to its ``repeat_tol``, or finds by Newton a stable
   orbit of k periods within its ``newton_distance`` (the orbit the response
-  settles to). The
-  protocol's recorded window is still on its way there: the standard set's
-  clutch mode (damping ratio 0.0022) decays over about a second, longer than
-  a point's 150 mesh periods; the smallest *return mismatch* (the state the
-  point ends in against itself k = 1, 2, 4, 8 excitation periods later, per
-  reduced coordinate over its static scale) is printed to show by how much;
+  settles to). The protocol's recorded window is still on its way there: the
+  standard set's clutch mode (damping ratio 0.0022) decays over about a
+  second, longer than a point's 150 mesh periods; the smallest *return
+  mismatch* (the state the point ends in against itself k = 1, 2, 4, 8
+  excitation periods later, per reduced coordinate over its static scale) is
+  printed to show by how much;
 - **insensitive**: rerun from its start state with every component
   multiplied by 1 + ``PERTURBATION``, no metric of the point moves by more
   than ``INSENSITIVE`` relative. A change in the last bits of the kernel's
@@ -42,7 +42,7 @@ agree to ``AGREEMENT``; comparison 1 is printed for the record. With
 ``--csv`` the per-point table is written.
 
 Run: ``python benchmarks/compare_standard_sweeps.py [--against 3b1581c] [--omega-h-step 0.05] [--csv out.csv]``
-(a few minutes on the full standard grid, most of it the Newton solves).
+(about 2.5 minutes on the full standard grid; figures in benchmarks/README.md).
 """
 
 from __future__ import annotations
@@ -269,7 +269,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"this checkout {here} against {commit}; omega_h {args.omega_h_start} .. {args.omega_h_stop} "
           f"step {args.omega_h_step}; classification {t_classify:.0f} s, this build {t_new:.0f} s, "
           f"the other {t_old:.0f} s (worktree, compile, runs)")
-    print(f"periodic: a stable orbit by twospeed.settled.Settler; insensitive: metrics move <= {INSENSITIVE:g} "
+    print("periodic: repeating or a stable orbit near the end state (twospeed.settled, one look); "
+          f"insensitive: metrics move <= {INSENSITIVE:g} "
           f"under a {PERTURBATION:g} relative start perturbation; orbits by Newton to {NEWTON_TOL:g}")
     table = []
     rows_new = [r for d in args.directions for r in new["rows"][d]]
