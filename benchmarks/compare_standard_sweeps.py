@@ -52,6 +52,7 @@ import csv
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -253,6 +254,8 @@ def main(argv: list[str] | None = None) -> int:
     shaken = run_library(REPO, dict(request, directions=[], orbits=[],
                                     starts=[perturbed(s) for s in request["starts"]]), None)
     t_new = time.perf_counter() - t0 - t_classify
+    # a terminated run still removes its worktree (the finally below); SIGTERM would skip it
+    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(f"terminated by signal {signum}"))
     with tempfile.TemporaryDirectory(prefix="twospeed-compare-") as tmp:
         tree = Path(tmp) / "tree"
         subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", "-q", str(tree), args.against],
