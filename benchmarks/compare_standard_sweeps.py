@@ -315,6 +315,8 @@ def main(argv: list[str] | None = None) -> int:
               f"smallest return mismatch {min(t['return_mismatch'] for t in rows):.1e}")
         print("  1. sweeps, " + summary("all points", rows, "sweep_difference"))
         print("  1. sweeps, " + summary("periodic points", periodic, "sweep_difference"))
+        print("  1. sweeps, " + summary("non-periodic points", [t for t in rows if not t["periodic"]],
+                                        "sweep_difference"))
         print(f"  1. sweeps, first point differing by more than {AGREEMENT:g}: " + (
             "none" if first is None else f"omega_h = {first['omega_h']:g}, sensitivity {first['sensitivity']:.1e}; "
             f"the {rows.index(first)} points before it agree to "
@@ -323,6 +325,8 @@ def main(argv: list[str] | None = None) -> int:
         print("  2. common starts, " + summary("sensitive points", [t for t in rows if t["sensitivity"] > INSENSITIVE],
                                                "point_difference"))
         print("  2. common starts, " + summary("periodic points", periodic, "point_difference"))
+        print("  2. common starts, " + summary("non-periodic points", [t for t in rows if not t["periodic"]],
+                                               "point_difference"))
         print("  3. orbits, " + summary("periodic points", solved, "orbit_difference")
               + (f"; states differ by {max(t['orbit_state_difference'] for t in solved):.1e} scaled" if solved else "")
               + f"; {len(requested) - len(solved)} of the {len(requested)} solved without a smooth orbit in a build")
