@@ -1,18 +1,22 @@
 """Driving the TwoSpeedTransmission FMU through fmpy: stepped-speed sweeps and run-ups, checkpointed.
 
-A stepped sweep moves from one speed set point to the next with a shaped
-torque pulse (split between gear 1 and gear 4 by the inertia on either side of
-the clutch) and holds the speed with a PI governor on the driving torque, both
-acting on the FMU's rigid-body speed output, for which
-I_eff d omega/dt = T_D - r_4 T_L holds exactly. It then waits the transient
-periods of docs/model.md section 7.5 and computes the point's metrics from the
-FMU's per-communication-step statistics (max/min force, RMS and mean of DTE and
-windup, loss fractions, weighted by the internal steps). The FMU state runs on
-from point to point. A run-up applies a constant torque surplus instead.
+The FMU's rigid-body speed output obeys I_eff d omega/dt = T_D - r_4 T_L
+exactly, so with balanced torques (the parameter set's T_D and T_L) the speed
+holds by itself, without a governor. A stepped sweep therefore runs a point in
+a handful of FMI calls: a shaped torque pulse changes the speed to the next set
+point (split between gear 1 and gear 4 by the inertia on either side of the
+clutch, a few piecewise-constant pieces, each one doStep; its size comes from
+the speed the FMU reports, which corrects any drift), the rest of the transient
+of docs/model.md section 7.5 is one doStep, and the recorded periods are one
+doStep whose per-communication-step statistics (max/min force, RMS and mean of
+DTE and windup, loss fractions, over every internal step) are the point's
+metrics. The FMU state runs on from point to point. A window that needs more
+internal steps than the FMU's ``max_internal_steps`` is split into as few
+doSteps as fit. A run-up applies a constant torque surplus instead.
 
-Every finished point is appended to a CSV and the FMU state (serialized), the
-governor and the clock are saved beside it, so an interrupted run resumes where
-it stopped and produces the same table as an uninterrupted one.
+Every finished point is appended to a CSV and the FMU state (serialized) and
+the clock are saved beside it, so an interrupted run resumes where it stopped
+and produces the same table as an uninterrupted one.
 """
 
 from __future__ import annotations
@@ -20,8 +24,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +38,7 @@ from ..metrics import METRIC_COLUMNS
 from ..parameters import Parameters
 from .fmu import FmuInstance, RealReader, RealWriter, steps_covering
 
-__all__ = ["Governor", "Checkpoint", "start_values", "stepped_sweep", "runup", "STAT_OUTPUTS", "RUNUP_COLUMNS"]
+__all__ = ["Checkpoint", "start_values", "stepped_sweep", "runup", "STAT_OUTPUTS", "RUNUP_COLUMNS"]
 
 #: FMU outputs read after every communication step (one fmi2GetReal): the window statistics, the internal
 #: step size (the window's weight is the step count h / internal_step_size_s) and the rigid-body speed.
@@ -44,6 +49,7 @@ STAT_OUTPUTS = (
     "contact_loss_fraction_12", "contact_loss_fraction_34", "overrun_fraction", "internal_step_size_s",
     "omega_rigid_rad_s",
 )
+_OMEGA_RIGID_SLOT = STAT_OUTPUTS.index("omega_rigid_rad_s")
 RUNUP_OUTPUTS = (
     "omega_1_rad_s", "omega_4_rad_s", "omega_rigid_rad_s", "mesh_force_12_N", "mesh_force_34_N",
     "clutch_windup_rad", "clutch_torque_Nm", "clutch_engaged",
@@ -63,75 +69,97 @@ def start_values(p: Parameters, omega_1_rad_s: float) -> dict[str, Any]:
     return values
 
 
-@dataclass
-class Governor:
-    """PI speed governor on the driving torque (N m), critically damped with time constant tau (s).
-
-    It acts on the rigid-body speed, whose dynamics are an exact integrator, so
-    with balanced torques it only holds the speed; the speed changes come from
-    the shaped feed-forward pulse of :func:`stepped_sweep`.
-
-    T_D = T_feed + Kp e + Ki int(e), e = omega_ref - omega (rad/s), Kp = 2 I_eff/tau, Ki = I_eff/tau^2.
-    """
-
-    inertia_kgm2: float
-    torque_feed_Nm: float
-    integral: float = 0.0
-
-    def torque(self, omega_ref: float, omega: float, tau_s: float, dt_s: float) -> float:
-        error = omega_ref - omega
-        self.integral += error * dt_s
-        return (self.torque_feed_Nm + 2.0 * self.inertia_kgm2 / tau_s * error
-                + self.inertia_kgm2 / tau_s**2 * self.integral)
+#: Wall time (s) between two saves of the resume data: an interrupted run redoes at most this much work.
+SAVE_INTERVAL_S = 1.0
 
 
 class Checkpoint:
-    """Rows appended to ``<stem>.csv`` as they finish, and the resume data in ``<stem>.state.json``."""
+    """Rows appended to ``<stem>.csv`` as they finish, and the resume data in ``<stem>.state.json``.
 
-    def __init__(self, folder: Path, stem: str, columns: tuple[str, ...]):
+    Each row is written and flushed when it finishes, so a killed process
+    loses none (the operating system holds them; no fsync: a power loss may).
+    The resume data (the serialized FMU state, about 0.25 ms to take) is
+    saved with the rows at most every ``save_interval_s`` of wall time and at
+    the last row, written in place in one ``pwrite`` (no temporary file): its
+    first line is the latest save, whatever a shorter later save left behind.
+    On resume the rows after the last save are dropped and redone from it,
+    which reproduces them bit for bit.
+    """
+
+    def __init__(self, folder: Path, stem: str, columns: tuple[str, ...], *,
+                 save_interval_s: float = SAVE_INTERVAL_S):
         self.csv = folder / f"{stem}.csv"
         self.state_file = folder / f"{stem}.state.json"
         self.columns = columns
+        self.save_interval_s = save_interval_s
         folder.mkdir(parents=True, exist_ok=True)
+        self._rows: Any = None  # the open CSV (append mode)
+        self._state_fd = -1
+        self._saved_at = 0.0
 
     def load(self) -> tuple[list[dict[str, float]], dict[str, Any] | None]:
         """Finished rows and the saved resume data (None: start afresh)."""
         if not (self.csv.exists() and self.state_file.exists()):
             return [], None
-        import pandas as pd
-
-        state = json.loads(self.state_file.read_text())
+        first_line, newline, _ = self.state_file.read_text().partition("\n")
         lines = self.csv.read_text().splitlines(keepends=True)
+        if not newline:
+            return [], None
+        state = json.loads(first_line)
         if not lines or lines[0].strip() != ",".join(self.columns) or len(lines) - 1 < state["rows"]:
             return [], None
         # rows appended after the last saved state (an interruption in between) are dropped and redone
-        self.csv.write_text("".join(lines[: 1 + state["rows"]]))
-        rows = pd.read_csv(self.csv).to_dict("records")
+        kept = lines[1: 1 + state["rows"]]
+        self.csv.write_text(lines[0] + "".join(kept))
+        rows = [dict(zip(self.columns, map(float, line.split(",")))) for line in kept]
+        self._open()
         return rows, state
 
     def start(self) -> None:
         self.csv.write_text(",".join(self.columns) + "\n")
         self.state_file.unlink(missing_ok=True)
+        self._open()
 
-    def append(self, rows: list[dict[str, float]], resume: dict[str, Any], rows_done: int) -> None:
-        """Append finished rows (fsynced), then atomically replace the resume data."""
-        with self.csv.open("a") as fh:
-            for row in rows:
-                fh.write(",".join(f"{float(row[c]):.12g}" for c in self.columns) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        tmp = self.state_file.with_suffix(".tmp")
-        tmp.write_text(json.dumps({**resume, "rows": rows_done}))
-        tmp.replace(self.state_file)
+    def _open(self) -> None:
+        self.close()
+        self._rows = self.csv.open("a")
+        self._state_fd = os.open(self.state_file, os.O_RDWR | os.O_CREAT, 0o644)
+        self._saved_at = time.monotonic()
+
+    def append(self, rows: list[dict[str, float]], rows_done: int, resume: Callable[[], dict[str, Any]], *,
+               last: bool = False) -> None:
+        """Append finished rows (flushed); save resume() with them if the interval has passed or at the last."""
+        self._rows.write("".join(",".join(f"{float(row[c]):.12g}" for c in self.columns) + "\n" for row in rows))
+        self._rows.flush()
+        now = time.monotonic()
+        if last or now - self._saved_at >= self.save_interval_s:
+            data = (json.dumps({**resume(), "rows": rows_done}) + "\n").encode()
+            os.pwrite(self._state_fd, data, 0)
+            os.ftruncate(self._state_fd, len(data))
+            self._saved_at = now
+
+    def __enter__(self) -> Checkpoint:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the open files (the rows and the resume data are on disk already)."""
+        if self._rows is not None:
+            self._rows.close()
+            self._rows = None
+        if self._state_fd >= 0:
+            os.close(self._state_fd)
+            self._state_fd = -1
 
 
-def _resume_payload(fmu: FmuInstance, governor: Governor, **extra: Any) -> dict[str, Any]:
-    return {"fmu_state": fmu.serialize().hex(), "time_s": fmu.time, "integral": governor.integral, **extra}
+def _resume_payload(fmu: FmuInstance, **extra: Any) -> dict[str, Any]:
+    return {"fmu_state": fmu.serialize().hex(), "time_s": fmu.time, **extra}
 
 
-def _restore(fmu: FmuInstance, governor: Governor, state: dict[str, Any]) -> None:
+def _restore(fmu: FmuInstance, state: dict[str, Any]) -> None:
     fmu.deserialize(bytes.fromhex(state["fmu_state"]), state["time_s"])
-    governor.integral = state["integral"]
 
 
 class _Window:
@@ -194,15 +222,47 @@ def _split_inertias_kgm2(p: Parameters) -> tuple[float, float]:
     return sum(referred[:3]), sum(referred[3:])
 
 
-def _speed_change_pulse(n_steps: int) -> np.ndarray:
-    """Hann-window weights (sum 1) of a torque pulse over n_steps communication steps.
+def _speed_change_pulse(pieces: int) -> np.ndarray:
+    """Hann-window weights (sum 1) of a piecewise-constant torque pulse of ``pieces`` equal pieces.
 
-    A Hann pulse of length T has spectral zeros at 2 pi k / T for k >= 2, so a
-    length of two periods of the lowest elastic mode changes the rigid-body
-    speed without leaving that lightly damped mode ringing.
+    A Hann pulse of length T has spectral zeros at 2 pi k / T for k >= 2, and
+    so has its piecewise-constant version sampled at the pieces' midpoints
+    (for pieces >= 4: the midpoint samples' discrete Fourier sum vanishes at
+    k = 2, and the hold only multiplies it). A length of two periods of the
+    lowest elastic mode thus changes the rigid-body speed without leaving that
+    lightly damped mode ringing.
     """
-    w = 1.0 - np.cos(2.0 * np.pi * (np.arange(n_steps) + 0.5) / n_steps)
+    w = 1.0 - np.cos(2.0 * np.pi * (np.arange(pieces) + 0.5) / pieces)
     return w / w.sum()
+
+
+class _Stepper:
+    """Windows of a given length as few doSteps as the FMU's step budget allows, at the current speed."""
+
+    def __init__(self, fmu: FmuInstance, p: Parameters) -> None:
+        from .._drive import step_size_s
+        from ..eigen import highest_frequency_rad_s
+
+        self.fmu = fmu
+        self.read_stats = RealReader(fmu, STAT_OUTPUTS)
+        self.budget = int(fmu.get(["max_internal_steps"])["max_internal_steps"])
+        self.z1 = p.teeth_1
+        self.w_max = highest_frequency_rad_s(p)
+        self._step_size_s = step_size_s
+
+    def run(self, duration_s: float, omega_1_rad_s: float, window: _Window | None = None) -> None:
+        """Advance by duration_s (s) at gear-1 speed omega_1 (rad/s); the statistics go into window if given."""
+        h_internal = self._step_size_s(self.z1 * omega_1_rad_s, self.w_max)
+        chunks = max(1, math.ceil(duration_s / (self.budget * h_internal) * (1.0 + 1e-9)))
+        for _ in range(chunks):
+            self.fmu.step(duration_s / chunks)
+            if window is not None:
+                window.add(self.read_stats.as_dict(), duration_s / chunks)
+
+    def omega_rigid_rad_s(self, *, read: bool) -> float:
+        """The FMU's rigid-body speed (rad/s): read now, or as of the last window's statistics."""
+        values = self.read_stats() if read else self.read_stats.values
+        return float(values[_OMEGA_RIGID_SLOT])
 
 
 def stepped_sweep(
@@ -217,68 +277,57 @@ def stepped_sweep(
     """Run (or resume) one stepped sweep; returns its rows. The FMU instance is reset and reused.
 
     Between points the speed changes by a shaped torque pulse (feed-forward,
-    exact through I_eff d omega/dt = T_D - r_4 T_L) lasting
-    speed_change_low_mode_periods periods of the lowest elastic mode; a PI
-    governor (governor_time_constant_s) holds the speed. Then
-    transient_periods (first point: first_transient_periods) mesh periods are
-    dropped and record_periods recorded, periods_per_communication_step per doStep.
+    exact through I_eff d omega/dt = T_D - r_4 T_L) of speed_change_pieces
+    doSteps lasting speed_change_low_mode_periods periods of the lowest elastic
+    mode; the torques then return to the balanced T_D, T_L, which hold the
+    speed. The pulse is part of the transient: transient_periods (first point:
+    first_transient_periods) mesh periods from the start of the speed change,
+    or the pulse if it is longer, are dropped, then record_periods recorded.
     """
     from ..eigen import modes
 
-    v = pack(p)
     omega_n = p.derived.omega_n_rad_s
     z1 = p.teeth_1
     inertia_up, inertia_down = _split_inertias_kgm2(p)
-    low_mode_period = 2.0 * math.pi / modes(p).modes[0].omega_rad_s
-    governor = Governor(effective_inertia_kgm2(v), p.torque_drive_Nm)
-    tau = settings["governor_time_constant_s"]
-    torque_load = p.derived.torque_load_Nm
+    pulse_s = settings["speed_change_low_mode_periods"] * 2.0 * math.pi / modes(p).modes[0].omega_rad_s
+    weights = _speed_change_pulse(settings["speed_change_pieces"])
+    torque_drive, torque_load = p.torque_drive_Nm, p.derived.torque_load_Nm
     ratio_14 = p.derived.overall_ratio  # gear-1 speed over gear-4 speed: a gear-4 torque refers as T / ratio_14
     rows, state = checkpoint.load()
     fmu.reset()
     fmu.initialize(start_values(p, omega_h_points[0] * omega_n / z1))
-    read_stats, read_omega = RealReader(fmu, STAT_OUTPUTS), RealReader(fmu, ("omega_rigid_rad_s",))
+    stepper = _Stepper(fmu, p)
     set_torques = RealWriter(fmu, ("torque_drive_Nm", "torque_load_Nm"))
-    set_drive, set_load = RealWriter(fmu, ("torque_drive_Nm",)), RealWriter(fmu, ("torque_load_Nm",))
     if state is None:
         checkpoint.start()
         rows = []
     else:
-        _restore(fmu, governor, state)
-    k = settings["periods_per_communication_step"]
+        _restore(fmu, state)
+    omega = stepper.omega_rigid_rad_s(read=True)
     for i in range(len(rows), len(omega_h_points)):
         omega_h = float(omega_h_points[i])
         omega_ref = omega_h * omega_n / z1
-        h = k * 2.0 * math.pi / (omega_h * omega_n)
-        omega = float(read_omega()[0])
+        period_s = 2.0 * math.pi / (omega_h * omega_n)
+        transient_s = (settings["first_transient_periods"] if i == 0 else settings["transient_periods"]) * period_s
         if i > 0:
             # both sides of the clutch accelerate together: the clutch torque stays, its mode stays quiet
-            n_pulse = max(1, math.ceil(settings["speed_change_low_mode_periods"] * low_mode_period / h))
-            omega_start, delta = omega, omega_ref - omega
-            planned = omega_start
-            for weight in _speed_change_pulse(n_pulse):
-                accel = delta * weight / h  # rad/s^2 over this step
-                hold = governor.torque(planned, omega, tau, h)  # planned speed at the start of the step
-                planned += delta * weight
-                set_torques(hold + inertia_up * accel, torque_load - inertia_down * accel * ratio_14)
-                fmu.step(h)
-                omega = float(read_omega()[0])
-            set_load(torque_load)
-        transient = settings["first_transient_periods"] if i == 0 else settings["transient_periods"]
+            delta, piece_s = omega_ref - omega, pulse_s / len(weights)
+            for weight in weights:
+                accel = delta * weight / piece_s  # rad/s^2 over this piece
+                set_torques(torque_drive + inertia_up * accel, torque_load - inertia_down * accel * ratio_14)
+                stepper.run(piece_s, omega)
+                omega += delta * weight
+            set_torques(torque_drive, torque_load)
+            transient_s -= pulse_s
+        if transient_s > 0.0:
+            stepper.run(transient_s, omega_ref)
         window = _Window()
-        n_transient = math.ceil(transient / k)
-        n_record = math.ceil(settings["record_periods"] / k)
-        for step in range(n_transient + n_record):
-            set_drive(governor.torque(omega_ref, omega, tau, h))
-            fmu.step(h)
-            stats = read_stats.as_dict()
-            omega = stats["omega_rigid_rad_s"]
-            if step >= n_transient:
-                window.add(stats, h)
+        stepper.run(settings["record_periods"] * period_s, omega_ref, window)
+        omega = stepper.omega_rigid_rad_s(read=False)
         row = window.metrics(omega_h, p)
         row["omega_rigid_error"] = omega / omega_ref - 1.0
         rows.append(row)
-        checkpoint.append([row], _resume_payload(fmu, governor, finished=i == len(omega_h_points) - 1), len(rows))
+        checkpoint.append([row], len(rows), partial(_resume_payload, fmu), last=i == len(omega_h_points) - 1)
         if on_point is not None:
             on_point(omega_h, i)
     return rows
@@ -315,7 +364,6 @@ def runup(
     h = settings["communication_step_s"]
     n_total = steps_covering(settings["duration_s"], h)
     every = settings["output_every"]
-    governor = Governor(inertia, p.torque_drive_Nm)
     rows, state = checkpoint.load()
     fmu.reset()
     fmu.initialize(start_values(p, w0))
@@ -325,7 +373,7 @@ def runup(
         checkpoint.start()
         rows = []
     else:
-        _restore(fmu, governor, state)
+        _restore(fmu, state)
         step0 = state["step"]
     saved = len(rows)
     window = _Window()
@@ -343,7 +391,7 @@ def runup(
                          **{k: float(out[k]) for k in RUNUP_OUTPUTS}, **{k: stats[k] for k in RUNUP_WINDOW}})
             window = _Window()
         if (step + 1) % chunk_steps == 0 or last:
-            checkpoint.append(rows[saved:], _resume_payload(fmu, governor, step=step + 1, finished=last), len(rows))
+            checkpoint.append(rows[saved:], len(rows), partial(_resume_payload, fmu, step=step + 1), last=last)
             saved = len(rows)
             if on_chunk is not None and rows:
                 on_chunk((step + 1) * h, rows[-1]["omega_h"])

@@ -12,6 +12,7 @@ its points as they finish; rerunning the same command resumes.
 from __future__ import annotations
 
 import json
+import math
 import multiprocessing
 import os
 import platform
@@ -93,23 +94,32 @@ def run_variant(job: VariantJob, progress_file: str | None = None, *,
     tables: dict[str, str] = {}
     if job.kind == "sweep":
         for direction in job.settings["directions"]:
-            cp = Checkpoint(out, f"sweep_{direction}", SWEEP_COLUMNS)
-            stepped_sweep(fmu, p, _sweep_points(job.settings, direction), job.settings, cp,
-                          on_point=on_progress or _progress_writer(progress_file, f"{job.label} {direction}"))
+            with Checkpoint(out, f"sweep_{direction}", SWEEP_COLUMNS) as cp:
+                stepped_sweep(fmu, p, _sweep_points(job.settings, direction), job.settings, cp,
+                              on_point=on_progress or _progress_writer(progress_file, f"{job.label} {direction}"))
             tables[f"sweep_{direction}"] = str(cp.csv)
     else:
-        cp = Checkpoint(out, "runup", RUNUP_COLUMNS)
-        runup(fmu, p, job.settings, cp, on_chunk=on_progress or _progress_writer(progress_file, job.label))
+        with Checkpoint(out, "runup", RUNUP_COLUMNS) as cp:
+            runup(fmu, p, job.settings, cp, on_chunk=on_progress or _progress_writer(progress_file, job.label))
         tables["runup"] = str(cp.csv)
     return tables
 
 
+#: Wall time (s) between two progress files of a worker: the parent polls twice a second.
+PROGRESS_INTERVAL_S = 0.25
+
+
 def _progress_writer(path: str | None, label: str):
+    """A callback writing (label, value, index) as JSON to path, at most every PROGRESS_INTERVAL_S."""
     if path is None:
         return None
+    written = [-math.inf]
 
     def write(value: float, index: float) -> None:
-        Path(path).write_text(json.dumps({"label": label, "value": value, "index": index}))
+        now = time.monotonic()
+        if now - written[0] >= PROGRESS_INTERVAL_S:
+            Path(path).write_text(json.dumps({"label": label, "value": value, "index": index}))
+            written[0] = now
 
     return write
 

@@ -74,11 +74,11 @@ SECTIONS: dict[str, dict[str, Key]] = {
         "transient_periods": Key((int,), 100, _at_least(0), "pair-12 mesh periods held before recording"),
         "first_transient_periods": Key((int,), 400, _at_least(0), "the same at the first point"),
         "record_periods": Key((int,), 50, _at_least(1), "pair-12 mesh periods recorded per point"),
-        "periods_per_communication_step": Key((int,), 1, _at_least(1), "mesh periods per FMU doStep"),
-        "governor_time_constant_s": Key(NUM, 0.2, _positive, "time constant of the PI speed governor (s)"),
         "speed_change_low_mode_periods": Key(NUM, 2.0, _positive,
                                              "length of the shaped torque pulse that changes the speed between "
                                              "points, in periods of the lowest elastic mode"),
+        "speed_change_pieces": Key((int,), 16, _at_least(4), "piecewise-constant pieces (one doStep each) of "
+                                   "that pulse; 4 or more keep its spectral zero at the lowest mode"),
     },
     "runup": {
         "omega_h_start": Key(NUM, 0.5, _positive, "omega_h at the start (initial speed)"),
