@@ -120,7 +120,7 @@ def ship_kernels(name: str, stage: Path) -> None:
     A fresh interpreter imports the staged copy with NUMBA_CACHE_DIR in it and runs
     the slave once per entry of _WARM_UP_RUNS; the FMU then starts without compiling.
     """
-    from twospeed._numba_cache import SHIPPED_DIRNAME
+    from twospeed._numba_cache import SHIPPED_DIRNAME, record_shipped_digest
 
     shipped = stage / SHIPPED_DIRNAME
     env = {**os.environ, "NUMBA_CACHE_DIR": str(shipped)}
@@ -128,6 +128,7 @@ def ship_kernels(name: str, stage: Path) -> None:
                     json.dumps(_WARM_UP_RUNS)], env=env, check=True)
     if not any(shipped.rglob("*.nbi")):
         raise RuntimeError(f"the warm-up of {name} left no compiled kernels in {shipped}")
+    record_shipped_digest(stage)
 
 
 def _unit_of(description: str) -> str | None:

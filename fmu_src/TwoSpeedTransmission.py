@@ -32,15 +32,18 @@ from twospeed_fmi_support import (
     STEP_BUDGET_LIMIT,
     Range,
     checked,
+    load_numba_without_blas_probe,
     require_keys,
     step_budget_refusal,
     write_ranges,
 )
 
-from twospeed import _drive as D
-from twospeed.dofs import N_STATES, W1
-from twospeed.equations import P_WINDUP_REF
-from twospeed.parameters import FIELD_NAMES, PARAMETER_INFO, Parameters
+load_numba_without_blas_probe()  # before the library's kernels: half a second of this FMU's start-up
+
+from twospeed import _drive as D  # noqa: E402
+from twospeed.dofs import N_STATES, W1  # noqa: E402
+from twospeed.equations import P_WINDUP_REF  # noqa: E402
+from twospeed.parameters import FIELD_NAMES, PARAMETER_INFO, Parameters  # noqa: E402
 
 _DEFAULTS = Parameters()
 

@@ -13,6 +13,7 @@ in the log, and the variable keeps its old value.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable, Mapping
 from typing import Any
 from xml.etree.ElementTree import Element
@@ -89,3 +90,25 @@ def write_ranges(root: Element, ranges: Mapping[str, Range]) -> Element:
         for key, bound in zip(("min", "max"), allowed):
             typed.set(key, str(int(bound)) if integer else f"{bound:.16g}")
     return root
+
+
+def load_numba_without_blas_probe() -> None:
+    """Import numba's array-math registry without its BLAS probe, unless scipy.linalg is loaded already.
+
+    On first use of its CPU target numba imports ``numba.np.arraymath``, which
+    probes for BLAS by importing ``scipy.linalg`` (about 0.5 s, the largest
+    part of this FMU's start-up). Our kernels use no BLAS, so the probe is
+    answered "none" (a ``None`` entry in ``sys.modules`` makes that one import
+    fail, as Python documents), and the entry is removed again. What the probe
+    decides is only how numba compiles ``np.correlate``/``np.convolve`` in this
+    process (a plain loop instead of BLAS); ``np.dot`` and ``np.linalg`` still
+    find scipy when something compiles them.
+    """
+    probe = "scipy.linalg.cython_blas"
+    if "scipy.linalg" in sys.modules or probe in sys.modules:
+        return
+    sys.modules[probe] = None  # type: ignore[assignment]
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        del sys.modules[probe]

@@ -8,7 +8,7 @@ continuation, metrics, linear eigen-analysis and plots.
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
+from typing import Any
 
 from ._numba_cache import use_package_cache
 
@@ -20,10 +20,20 @@ from .parameters import Derived, Parameters, load_toml, save_toml  # noqa: E402
 from .results import StudyResult, SweepResult  # noqa: E402
 from .sweep import IntegrationError, SweepSettings, study, sweep, sweep_both  # noqa: E402
 
-try:
-    __version__ = version("twospeed")
-except PackageNotFoundError:  # running from a source tree (e.g. the FMU's resources copy)
-    __version__ = "0.1.0"
+
+def __getattr__(name: str) -> Any:
+    """``__version__`` on first use: reading the installed metadata costs an FMU's start-up tens of ms."""
+    if name != "__version__":
+        raise AttributeError(f"module 'twospeed' has no attribute {name!r}")
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        value = version("twospeed")
+    except PackageNotFoundError:  # running from a source tree (e.g. the FMU's resources copy)
+        value = "0.1.0"
+    globals()["__version__"] = value
+    return value
+
 
 __all__ = [
     "Parameters", "Derived", "load_toml", "save_toml",

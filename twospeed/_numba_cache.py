@@ -29,12 +29,15 @@ from pathlib import Path
 
 from numba.core import caching, config
 
-__all__ = ["SHIPPED_DIRNAME", "PACKAGE_ROOT", "kernel_sources", "sources_digest", "use_package_cache"]
+__all__ = ["SHIPPED_DIRNAME", "DIGEST_FILENAME", "PACKAGE_ROOT", "kernel_sources", "sources_digest",
+           "record_shipped_digest", "use_package_cache"]
 
 #: folder inside the package that holds the kernels compiled at FMU build time
 SHIPPED_DIRNAME = "_numba_cache"
 #: the package folder whose kernels this cache holds
 PACKAGE_ROOT = Path(__file__).resolve().parent
+#: file in SHIPPED_DIRNAME holding the digest of the sources the shipped kernels were compiled from
+DIGEST_FILENAME = "sources_digest.txt"
 _SEEDED_MARKER = ".seeded"
 
 
@@ -64,16 +67,30 @@ def kernel_sources(package: Path = PACKAGE_ROOT) -> list[Path]:
     return sorted(seen)
 
 
-def sources_digest() -> str:
+def sources_digest(package: Path = PACKAGE_ROOT) -> str:
     """First 16 hex digits of the sha256 over the kernels' sources (:func:`kernel_sources`, by relative path).
 
     Editing the command line, plots or scenario runner keeps the compiled kernels.
     """
     digest = hashlib.sha256()
-    for source in kernel_sources():
-        digest.update(source.relative_to(PACKAGE_ROOT).as_posix().encode())
+    for source in kernel_sources(package):
+        digest.update(source.relative_to(package).as_posix().encode())
         digest.update(source.read_bytes())
     return digest.hexdigest()[:16]
+
+
+def record_shipped_digest(package: Path) -> None:
+    """Write the digest of a package copy's kernel sources beside the kernels shipped in it (at FMU build time):
+    the FMU then finds its cache without parsing its sources at every start (a few hundred ms)."""
+    (package / SHIPPED_DIRNAME / DIGEST_FILENAME).write_text(sources_digest(package) + "\n")
+
+
+def _package_digest(shipped: Path) -> str:
+    """The digest recorded with the shipped kernels (an FMU's copy), else computed from the sources."""
+    try:
+        return (shipped / DIGEST_FILENAME).read_text().strip()
+    except OSError:
+        return sources_digest()
 
 
 class PackageCacheLocator(caching.UserProvidedCacheLocator):
@@ -131,10 +148,10 @@ def use_package_cache() -> Path:
         caching.CacheImpl._locator_classes.insert(0, PackageCacheLocator)
     if os.environ.get("NUMBA_CACHE_DIR"):
         return Path(config.CACHE_DIR)
-    digest = sources_digest()
+    shipped = PACKAGE_ROOT / SHIPPED_DIRNAME
+    digest = _package_digest(shipped)
     cache = _writable_folder([Path.home() / ".cache" / "twospeed" / "numba" / digest,
                               Path(tempfile.gettempdir()) / f"twospeed-numba-{os.getuid()}" / digest])
-    shipped = PACKAGE_ROOT / SHIPPED_DIRNAME
     if shipped.is_dir():
         _seed(cache, shipped)
     config.CACHE_DIR = str(cache)

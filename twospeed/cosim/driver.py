@@ -282,7 +282,8 @@ def stepped_sweep(
     mode; the torques then return to the balanced T_D, T_L, which hold the
     speed. The pulse is part of the transient: transient_periods (first point:
     first_transient_periods) mesh periods from the start of the speed change,
-    or the pulse if it is longer, are dropped, then record_periods recorded.
+    but at least settle_periods after the pulse, are dropped, then
+    record_periods recorded.
     """
     from ..eigen import modes
 
@@ -318,7 +319,7 @@ def stepped_sweep(
                 stepper.run(piece_s, omega)
                 omega += delta * weight
             set_torques(torque_drive, torque_load)
-            transient_s -= pulse_s
+            transient_s = max(transient_s - pulse_s, settings["settle_periods"] * period_s)
         if transient_s > 0.0:
             stepper.run(transient_s, omega_ref)
         window = _Window()

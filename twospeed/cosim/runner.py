@@ -33,6 +33,9 @@ from .scenario import Scenario, load_scenario
 
 __all__ = ["VariantJob", "run_variant", "run_scenario", "RunReport"]
 
+#: Communication step (s) of the parent's warm-up run of the FMU before it forks the workers.
+WARM_UP_STEP_S = 1e-4
+
 
 @dataclass(frozen=True)
 class VariantJob:
@@ -189,13 +192,35 @@ def _worker_main(conn: Any) -> None:
     os._exit(0)
 
 
-def _run_local(jobs: list[VariantJob], workers: int, progress: bool) -> tuple[dict[str, dict], dict[str, str]]:
-    """Jobs on `workers` long-lived processes; a worker that dies fails its job only and is replaced."""
+def _warm_for_workers(job: VariantJob) -> None:
+    """Load here what every worker needs (fmpy, the FMU's slave module, its compiled kernels): forked workers
+    inherit it and start in milliseconds instead of importing and loading it each."""
+    from .driver import start_values
+    from .fmu import FmuInstance
+
+    p = Parameters(**job.params)
+    with FmuInstance(job.fmu_path, "warm-up", unzip_dir=Path(job.unzip_dir)) as fmu:
+        fmu.initialize(start_values(p, p.derived.omega_n_rad_s / p.teeth_1))
+        fmu.step(WARM_UP_STEP_S)
+
+
+def _run_local(jobs: list[VariantJob], workers: int, progress: bool, *,
+               after_start: Callable[[], Any] | None = None) -> tuple[dict[str, dict], dict[str, str]]:
+    """Jobs on `workers` long-lived processes; a worker that dies fails its job only and is replaced.
+
+    Workers are forked where the platform can (after :func:`_warm_for_workers`), else spawned.
+    ``after_start`` runs once the first workers are up and returns a thread (or None) that must finish before
+    another fork (a thread that imports: a fork while it holds an import lock would leave the child waiting on
+    it); it is joined before this returns.
+    """
     from multiprocessing.connection import wait
 
     from tqdm import tqdm
 
-    ctx = multiprocessing.get_context("spawn")
+    fork = "fork" in multiprocessing.get_all_start_methods()
+    if fork:
+        _warm_for_workers(jobs[0])
+    ctx = multiprocessing.get_context("fork" if fork else "spawn")
     pending = list(jobs)
     idle: list[tuple[Any, Any]] = []
     busy: dict[Any, tuple[Any, VariantJob]] = {}  # connection -> (process, job)
@@ -212,6 +237,7 @@ def _run_local(jobs: list[VariantJob], workers: int, progress: bool) -> tuple[di
 
     for _ in range(min(workers, len(jobs))):
         idle.append(start_worker())
+    before_fork = after_start() if after_start is not None else None
     while pending or busy:
         while pending and idle:
             proc, conn = idle.pop()
@@ -227,6 +253,8 @@ def _run_local(jobs: list[VariantJob], workers: int, progress: bool) -> tuple[di
                 failures[job.key] = (f"worker exited with code {proc.exitcode}; log {_job_files(job)[0]}:\n"
                                      + _tail(_job_files(job)[0]))
                 if pending:
+                    if before_fork is not None:
+                        before_fork.join()
                     idle.append(start_worker())
             else:
                 if tables is None:
@@ -239,6 +267,8 @@ def _run_local(jobs: list[VariantJob], workers: int, progress: bool) -> tuple[di
     for proc, conn in idle:
         conn.send(None)
         proc.join()
+    if before_fork is not None:
+        before_fork.join()
     bar.close()
     return results, failures
 
@@ -329,26 +359,30 @@ def run_scenario(path: str | Path, out: str | Path, *, scheduler: str | None = N
         run_system(scenario, out, report, progress=progress)  # creates out only once the simulation succeeded
     else:
         out.mkdir(parents=True, exist_ok=True)
-        figures_ready = _load_plotting_in_background() if figures else None
         unzip_dir = extract_once(scenario.fmu_path)
         jobs = _jobs(scenario, out, unzip_dir)
-        if scenario.kind == "study":
-            address = scheduler or scenario.section("study")["scheduler"] or None
+        address = (scheduler or scenario.section("study")["scheduler"] or None) if scenario.kind == "study" else None
+        preload = _load_plotting_in_background if figures else None
+        if scenario.kind == "study" and address is None:
             n = workers or scenario.section("study")["workers"]
-            results, failures = _run_dask(jobs, address, progress) if address else _run_local(jobs, n, progress)
+            results, failures = _run_local(jobs, n, progress, after_start=preload)  # joins preload's thread
         else:
-            results, failures = {}, {}
-            for job in jobs:
-                bar, update = _progress_bar(job, progress)
-                try:
-                    results[job.key] = run_variant(job, on_progress=update)
-                except Exception as exc:
-                    failures[job.key] = f"{type(exc).__name__}: {exc}"
-                finally:
-                    bar.close()
+            figures_ready = preload() if preload is not None else None
+            if scenario.kind == "study":
+                results, failures = _run_dask(jobs, address, progress)
+            else:
+                results, failures = {}, {}
+                for job in jobs:
+                    bar, update = _progress_bar(job, progress)
+                    try:
+                        results[job.key] = run_variant(job, on_progress=update)
+                    except Exception as exc:
+                        failures[job.key] = f"{type(exc).__name__}: {exc}"
+                    finally:
+                        bar.close()
+            if figures_ready is not None:
+                figures_ready.join()
         report.failures.update(failures)
-        if figures_ready is not None:
-            figures_ready.join()
         _collect(report, jobs, results, figures=figures)
     report.wall_time_s = time.perf_counter() - t0
     _write_sidecar(report)

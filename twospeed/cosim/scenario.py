@@ -71,7 +71,10 @@ SECTIONS: dict[str, dict[str, Key]] = {
         "omega_h_stop": Key(NUM, 2.5, _positive, "last omega_h of the up sweep"),
         "omega_h_step": Key(NUM, 0.01, _positive, "omega_h increment"),
         "directions": Key((list,), ["up", "down"], _directions, "sweeps to run, each from the static state"),
-        "transient_periods": Key((int,), 100, _at_least(0), "pair-12 mesh periods held before recording"),
+        "transient_periods": Key((int,), 100, _at_least(0), "pair-12 mesh periods from the start of the speed "
+                                 "change to the recording"),
+        "settle_periods": Key((int,), 25, _at_least(0), "pair-12 mesh periods held at least after the "
+                              "speed-change pulse, where the pulse is longer than the transient"),
         "first_transient_periods": Key((int,), 400, _at_least(0), "the same at the first point"),
         "record_periods": Key((int,), 50, _at_least(1), "pair-12 mesh periods recorded per point"),
         "speed_change_low_mode_periods": Key(NUM, 2.0, _positive,
