@@ -146,3 +146,23 @@ def test_dask_cluster_runs_the_same_study(write_scenario, tmp_path):
     assert not local.failures and not remote.failures
     pd.testing.assert_frame_equal(pd.read_csv(remote.tables["sweep"]), pd.read_csv(local.tables["sweep"]),
                                   check_exact=True)
+
+
+# One point whose first window needs more internal RK4 steps than the FMU's default max_internal_steps
+# (10^6): at omega_h = 0.1 a mesh period takes 321 steps, so 4000 periods take 1.28 million.
+LONG_WINDOW_SWEEP = SWEEP_SCENARIO.format(start=0.1, stop=0.1, step=0.1, transient=100, directions='["up"]').replace(
+    "[sweep]\n", "[sweep]\nfirst_transient_periods = 4000\n")
+# The FMU and the library at the same point, where the scenario files claim 2 % (the FMU's mesh phases come
+# from the rotation angles and its speed from torques, the library's from the nominal speed).
+SCENARIO_AGREEMENT = 0.02
+
+
+def test_a_window_longer_than_the_step_budget_is_split_into_doSteps(write_scenario, tmp_path):
+    report = run_scenario(write_scenario(LONG_WINDOW_SWEEP), tmp_path / "out", progress=False, figures=False)
+    assert not report.failures  # one doStep of 1.3 million internal steps would have been refused
+    table = pd.read_csv(report.tables["sweep"])
+    settings = SweepSettings(omega_h_start=0.1, omega_h_stop=0.1, omega_h_step=0.1, first_transient_periods=4000)
+    library = sweep(Parameters(), "up", settings=settings).to_dataframe()
+    relative = ((table[COMPARED] - library[COMPARED]) / library[COMPARED]).abs().to_numpy()
+    assert len(table) == 1 and relative.max() < SCENARIO_AGREEMENT, relative
+    assert abs(table["omega_rigid_error"].iloc[0]) < 1e-9
