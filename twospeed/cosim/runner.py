@@ -2,11 +2,14 @@
 
 ``twospeed run scenarios/NAME.toml --out results/NAME`` writes CSV tables, a
 JSON sidecar (scenario, parameters, versions, timings) and PNG plots. Study
-variants run in parallel: long-lived local worker processes (each opens the
-FMU once and resets it per job; a crashing FMU fails only the job it was
-running, and a new worker takes its place) or, with a scheduler address, Dask
-distributed workers through the same job function. Every variant checkpoints
-its points as they finish; rerunning the same command resumes.
+variants run in parallel: long-lived local worker processes (forked, where
+the platform can, from a parent that has loaded the FMU once, so they inherit
+its imports and compiled kernels; each opens the FMU once and resets it per
+job; a crashing FMU fails only the job it was running, and a new worker takes
+its place) or, with a scheduler address, Dask distributed workers through the
+same job function. The figures' imports load in a thread of the parent while
+the jobs run. Every variant checkpoints its points as they finish; rerunning
+the same command resumes.
 """
 
 from __future__ import annotations
