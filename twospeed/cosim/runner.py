@@ -222,7 +222,10 @@ def _run_local(jobs: list[VariantJob], workers: int, progress: bool, *,
 
     fork = "fork" in multiprocessing.get_all_start_methods()
     if fork:
-        _warm_for_workers(jobs[0])
+        try:
+            _warm_for_workers(jobs[0])
+        except Exception:  # noqa: BLE001 - the workers meet the same error and report it per job, with its log
+            pass
     ctx = multiprocessing.get_context("fork" if fork else "spawn")
     pending = list(jobs)
     idle: list[tuple[Any, Any]] = []
