@@ -60,7 +60,7 @@ def test_fmu_stepped_sweep_reproduces_the_library_sweep(write_scenario, tmp_path
         np.testing.assert_allclose(fmu["omega_h"], lib["omega_h"])
         relative = ((fmu[COMPARED] - lib[COMPARED]) / lib[COMPARED]).abs().to_numpy()
         assert relative.max() < PERIODIC_POINT_AGREEMENT, relative.max(axis=0)
-        assert (fmu["omega_rigid_error"].abs() < 1e-9).all()  # the governor holds the set speed
+        assert (fmu["omega_rigid_error"].abs() < 1e-9).all()  # the balanced torques hold the set speed
     assert {p.name for p in report.figures} >= {"kv1.png", "rms_dte1_um.png"}
     assert (tmp_path / "out" / "run.json").exists()
 
