@@ -40,6 +40,8 @@ FMU_SRC = ROOT / "fmu_src"
 SUPPORT_MODULE = FMU_SRC / "twospeed_fmi_support.py"
 #: The only platform whose binary is built with our fixes.
 PLATFORM = "linux64"
+#: The same platform under FMI 3.0's name.
+PLATFORM_FMI3 = "x86_64-linux"
 FMU_FILE_MODE = 0o644
 SLAVES = ("TwoSpeedTransmission", "TurboshaftEngine", "MainRotor")
 
@@ -71,11 +73,7 @@ def build_one(name: str, dest: Path) -> Path:
     from pythonfmu import FmuBuilder
 
     with tempfile.TemporaryDirectory() as tmp:
-        # the FMU carries the library's sources only: no bytecode or numba caches of this machine
-        stage = Path(tmp) / "twospeed"
-        shutil.copytree(ROOT / "twospeed", stage, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-        if name in SHIPS_KERNELS:
-            ship_kernels(name, stage)
+        stage = _stage_library(Path(tmp), name)
         fmu = FmuBuilder.build_FMU(
             FMU_SRC / f"{name}.py",
             dest=dest,
@@ -84,6 +82,49 @@ def build_one(name: str, dest: Path) -> Path:
             canHandleVariableCommunicationStepSize=True,
             canGetAndSetFMUstate=True,
             canSerializeFMUstate=True,
+        )
+    return Path(fmu)
+
+
+def _stage_library(tmp: Path, name: str) -> Path:
+    """A copy of twospeed/ for the FMU's resources (with the slave's compiled kernels if it ships them)."""
+    # the FMU carries the library's sources only: no bytecode or numba caches of this machine
+    stage = tmp / "twospeed"
+    shutil.copytree(ROOT / "twospeed", stage, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    if name in SHIPS_KERNELS:
+        ship_kernels(name, stage)
+    return stage
+
+
+#: The FMI 3.0 export of fmu_src/<FMI3_SLAVE>.py wraps the FMI 2.0 slave of fmu_src/<FMI3_CORE>.py.
+FMI3_SLAVE = "TwoSpeedTransmission3"
+FMI3_CORE = "TwoSpeedTransmission"
+
+
+def build_fmi3(dest: Path) -> Path:
+    """Run pythonfmu3's builder on fmu_src/TwoSpeedTransmission3.py; returns the .fmu path.
+
+    The resources carry what the adapter imports: the FMI 2.0 slave and its
+    support module, the library (with the compiled kernels) and pythonfmu's
+    Python side (the FMI 2.0 slave's base class; pythonfmu3 adds its own).
+    """
+    import pythonfmu
+    from pythonfmu3 import FmuBuilder
+
+    with tempfile.TemporaryDirectory() as tmp:
+        stage = _stage_library(Path(tmp), FMI3_CORE)
+        pythonfmu_stage = Path(tmp) / "pythonfmu"
+        pythonfmu_stage.mkdir()
+        for source in Path(pythonfmu.__file__).parent.glob("*.py"):
+            shutil.copy2(source, pythonfmu_stage)
+        fmu = FmuBuilder.build_FMU(
+            FMU_SRC / f"{FMI3_SLAVE}.py",
+            dest=dest,
+            project_files=[stage, pythonfmu_stage, SUPPORT_MODULE, FMU_SRC / f"{FMI3_CORE}.py"],
+            needsExecutionTool=False,
+            canHandleVariableCommunicationStepSize=True,
+            canGetAndSetFMUState=True,
+            canSerializeFMUState=True,
         )
     return Path(fmu)
 
@@ -155,6 +196,14 @@ def postprocess_model_description(xml_bytes: bytes) -> tuple[bytes, list[str]]:
         real.set("unit", unit)
         if unit not in used:
             used.append(unit)
+    _insert_units_and_experiment(root, used)
+    _write_initial_unknowns(root)
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True), problems
+
+
+def _insert_units_and_experiment(root: ET.Element, used: list[str]) -> None:
+    """UnitDefinitions of the used units after CoSimulation, DefaultExperiment before ModelVariables (FMI 2.0/3.0)."""
     for old in root.findall("UnitDefinitions") + root.findall("DefaultExperiment"):
         root.remove(old)
     units = ET.Element("UnitDefinitions")
@@ -171,7 +220,25 @@ def postprocess_model_description(xml_bytes: bytes) -> tuple[bytes, list[str]]:
     children = list(root)
     mv_index = next(i for i, c in enumerate(children) if c.tag == "ModelVariables")
     root.insert(mv_index, ET.Element("DefaultExperiment", DEFAULT_EXPERIMENT))
-    _write_initial_unknowns(root)
+
+
+def postprocess_model_description_fmi3(xml_bytes: bytes) -> tuple[bytes, list[str]]:
+    """FMI 3.0: UnitDefinitions for the Float64 units (pythonfmu3 writes unit attributes, not their definitions)
+    and a DefaultExperiment; returns (xml, problems)."""
+    root = ET.fromstring(xml_bytes)
+    variables = root.find("ModelVariables")
+    assert variables is not None, "pythonfmu3 writes ModelVariables"
+    problems: list[str] = []
+    used: list[str] = []
+    for element in variables.iter("Float64"):
+        unit = element.get("unit")
+        if unit is None:
+            problems.append(f"variable {element.get('name')}: no unit (its description has no [unit])")
+        elif unit not in UNITS:
+            problems.append(f"variable {element.get('name')}: unit {unit!r} is not in build_fmu.UNITS")
+        elif unit not in used:
+            used.append(unit)
+    _insert_units_and_experiment(root, used)
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True), problems
 
@@ -192,25 +259,28 @@ def _write_initial_unknowns(root: ET.Element) -> None:
         structure.insert(after, unknowns)
 
 
-def rewrite_model_description(fmu: Path) -> list[str]:
+def rewrite_model_description(fmu: Path, *, fmi_version: int = 2) -> list[str]:
     """Post-process modelDescription.xml inside the FMU in place; returns problems."""
     from twospeed.cosim.fmu_archive import rewrite_archive
 
+    postprocess = postprocess_model_description if fmi_version == 2 else postprocess_model_description_fmi3
+    platform = PLATFORM if fmi_version == 2 else PLATFORM_FMI3
     with zipfile.ZipFile(fmu) as zin:
-        description, problems = postprocess_model_description(zin.read("modelDescription.xml"))
+        description, problems = postprocess(zin.read("modelDescription.xml"))
         # stock binaries without our fixes are not shipped
-        foreign = [n for n in zin.namelist() if n.startswith("binaries/") and not n.startswith(f"binaries/{PLATFORM}/")]
+        foreign = [n for n in zin.namelist() if n.startswith("binaries/") and not n.startswith(f"binaries/{platform}/")]
     rewrite_archive(fmu, {"modelDescription.xml": (description, 0o644), **dict.fromkeys(foreign)},
                     file_mode=FMU_FILE_MODE)
     return problems
 
 
-def install_fixed_library(fmu: Path) -> list[str]:
-    """Put buildtools/'s fixed pythonfmu export library into the FMU; returns problems."""
-    path = ROOT / "buildtools" / "pythonfmu_export.py"
+def install_fixed_library(fmu: Path, *, fmi_version: int = 2) -> list[str]:
+    """Put buildtools/'s fixed pythonfmu (FMI 2.0) or pythonfmu3 (FMI 3.0) export library into the FMU; returns
+    problems."""
+    path = ROOT / "buildtools" / ("pythonfmu_export.py" if fmi_version == 2 else "pythonfmu3_export.py")
     if not path.is_file():
         return [f"{path} is missing: the FMU would carry pythonfmu's stock library (exit crash, fmi2Fatal)"]
-    spec = importlib.util.spec_from_file_location("twospeed_buildtools_pythonfmu_export", path)
+    spec = importlib.util.spec_from_file_location(f"twospeed_buildtools_{path.stem}", path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module
@@ -274,20 +344,26 @@ def main(argv: list[str] | None = None) -> int:
                         help="keep pythonfmu's stock export library (not recommended: exit crash, fmi2Fatal)")
     parser.add_argument("--variables-table", action="store_true",
                         help="also print a Markdown table of the variables (for fmu_src/README.md)")
+    parser.add_argument("--fmi", choices=("2", "3", "both"), default="2",
+                        help=f"2: the FMI 2.0 FMUs of {', '.join(SLAVES)} (default); 3: the FMI 3.0 transmission "
+                             f"{FMI3_SLAVE}.fmu; both: all of them")
     args = parser.parse_args(argv)
     args.dest.mkdir(parents=True, exist_ok=True)
     problems: list[str] = []
-    for name in SLAVES:
-        fmu = build_one(name, args.dest.resolve())
-        found = rewrite_model_description(fmu)
+    builds = [(name, 2) for name in SLAVES] if args.fmi in ("2", "both") else []
+    builds += [(FMI3_SLAVE, 3)] if args.fmi in ("3", "both") else []
+    for name, fmi_version in builds:
+        fmu = build_one(name, args.dest.resolve()) if fmi_version == 2 else build_fmi3(args.dest.resolve())
+        found = rewrite_model_description(fmu, fmi_version=fmi_version)
         if not args.stock_library:
-            found += install_fixed_library(fmu)
-        found += install_bootstrap(fmu)
+            found += install_fixed_library(fmu, fmi_version=fmi_version)
+        if fmi_version == 2:  # the bootstrap binary speaks FMI 2.0 only
+            found += install_bootstrap(fmu)
         found += validate(fmu)
         for problem in found:
             print(f"{fmu.name}: {problem}", file=sys.stderr)
         print(f"{fmu}: {len(found)} problem(s)")
-        if args.variables_table:
+        if args.variables_table and fmi_version == 2:
             print(f"### {name}\n\n{variables_table(fmu)}")
         problems += found
     return len(problems)

@@ -110,23 +110,23 @@ def _python_include_dir() -> Path:
     return inc
 
 
-def _source_files() -> list[Path]:
-    """The files of SOURCE_DIR that the build reads (CMake files and C/C++ sources), sorted."""
-    files = sorted(p for p in SOURCE_DIR.rglob("*") if p.is_file() and p.name != "PROVENANCE.md")
-    if not (SOURCE_DIR / "CMakeLists.txt").is_file() or not any(p.suffix == ".cpp" for p in files):
-        raise ExportBuildError(f"{SOURCE_DIR} lacks the pythonfmu-export C++ sources")
+def _source_files(source_dir: Path = SOURCE_DIR) -> list[Path]:
+    """The files of source_dir that the build reads (CMake files and C/C++ sources), sorted."""
+    files = sorted(p for p in source_dir.rglob("*") if p.is_file() and p.name != "PROVENANCE.md")
+    if not (source_dir / "CMakeLists.txt").is_file() or not any(p.suffix == ".cpp" for p in files):
+        raise ExportBuildError(f"{source_dir} lacks the pythonfmu-export C++ sources")
     return files
 
 
-def _sources_sha256() -> str:
+def _sources_sha256(source_dir: Path = SOURCE_DIR) -> str:
     h = hashlib.sha256()
-    for path in _source_files():
-        h.update(path.relative_to(SOURCE_DIR).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    for path in _source_files(source_dir):
+        h.update(path.relative_to(source_dir).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()
 
 
-def _cache_key() -> str:
-    h = hashlib.sha256(_sources_sha256().encode())
+def _cache_key(source_dir: Path = SOURCE_DIR) -> str:
+    h = hashlib.sha256(_sources_sha256(source_dir).encode())
     for part in (
         RECIPE_VERSION,
         sys.implementation.name,
@@ -160,8 +160,16 @@ def _locked(lock_file: Path):
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
-def fixed_export_library(cache_dir: str | os.PathLike | None = None, *, force: bool = False) -> Path:
+def fixed_export_library(cache_dir: str | os.PathLike | None = None, *, force: bool = False,
+                         source_dir: Path = SOURCE_DIR, platform_dir: str = "linux64",
+                         cmake_args: tuple[str, ...] = ("-DUSE_PYTHON_SABI=OFF",),
+                         pythonfmu_version: str = PYTHONFMU_VERSION) -> Path:
     """Return the path of our ``libpythonfmu-export.so``, building it if needed.
+
+    The keywords past ``force`` select another export library with the same
+    build (buildtools/pythonfmu3_export.py: pythonfmu3's FMI 3.0 one): its
+    sources, the folder of ``binaries/`` its cmake build writes to, extra cmake
+    arguments and the Python package version recorded in build-info.json.
 
     Builds ``buildtools/pythonfmu-export/`` with cmake against the running
     Python and caches the result in ``<cache_dir>/lib-<key>/`` (key: sources,
@@ -174,7 +182,7 @@ def fixed_export_library(cache_dir: str | os.PathLike | None = None, *, force: b
         raise ExportBuildError(f"only linux64 is supported, not {sys.platform}/{platform.machine()}")
     cache = Path(cache_dir) if cache_dir is not None else DEFAULT_CACHE_DIR
     cache = cache.resolve()
-    key = _cache_key()
+    key = _cache_key(source_dir)
     out_dir = cache / f"lib-{key}"
     lib = out_dir / LIB_NAME
     cache.mkdir(parents=True, exist_ok=True)
@@ -190,7 +198,7 @@ def fixed_export_library(cache_dir: str | os.PathLike | None = None, *, force: b
         try:
             with open(log_path, "w") as log:
                 inc = _python_include_dir()
-                sources_sha256 = _sources_sha256()
+                sources_sha256 = _sources_sha256(source_dir)
                 build = work / "cmake-build"
                 # Development.Module needs only the headers; point FindPython at ours
                 # (a pyenv/venv interpreter's include dir is not on cmake's search path).
@@ -198,22 +206,22 @@ def fixed_export_library(cache_dir: str | os.PathLike | None = None, *, force: b
                     [
                         "cmake",
                         "-S",
-                        str(SOURCE_DIR),
+                        str(source_dir),
                         "-B",
                         str(build),
                         "-DCMAKE_BUILD_TYPE=Release",
                         f"-DPython3_INCLUDE_DIR={inc}",
-                        "-DUSE_PYTHON_SABI=OFF",
+                        *cmake_args,
                     ],
                     log,
                 )
                 _run(["cmake", "--build", str(build), "--parallel", str(os.cpu_count() or 2)], log)
-                built = build / "binaries" / "linux64" / LIB_NAME
+                built = build / "binaries" / platform_dir / LIB_NAME
                 if not built.is_file():
                     raise ExportBuildError(f"build finished but {built} is missing")
                 data = built.read_bytes()
                 if not data.startswith(b"\x7fELF") or FIXED_MARKER not in data:
-                    raise ExportBuildError(f"{built} is not an ELF library built from {SOURCE_DIR}")
+                    raise ExportBuildError(f"{built} is not an ELF library built from {source_dir}")
                 out_dir.mkdir(parents=True, exist_ok=True)
                 tmp = out_dir / (LIB_NAME + ".tmp")
                 shutil.copy2(built, tmp)
@@ -222,9 +230,9 @@ def fixed_export_library(cache_dir: str | os.PathLike | None = None, *, force: b
                     json.dumps(
                         {
                             "key": key,
-                            "sources": str(SOURCE_DIR.relative_to(REPO_ROOT)),
+                            "sources": str(source_dir.relative_to(REPO_ROOT)),
                             "sources_sha256": sources_sha256,
-                            "pythonfmu_version": PYTHONFMU_VERSION,
+                            "pythonfmu_version": pythonfmu_version,
                             "python": sys.version,
                             "python_executable": sys.executable,
                             "soabi": sysconfig.get_config_var("SOABI"),

@@ -8,7 +8,12 @@
 #include <exception>
 #include <limits>
 
-#define NOT_IMPLEMENTED throw std::logic_error("function " + std::string(__func__) + " not implemented")
+// An FMI function this library does not provide: fmi3Error with a message (an exception leaving an
+// extern "C" function would terminate the host process).
+#define NOT_IMPLEMENTED_IN(instance) do { \
+    reinterpret_cast<Component*>(instance)->logger.Log( \
+        fmi3Error, "logStatusError", (std::string("function ") + __func__ + " is not implemented").c_str()); \
+    return fmi3Error; } while (false)
 
 
 #define NOT_IMPLEMENTED_GETTER(suffix, var) fmi3Status fmi3Get##suffix( \
@@ -16,14 +21,14 @@
     const fmi3ValueReference vr[], \
     size_t nValueReferences, \
     var values[], \
-    size_t nValues) { NOT_IMPLEMENTED;}  
+    size_t nValues) { NOT_IMPLEMENTED_IN(c);}  
 
 #define NOT_IMPLEMENTED_SETTER(suffix, var) fmi3Status fmi3Set##suffix ( \
     fmi3Instance c, \
     const fmi3ValueReference vr[], \
     size_t nValueReferences, \
     const var values[], \
-    size_t nValues) { NOT_IMPLEMENTED;}  
+    size_t nValues) { NOT_IMPLEMENTED_IN(c);}  
 
 namespace
 {
@@ -95,7 +100,7 @@ fmi3Instance fmi3InstantiateCoSimulation(
     fmi3IntermediateUpdateCallback intermediateUpdate )
 {
     try {
-        auto component = new Component(
+        auto component = std::make_unique<Component>(
             environment,
             logMessage,
             loggingOn);
@@ -108,17 +113,17 @@ fmi3Instance fmi3InstantiateCoSimulation(
             visible,
             cppfmu::FMIFalse,
             component->logger);
-        return component;
+        return component.release();
     } catch (const cppfmu::FatalError& e) {
         if (logMessage)
         {
-            logMessage(environment, fmi3Fatal, "", e.what());
+            logMessage(environment, fmi3Fatal, "logStatusFatal", e.what());
         }
         return nullptr;
     } catch (const std::exception& e) {
         if (logMessage)
         {
-            logMessage(environment, fmi3Error, "", e.what());
+            logMessage(environment, fmi3Error, "logStatusError", e.what());
         }
         return nullptr;
     }
@@ -134,7 +139,7 @@ fmi3Instance fmi3InstantiateModelExchange(
     fmi3LogMessageCallback     logMessage)
 {
     try {
-        auto component = new Component(
+        auto component = std::make_unique<Component>(
             environment,
             logMessage,
             loggingOn);
@@ -147,17 +152,17 @@ fmi3Instance fmi3InstantiateModelExchange(
             visible,
             cppfmu::FMIFalse,
             component->logger);
-        return component;
+        return component.release();
     } catch (const cppfmu::FatalError& e) {
         if (logMessage)
         {
-            logMessage(environment, fmi3Fatal, "", e.what());
+            logMessage(environment, fmi3Fatal, "logStatusFatal", e.what());
         }
         return nullptr;
     } catch (const std::exception& e) {
         if (logMessage)
         {
-            logMessage(environment, fmi3Error, "", e.what());
+            logMessage(environment, fmi3Error, "logStatusError", e.what());
         }
         return nullptr;
     }
@@ -176,7 +181,11 @@ fmi3Instance fmi3InstantiateScheduledExecution(
     fmi3LockPreemptionCallback     lockPreemption,
     fmi3UnlockPreemptionCallback   unlockPreemption)
 {
-    throw std::logic_error("Unsupported FMU instance type requested (only co-simulation is supported)");
+    if (logMessage) {
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+            "scheduled execution is not supported (only co-simulation)");
+    }
+    return nullptr;
 }
 
 
@@ -205,17 +214,20 @@ fmi3Status fmi3SetDebugLogging(
     return fmi3OK;
 }
 
-fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean, fmi3Float64, fmi3Float64, fmi3Boolean, fmi3Float64)
+fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
+    fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime)
 {
     const auto component = reinterpret_cast<Component*>(c);
     try {
+        // the slave learns the start time here (setup_experiment), as in FMI 2.0's fmi2SetupExperiment
+        component->slave->SetupExperiment(toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime);
         component->slave->EnterInitializationMode();
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -228,10 +240,10 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance c)
         component->slave->ExitInitializationMode();
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -280,10 +292,10 @@ fmi3Status fmi3Terminate(fmi3Instance c)
         component->slave->Terminate();
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -296,10 +308,10 @@ fmi3Status fmi3Reset(fmi3Instance c)
         component->slave->Reset();
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -317,10 +329,10 @@ fmi3Status fmi3GetFloat64(
         component->slave->GetFloat64(vr, nvr, values, nValues);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -337,10 +349,10 @@ fmi3Status fmi3GetInt32(
         component->slave->GetInt32(vr, nvr, values, nValues);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -357,10 +369,10 @@ fmi3Status fmi3GetInt64(
         component->slave->GetInt64(vr, nvr, values, nValues);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -377,10 +389,10 @@ fmi3Status fmi3GetUInt64(
         component->slave->GetUInt64(vr, nvr, values, nValues);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -397,10 +409,10 @@ fmi3Status fmi3GetBoolean(
         component->slave->GetBoolean(vr, nvr, values, nValues);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -417,10 +429,10 @@ fmi3Status fmi3GetString(
         component->slave->GetString(vr, nvr, values, nValues);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -438,10 +450,10 @@ fmi3Status fmi3SetFloat64(
         component->slave->SetFloat64(vr, nvr, value, nValues);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -458,10 +470,10 @@ fmi3Status fmi3SetInt32(
         component->slave->SetInt32(vr, nvr, values, nValues);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -478,10 +490,10 @@ fmi3Status fmi3SetInt64(
         component->slave->SetInt64(vr, nvr, values, nValues);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -498,10 +510,10 @@ fmi3Status fmi3SetUInt64(
         component->slave->SetUInt64(vr, nvr, values, nValues);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -518,10 +530,10 @@ fmi3Status fmi3SetBoolean(
         component->slave->SetBoolean(vr, nvr, values, nValues);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -538,10 +550,10 @@ fmi3Status fmi3SetString(
         component->slave->SetString(vr, nvr, values, nValues);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -556,10 +568,10 @@ fmi3Status fmi3GetContinuousStates(
         component->slave->GetContinuousStates(continuousStates, nStates);
         return fmi3OK;  
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -574,10 +586,10 @@ fmi3Status fmi3GetContinuousStateDerivatives(
         component->slave->GetContinuousStateDerivatives(derivatives, nStates);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -591,10 +603,10 @@ fmi3Status fmi3SetTime(
         component->slave->SetTime(time);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -609,10 +621,10 @@ fmi3Status fmi3SetContinuousStates(
         component->slave->SetContinuousStates(continuousStates, nStates);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -627,10 +639,10 @@ fmi3Status fmi3GetEventIndicators(
         component->slave->GetEventIndicators(eventIndicators, nEventIndicators);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -645,10 +657,10 @@ fmi3Status fmi3GetNominalsOfContinuousStates(
         component->slave->GetNominalsOfContinuousStates(nominalContinuousStates, nStates);
         return fmi3OK;  
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -662,10 +674,10 @@ fmi3Status fmi3GetNumberOfContinuousStates(
         component->slave->GetNumberOfContinuousStates(*nContinuousStates);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -679,10 +691,10 @@ fmi3Status fmi3GetNumberOfEventIndicators(
         component->slave->GetNumberOfEventIndicators(*nEventIndicators);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -707,10 +719,10 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c,
             nextEventTime);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -743,10 +755,10 @@ fmi3Status fmi3GetFMUState(
         component->slave->GetFMUstate(*state);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -760,10 +772,10 @@ fmi3Status fmi3SetFMUState(
         component->slave->SetFMUstate(state);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -777,10 +789,10 @@ fmi3Status fmi3FreeFMUState(
         component->slave->FreeFMUstate(*state);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -795,10 +807,10 @@ fmi3Status fmi3SerializedFMUStateSize(
         *size = component->slave->SerializedFMUstateSize(state);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -814,10 +826,10 @@ fmi3Status fmi3SerializeFMUState(
         component->slave->SerializeFMUstate(state, bytes, size);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -833,10 +845,10 @@ fmi3Status fmi3DeserializeFMUState(
         component->slave->DeSerializeFMUstate(bytes, size, *state);
         return fmi3OK;
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -905,10 +917,10 @@ fmi3Status fmi3DoStep(
             return status;
         }
     } catch (const cppfmu::FatalError& e) {
-        component->logger.Log(fmi3Fatal, "", e.what());
+        component->logger.Log(fmi3Fatal, "logStatusFatal", e.what());
         return fmi3Fatal;
     } catch (const std::exception& e) {
-        component->logger.Log(fmi3Error, "", e.what());
+        component->logger.Log(fmi3Error, "logStatusError", e.what());
         return fmi3Error;
     }
 }
@@ -937,7 +949,7 @@ fmi3Status fmi3GetClock(fmi3Instance instance,
     size_t nValueReferences,
     fmi3Clock values[])
 {
-    NOT_IMPLEMENTED;
+    NOT_IMPLEMENTED_IN(instance);
 }
 
 fmi3Status fmi3SetClock(fmi3Instance instance,
@@ -945,7 +957,7 @@ fmi3Status fmi3SetClock(fmi3Instance instance,
     size_t nValueReferences,
     const fmi3Clock values[])
 {
-    NOT_IMPLEMENTED;
+    NOT_IMPLEMENTED_IN(instance);
 }
 
 fmi3Status fmi3GetBinary(fmi3Instance instance,
@@ -956,7 +968,7 @@ fmi3Status fmi3GetBinary(fmi3Instance instance,
     size_t nValues)
 {
 
-    NOT_IMPLEMENTED;
+    NOT_IMPLEMENTED_IN(instance);
 }
 
 fmi3Status fmi3SetBinary(fmi3Instance instance,
@@ -966,14 +978,14 @@ fmi3Status fmi3SetBinary(fmi3Instance instance,
     const fmi3Binary values[],
     size_t nValues)
 {
-    NOT_IMPLEMENTED;
+    NOT_IMPLEMENTED_IN(instance);
 }
 
 fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance,
     fmi3ValueReference valueReference,
     size_t* nDependencies)
 {
-    NOT_IMPLEMENTED;
+    NOT_IMPLEMENTED_IN(instance);
 }
 
 fmi3Status fmi3GetVariableDependencies(fmi3Instance instance,
@@ -984,7 +996,7 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance,
     fmi3DependencyKind dependencyKinds[],
     size_t nDependencies)
 {
-    NOT_IMPLEMENTED;
+    NOT_IMPLEMENTED_IN(instance);
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance,
@@ -997,7 +1009,7 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance,
     fmi3Float64 sensitivity[],
     size_t nSensitivity)
 {
-    NOT_IMPLEMENTED;
+    NOT_IMPLEMENTED_IN(instance);
 }
 
 fmi3Status fmi3GetIntervalDecimal(
@@ -1007,7 +1019,7 @@ fmi3Status fmi3GetIntervalDecimal(
     fmi3Float64 intervals[],
     fmi3IntervalQualifier qualifiers[])
 {
-  NOT_IMPLEMENTED;
+  NOT_IMPLEMENTED_IN(instance);
 }
 
 fmi3Status fmi3GetIntervalFraction(
@@ -1018,28 +1030,28 @@ fmi3Status fmi3GetIntervalFraction(
     fmi3UInt64 resolutions[],
     fmi3IntervalQualifier qualifiers[])
 {
-  NOT_IMPLEMENTED;
+  NOT_IMPLEMENTED_IN(instance);
 }
 
 fmi3Status
 fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
     size_t nValueReferences, fmi3Float64 shifts[])
 {
-  NOT_IMPLEMENTED;
+  NOT_IMPLEMENTED_IN(instance);
 }
 
 fmi3Status
 fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
     size_t nValueReferences, fmi3UInt64 shiftCounters[], fmi3UInt64 resolutions[])
 {
-  NOT_IMPLEMENTED;
+  NOT_IMPLEMENTED_IN(instance);
 }
 
 fmi3Status
 fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
     size_t nValueReferences, const fmi3Float64 intervals[])
 {
-  NOT_IMPLEMENTED;
+  NOT_IMPLEMENTED_IN(instance);
 }
 
 fmi3Status
@@ -1047,14 +1059,14 @@ fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueRef
     size_t nValueReferences, const fmi3UInt64 intervalCounters[],
     const fmi3UInt64 resolutions[])
 {
-  NOT_IMPLEMENTED;
+  NOT_IMPLEMENTED_IN(instance);
 }
 
 fmi3Status
 fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
     size_t nValueReferences, const fmi3Float64 shifts[])
 {
-  NOT_IMPLEMENTED;
+  NOT_IMPLEMENTED_IN(instance);
 }
 
 fmi3Status
@@ -1062,19 +1074,19 @@ fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueRefere
     size_t nValueReferences, const fmi3UInt64 shiftCounters[],
     const fmi3UInt64 resolutions[])
 {
-  NOT_IMPLEMENTED;
+  NOT_IMPLEMENTED_IN(instance);
 }
 
 fmi3Status
 fmi3EvaluateDiscreteStates(fmi3Instance instance)
 {
-  NOT_IMPLEMENTED;
+  NOT_IMPLEMENTED_IN(instance);
 }
 
 
 fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
     fmi3Float64 activationTime)
 {
-  NOT_IMPLEMENTED;
+  NOT_IMPLEMENTED_IN(instance);
 }
 

@@ -39,10 +39,16 @@ inline std::string findClassName(const std::string& fileName)
     return "";
 }
 
+// The GIL is released on every way out, a thrown exception included (handle_py_exception throws).
 inline void py_safe_run(const std::function<void(PyGILState_STATE gilState)>& f)
 {
     PyGILState_STATE gil_state = PyGILState_Ensure();
-    f(gil_state);
+    try {
+        f(gil_state);
+    } catch (...) {
+        PyGILState_Release(gil_state);
+        throw;
+    }
     PyGILState_Release(gil_state);
 }
 
@@ -71,16 +77,18 @@ PySlaveInstance::PySlaveInstance(std::string instanceName, std::string resources
         }
 
         std::string moduleName = getline(resources_ + "/slavemodule.txt");
+        if (moduleName.empty()) {
+            throw std::runtime_error("no slave module named in " + resources_ + "/slavemodule.txt");
+        }
         PyObject* pModule = PyImport_ImportModule(moduleName.c_str());
         if (pModule == nullptr) {
-            PyErr_Print();
-            handle_py_exception("[ctor] PyImport_ImportModule", gilState);
+            handle_py_exception("[ctor] PyImport_ImportModule(" + moduleName + ")", gilState);
         }
 
         std::string className = findClassName(resources_ + "/" + moduleName + ".py");
         if (className.empty()) {
-            cleanPyObject();
-            throw cppfmu::FatalError("Unable to find class extending Fmi3SlaveBase!");
+            Py_DECREF(pModule);
+            throw std::runtime_error("no class extending Fmi3Slave in " + resources_ + "/" + moduleName + ".py");
         }
 
         PyObject* pyClassName = Py_BuildValue("s", className.c_str());
@@ -147,8 +155,8 @@ void PySlaveInstance::clearLogBuffer() const
 
 void PySlaveInstance::initialize(PyGILState_STATE gilState)
 {
-    Py_XDECREF(pInstance_);
-    Py_XDECREF(pMessages_);
+    Py_CLEAR(pInstance_);
+    Py_CLEAR(pMessages_);
 
     PyObject* args = PyTuple_New(0);
     PyObject* kwargs = Py_BuildValue("{ss,ss,sn,si}",
@@ -163,6 +171,9 @@ void PySlaveInstance::initialize(PyGILState_STATE gilState)
         handle_py_exception("[initialize] PyObject_Call", gilState);
     }
     pMessages_ = PyObject_CallMethod(pInstance_, "_get_log_queue", nullptr);
+    if (pMessages_ == nullptr) {
+        handle_py_exception("[initialize] _get_log_queue", gilState);
+    }
 }
 
 void PySlaveInstance::SetupExperiment(cppfmu::FMIBoolean, cppfmu::FMIFloat64, cppfmu::FMIFloat64 startTime, cppfmu::FMIBoolean, cppfmu::FMIFloat64)
@@ -210,6 +221,9 @@ cppfmu::FMIStatus PySlaveInstance::DoStep(cppfmu::FMIFloat64 currentTime,
     cppfmu::FMIFloat64& endOfStep)
 {
     cppfmu::FMIStatus fmuStatus = cppfmu::FMIOK;
+    *eventHandlingNeeded = cppfmu::FMIFalse;
+    *terminateSimulation = cppfmu::FMIFalse;
+    *earlyReturn = cppfmu::FMIFalse;
     py_safe_run([this, &fmuStatus, currentTime, stepSize, terminateSimulation](PyGILState_STATE gilState) {
         auto f = PyObject_CallMethod(pInstance_, "do_step", "(dd)", currentTime, stepSize);
         if (f == nullptr) {
@@ -739,6 +753,7 @@ void PySlaveInstance::SetFMUstate(const fmi3FMUState& state)
         if (f == nullptr) {
             handle_py_exception("[_set_fmu_state] PyObject_CallMethod", gilState);
         }
+        Py_DECREF(f);
         clearLogBuffer();
     });
 }
@@ -805,38 +820,29 @@ void PySlaveInstance::DeSerializeFMUstate(const fmi3Byte bytes[], size_t size, f
     });
 }
 
-void PySlaveInstance::handle_py_exception(const std::string& what, PyGILState_STATE gilState) const
+void PySlaveInstance::handle_py_exception(const std::string& what, PyGILState_STATE) const
 {
     auto err = PyErr_Occurred();
     if (err != nullptr) {
-        cleanPyObject();
-
         PyObject *pExcType, *pExcValue, *pExcTraceback;
         PyErr_Fetch(&pExcType, &pExcValue, &pExcTraceback);
 
         std::ostringstream oss;
-        oss << "Fatal py exception encountered: ";
-        oss << what << "\n";
-        if (pExcValue != nullptr) {
-            PyObject* pRepr = PyObject_Repr(pExcValue);
-            PyObject* pyStr = PyUnicode_AsEncodedString(pRepr, "utf-8", nullptr);
-            oss << PyBytes_AsString(pyStr);
-            Py_DECREF(pyStr);
-            Py_DECREF(pRepr);
-        } else {
-            oss << "unknown error";
-        }
-
-        PyErr_Clear();
-
+        oss << "Python exception in " << what << ": ";
+        PyObject* pRepr = pExcValue != nullptr ? PyObject_Repr(pExcValue) : nullptr;
+        PyObject* pyStr = pRepr != nullptr ? PyUnicode_AsEncodedString(pRepr, "utf-8", "replace") : nullptr;
+        oss << (pyStr != nullptr ? PyBytes_AsString(pyStr) : "unknown error");
+        Py_XDECREF(pyStr);
+        Py_XDECREF(pRepr);
         Py_XDECREF(pExcType);
         Py_XDECREF(pExcValue);
         Py_XDECREF(pExcTraceback);
+        PyErr_Clear();
 
-        PyGILState_Release(gilState);
-
-        auto msg = oss.str();
-        throw cppfmu::FatalError(msg.c_str());
+        clearLogBuffer(); // what the slave logged before raising comes first
+        PyErr_Clear();
+        // the caller's py_safe_run releases the GIL; fmi_functions.cpp turns this into fmi3Error
+        throw std::runtime_error(oss.str());
     }
 }
 
@@ -851,7 +857,9 @@ PySlaveInstance::~PySlaveInstance()
 
 namespace {
     std::mutex pyStateMutex{};
-    std::shared_ptr<pythonfmu::PyState> pyState{};
+    // Never destroyed: at process exit the static destructors run before onLibraryUnload(),
+    // which then reset an already destroyed shared_ptr (use after free, heap corruption).
+    std::shared_ptr<pythonfmu::PyState>& pyState = *new std::shared_ptr<pythonfmu::PyState>{};
 }
 
 std::unique_ptr<cppfmu::SlaveInstance> CppfmuInstantiateSlave(
@@ -865,16 +873,15 @@ std::unique_ptr<cppfmu::SlaveInstance> CppfmuInstantiateSlave(
     const cppfmu::Logger& logger)
 {
 
-    // Convert URI %20 to space
-    auto resources = std::regex_replace(std::string(fmuResourceLocation), std::regex("%20"), " ");
-    auto find = resources.find("file://");
-
-    if (find != std::string::npos) {
-#ifdef _MSC_VER
-        resources.replace(find, 8, "");
-#else
-        resources.replace(find, 7, "");
-#endif
+    // FMI 3.0 passes the resource folder as a native absolute path (with a trailing separator), not a URI:
+    // taken as it is, so spaces, '#', '%' and non-ASCII letters reach Python unchanged.
+    if (fmuResourceLocation == nullptr || fmuResourceLocation[0] != '/') {
+        throw std::runtime_error(std::string("resourcePath must be an absolute path, not '") +
+            (fmuResourceLocation != nullptr ? fmuResourceLocation : "(null)") + "'");
+    }
+    std::string resources(fmuResourceLocation);
+    while (resources.size() > 1 && resources.back() == '/') {
+        resources.pop_back();
     }
 
     {

@@ -1,0 +1,162 @@
+"""FMI 3.0 co-simulation export of the two-speed transmission: a thin adapter around the FMI 2.0 slave.
+
+One slave logic, two exports. Every call (parameters, inputs, outputs,
+initialization, doStep, FMU state) goes to an instance of the FMI 2.0 class
+:class:`TwoSpeedTransmission.TwoSpeedTransmission`, whose registered variables
+are the one source of names, causalities, variabilities, descriptions (with
+the unit in brackets) and start values; min/max come from that class's model
+description. So the two FMUs compute with the same code and the same
+arithmetic. FMI 3.0 adds:
+
+- the independent variable ``time`` (s), the expected communication point;
+- array outputs of the per-step statistics (``WINDOW_ARRAYS``: one array per
+  statistic, element 1 = pair 12, element 2 = pair 34), beside the scalars;
+- FMI 3.0's own types: Real -> Float64, Integer -> Int32.
+
+The checks that the FMI 2.0 export library makes in C++ (outputs and ``time``
+are never set, fixed parameters only before exitInitializationMode) are made
+here and raise, which our FMI 3.0 export library (buildtools/pythonfmu3-export/)
+returns as fmi3Error with the message in the log. The FMI 2.0 slave's log
+queue is this slave's: its messages (numerical blow-up, step budget, bad
+values) reach the FMI 3.0 logger with the same status numbers (pythonfmu's and
+pythonfmu3's status enumerations coincide, OK = 0 ... Fatal = 4).
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from collections.abc import Callable
+from typing import Any
+
+from pythonfmu import Fmi2Causality, Fmi2Variability
+from pythonfmu import Boolean as Boolean2
+from pythonfmu import Integer as Integer2
+from pythonfmu import Real as Real2
+from pythonfmu import String as String2
+from pythonfmu3 import Boolean, Dimension, Fmi3Causality, Fmi3Initial, Fmi3Slave, Fmi3Variability, Float64, Int32, String
+from TwoSpeedTransmission import TwoSpeedTransmission
+
+#: FMI 2.0 variable class -> FMI 3.0 variable class.
+_TYPES: dict[type, type] = {Real2: Float64, Integer2: Int32, Boolean2: Boolean, String2: String}
+
+#: Array outputs: name -> (description [unit], element variables of the FMI 2.0 slave, pair 12 then pair 34).
+WINDOW_ARRAYS: dict[str, tuple[str, tuple[str, str]]] = {
+    "mesh_force_max_N": ("Largest mesh force of pairs 12 and 34 over the last communication step [N]",
+                         ("mesh_force_12_max_N", "mesh_force_34_max_N")),
+    "mesh_force_min_N": ("Smallest mesh force of pairs 12 and 34 over the last communication step [N]",
+                         ("mesh_force_12_min_N", "mesh_force_34_min_N")),
+    "dte_rms_m": ("RMS of the DTE of pairs 12 and 34 over the last communication step [m]",
+                  ("dte_12_rms_m", "dte_34_rms_m")),
+    "dte_mean_m": ("Mean of the DTE of pairs 12 and 34 over the last communication step [m]",
+                   ("dte_12_mean_m", "dte_34_mean_m")),
+    "contact_loss_fraction": ("Fraction of internal steps of the last communication step with pair 12 / pair 34 "
+                              "out of contact [1]", ("contact_loss_fraction_12", "contact_loss_fraction_34")),
+}
+
+TIME_DESCRIPTION = "Simulation time: the expected communication point [s]"
+
+
+def _unit_of(description: str | None) -> str | None:
+    """The unit at the end of a description, 'text [unit]' -> 'unit' (the FMI 2.0 slave's convention)."""
+    text = description or ""
+    return text[text.rindex("[") + 1:-1] if text.endswith("]") and "[" in text else None
+
+
+class TwoSpeedTransmission3(Fmi3Slave):
+    """Two-speed helicopter transmission, low-gear mode, as an FMI 3.0 co-simulation slave."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        core = TwoSpeedTransmission(**kwargs)
+        self._core = core
+        self.author, self.license, self.version = core.author, core.license, core.version
+        self.description = core.description
+        self.modelName = type(self).__name__
+        self.log_categories = dict(core.log_categories)
+        self.log_queue = core.log_queue  # one queue: the C++ side reads the core's messages
+        self.register_variable(Float64("time", causality=Fmi3Causality.independent,
+                                       variability=Fmi3Variability.continuous, description=TIME_DESCRIPTION,
+                                       unit="s", getter=lambda: core._time))
+        for variable in core.vars.values():
+            self.register_variable(self._translate(variable))
+        for name, (text, (first, second)) in WINDOW_ARRAYS.items():
+            self.register_variable(Float64(
+                name, causality=Fmi3Causality.output, variability=Fmi3Variability.continuous,
+                initial=Fmi3Initial.calculated, description=text, unit=_unit_of(text),
+                dimensions=[Dimension(start="2")], getter=self._pair_getter(first, second),
+                setter=self._refusal(name, "an output")))
+
+    def _translate(self, variable: Any) -> Any:
+        """The FMI 3.0 variable of an FMI 2.0 one: same name, causality, variability, initial, description."""
+        cls = _TYPES[type(variable)]
+        causality = Fmi3Causality[variable.causality.name]
+        extra = {"unit": _unit_of(variable.description)} if cls is Float64 else {}
+        if variable.causality is Fmi2Causality.output:
+            setter = self._refusal(variable.name, "an output")
+        elif variable.variability is Fmi2Variability.fixed:
+            setter = self._before_initialization(variable.name, variable.setter)
+        else:
+            setter = variable.setter
+        return cls(variable.name, causality=causality, variability=Fmi3Variability[variable.variability.name],
+                   initial=Fmi3Initial[variable.initial.name] if variable.initial is not None else None,
+                   description=variable.description, getter=variable.getter, setter=setter, **extra)
+
+    def _pair_getter(self, first: str, second: str) -> Callable[[], list[float]]:
+        core = self._core
+        return lambda: [float(getattr(core, first)), float(getattr(core, second))]
+
+    def _before_initialization(self, name: str, setter: Callable[[Any], None]) -> Callable[[Any], None]:
+        def checked_setter(value: Any) -> None:
+            if self._core._initialized:
+                raise RuntimeError(f"{name} is a fixed parameter: it can be set only before "
+                                   "fmi3ExitInitializationMode (or after fmi3Reset)")
+            setter(value)
+        return checked_setter
+
+    @staticmethod
+    def _refusal(name: str, what: str) -> Callable[[Any], None]:
+        def refuse(value: Any) -> None:
+            raise RuntimeError(f"{name} is {what} and cannot be set (value {value!r} refused)")
+        return refuse
+
+    # ---- model description ----
+
+    def to_xml(self, model_options: dict[str, str] | None = None) -> ET.Element:
+        """pythonfmu3's model description plus min/max of every variable the FMI 2.0 description bounds."""
+        root = super().to_xml(model_options or {})
+        bounds = {}
+        for sv in self._core.to_xml({}).iter("ScalarVariable"):
+            kind = next(iter(sv))
+            bounds[sv.get("name")] = {key: kind.get(key) for key in ("min", "max") if kind.get(key) is not None}
+        variables = root.find("ModelVariables")
+        assert variables is not None, "pythonfmu3 writes ModelVariables"
+        for element in variables:
+            for key, value in bounds.get(element.get("name"), {}).items():
+                element.set(key, value)
+        return root
+
+    # ---- FMI calls: the FMI 2.0 slave's ----
+
+    def setup_experiment(self, start_time: float) -> None:
+        """Start time (s) from fmi3EnterInitializationMode (our export library passes it)."""
+        self._core.setup_experiment(start_time)
+
+    def enter_initialization_mode(self) -> None:
+        self._core.enter_initialization_mode()
+
+    def exit_initialization_mode(self) -> None:
+        self._core.exit_initialization_mode()
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        """The FMI 2.0 slave's doStep: False (fmi3Discard) on a refused budget or a numerical blow-up."""
+        return self._core.do_step(current_time, step_size)
+
+    def terminate(self) -> None:
+        self._core.terminate()
+
+    def _get_fmu_state(self) -> dict[str, Any]:
+        return self._core._get_fmu_state()
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        self._core._set_fmu_state(state)
+
