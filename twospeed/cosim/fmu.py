@@ -1,4 +1,9 @@
-"""The project's one fmpy host: an FMI 2.0 co-simulation FMU instance, addressed by variable name.
+"""The project's one fmpy host: an FMI 2.0 or 3.0 co-simulation FMU instance, addressed by variable name.
+
+The FMI version comes from the FMU's modelDescription.xml; the calls are the
+same for both (FMI 3.0's Float64 and Int32 answer to the FMI 2.0 kinds "Real"
+and "Integer", an array variable reads as a list), so every caller runs
+either transmission FMU.
 
 Used by the scenario runner, the system master, the benchmarks and the tests.
 The FMU is extracted once to a stable folder and instantiated once; sweeps
@@ -35,6 +40,8 @@ EXTRACT_ROOT = Path.home() / ".cache" / "twospeed" / "fmus"
 #: FMI 2.0 status codes (fmi2Status)
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 _LAST_MESSAGES = 3  # messages quoted in an FmuCallError
+#: FMI 3.0 variable types under the FMI 2.0 kind callers name them by
+_FMI3_KINDS = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String"}
 
 
 class FmuCallError(RuntimeError):
@@ -126,8 +133,11 @@ class RealReader:
         self._buffer = self.values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
     def __call__(self) -> np.ndarray:
-        self._fmu._checked("fmi2GetReal", self._fmu.slave.fmi2GetReal, self._fmu.slave.component, self._refs,
-                           len(self.names), self._buffer)
+        slave, n = self._fmu.slave, len(self.names)
+        if self._fmu.fmi_version == 3:
+            self._fmu._checked("fmi3GetFloat64", slave.fmi3GetFloat64, slave.component, self._refs, n, self._buffer, n)
+        else:
+            self._fmu._checked("fmi2GetReal", slave.fmi2GetReal, slave.component, self._refs, n, self._buffer)
         return self.values
 
     def as_dict(self) -> dict[str, float]:
@@ -146,34 +156,56 @@ class RealWriter:
 
     def __call__(self, *values: float) -> None:
         self._values[:] = values
-        self._fmu._checked(f"fmi2SetReal({', '.join(self.names)})", self._fmu.slave.fmi2SetReal,
-                           self._fmu.slave.component, self._refs, len(self.names), self._values)
+        slave, n = self._fmu.slave, len(self.names)
+        if self._fmu.fmi_version == 3:
+            self._fmu._checked(f"fmi3SetFloat64({', '.join(self.names)})", slave.fmi3SetFloat64, slave.component,
+                               self._refs, n, self._values, n)
+        else:
+            self._fmu._checked(f"fmi2SetReal({', '.join(self.names)})", slave.fmi2SetReal, slave.component,
+                               self._refs, n, self._values)
 
 
 class FmuInstance:
     """A co-simulation FMU instance with name-based get/set, an integer-count clock and error-checked calls.
 
-    ``slave`` is fmpy's FMU2Slave, for calls this class does not wrap.
+    ``slave`` is fmpy's FMU2Slave or FMU3Slave (``fmi_version`` 2 or 3), for calls this class does not wrap.
     """
 
     def __init__(self, fmu_path: str | Path, instance_name: str = "instance", *, unzip_dir: Path | None = None,
                  logging_on: bool = False) -> None:
         from fmpy import read_model_description
         from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
 
         self.path = Path(fmu_path)
         self.unzip_dir = Path(unzip_dir) if unzip_dir is not None else extract_once(self.path)
         self.model_description = read_model_description(str(self.unzip_dir / "modelDescription.xml"))
+        self.fmi_version = 3 if self.model_description.fmiVersion.startswith("3") else 2
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self.log: list[tuple[int, str]] = []
-        self.slave = FMU2Slave(guid=self.model_description.guid, unzipDirectory=str(self.unzip_dir),
-                               modelIdentifier=self.model_description.coSimulation.modelIdentifier,
-                               instanceName=instance_name)
-        self._callbacks = self._make_callbacks()
+        slave_class = FMU3Slave if self.fmi_version == 3 else FMU2Slave
+        self.slave = slave_class(guid=self.model_description.guid, unzipDirectory=str(self.unzip_dir),
+                                 modelIdentifier=self.model_description.coSimulation.modelIdentifier,
+                                 instanceName=instance_name)
         self._clock = _Clock()
         self._freed = False
         self._stepping = False  # initialized and no failed step: the FMI 2.0 states fmi2Terminate is allowed in
-        self._checked("fmi2Instantiate", self.slave.instantiate, False, self._callbacks, logging_on)
+        if self.fmi_version == 3:
+            self._log_message = self._make_fmi3_logger()
+            self._checked("fmi3InstantiateCoSimulation", self.slave.instantiate, False, logging_on, False, False,
+                          self._log_message)
+        else:
+            self._callbacks = self._make_callbacks()
+            self._checked("fmi2Instantiate", self.slave.instantiate, False, self._callbacks, logging_on)
+
+    def _record(self, status: int, message: Any) -> None:
+        text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+        self.log.append((int(status), text))
+
+    def _make_fmi3_logger(self):
+        from fmpy.fmi3 import fmi3LogMessageCallback
+
+        return fmi3LogMessageCallback(lambda env, status, category, message: self._record(status, message))
 
     def _make_callbacks(self):
         from fmpy.fmi2 import (
@@ -187,8 +219,7 @@ class FmuInstance:
         from fmpy.logging import addLoggerProxy
 
         def logger(env, instance, status, category, message):
-            text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
-            self.log.append((int(status), text))
+            self._record(status, message)
 
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(logger)
@@ -213,8 +244,11 @@ class FmuInstance:
 
     def initialize(self, start_values: dict[str, Any] | None = None, start_time: float = 0.0) -> None:
         """setupExperiment, start values, enter/exit initialization mode; the clock starts at start_time (s)."""
-        self._checked("fmi2SetupExperiment", self.slave.setupExperiment, None, start_time)
-        self._checked("fmi2EnterInitializationMode", self.slave.enterInitializationMode)
+        if self.fmi_version == 3:
+            self._checked("fmi3EnterInitializationMode", self.slave.enterInitializationMode, None, start_time)
+        else:
+            self._checked("fmi2SetupExperiment", self.slave.setupExperiment, None, start_time)
+            self._checked("fmi2EnterInitializationMode", self.slave.enterInitializationMode)
         self.set(start_values or {})
         self._checked("fmi2ExitInitializationMode", self.slave.exitInitializationMode)
         self._clock = _Clock(base_s=float(start_time))
@@ -242,18 +276,27 @@ class FmuInstance:
             if name not in self.variables:
                 raise KeyError(f"{self.path.name} has no variable {name!r}")
             variable = self.variables[name]
-            if kind is not None and variable.type != kind:
+            if kind is not None and self._kind(variable) != kind:
                 raise TypeError(f"{self.path.name}: {name} is {variable.type}, not {kind}")
             refs.append(variable.valueReference)
         return refs
+
+    def _kind(self, variable: Any) -> str:
+        """The FMI 2.0 kind of a variable (Real, Integer, Boolean, String; an FMI 3.0 type by its FMI 2.0 kind)."""
+        kind = _FMI3_KINDS.get(variable.type, variable.type) if self.fmi_version == 3 else variable.type
+        return "Integer" if kind == "Enumeration" else kind
 
     def _groups(self, names) -> dict[str, list[str]]:
         groups: dict[str, list[str]] = {"Real": [], "Integer": [], "Boolean": [], "String": []}
         self.value_references(names)
         for name in names:
-            kind = self.variables[name].type
-            groups["Integer" if kind == "Enumeration" else kind].append(name)
+            groups[self._kind(self.variables[name])].append(name)
         return groups
+
+    def _accessor(self, kind: str, direction: str) -> tuple[str, Callable[..., Any]]:
+        """(FMI function name, fmpy method) that gets or sets variables of an FMI 2.0 kind."""
+        fmi3_type = {"Real": "Float64", "Integer": "Int32"}.get(kind, kind) if self.fmi_version == 3 else kind
+        return f"fmi{self.fmi_version}{direction}{fmi3_type}", getattr(self.slave, f"{direction.lower()}{fmi3_type}")
 
     def set(self, values: dict[str, Any]) -> None:
         """Set variables of any type by name."""
@@ -262,9 +305,8 @@ class FmuInstance:
                 continue
             refs = [self.variables[n].valueReference for n in names]
             vals = [str(values[n]) if kind == "String" else values[n] for n in names]
-            setter = {"Real": self.slave.setReal, "Integer": self.slave.setInteger,
-                      "Boolean": self.slave.setBoolean, "String": self.slave.setString}[kind]
-            self._checked(f"fmi2Set{kind}({', '.join(names)})", setter, refs, vals)
+            what, setter = self._accessor(kind, "Set")
+            self._checked(f"{what}({', '.join(names)})", setter, refs, vals)
 
     def get(self, names: Sequence[str]) -> dict[str, Any]:
         """Get variables of any type by name."""
@@ -272,11 +314,18 @@ class FmuInstance:
         for kind, group in self._groups(names).items():
             if not group:
                 continue
-            refs = [self.variables[n].valueReference for n in group]
-            getter = {"Real": self.slave.getReal, "Integer": self.slave.getInteger,
-                      "Boolean": self.slave.getBoolean, "String": self.slave.getString}[kind]
-            out.update(zip(group, self._checked(f"fmi2Get{kind}", getter, refs)))
+            what, getter = self._accessor(kind, "Get")
+            scalars = [n for n in group if not self._size(n)]
+            refs = [self.variables[n].valueReference for n in scalars]
+            out.update(zip(scalars, self._checked(what, getter, refs) if refs else ()))
+            for name in (n for n in group if self._size(n)):  # an FMI 3.0 array: its elements as a list
+                out[name] = list(self._checked(what, getter, [self.variables[name].valueReference], self._size(name)))
         return out
+
+    def _size(self, name: str) -> int:
+        """Number of elements of an FMI 3.0 array variable (fixed dimensions); 0 for a scalar."""
+        dimensions = getattr(self.variables[name], "dimensions", None) or []
+        return math.prod(int(d.start) for d in dimensions) if dimensions else 0
 
     def outputs(self) -> dict[str, Any]:
         """Every output variable by name."""
@@ -284,26 +333,33 @@ class FmuInstance:
 
     # ---- FMU state ----
 
+    def _state_call(self, fmi2_name: str) -> tuple[str, Callable[..., Any]]:
+        """(FMI function name, fmpy method) of an FMU-state call given by its FMI 2.0 method name."""
+        if self.fmi_version == 2:
+            return f"fmi2{fmi2_name[0].upper()}{fmi2_name[1:]}", getattr(self.slave, fmi2_name)
+        fmi3_name = fmi2_name.replace("FMUstate", "FMUState").replace("deSerialize", "deserialize")
+        return f"fmi3{fmi3_name[0].upper()}{fmi3_name[1:]}", getattr(self.slave, fmi3_name)
+
     def get_state(self) -> FmuState:
-        return FmuState(self._checked("fmi2GetFMUstate", self.slave.getFMUstate), self._clock)
+        return FmuState(self._checked(*self._state_call("getFMUstate")), self._clock)
 
     def set_state(self, state: FmuState) -> None:
-        self._checked("fmi2SetFMUstate", self.slave.setFMUstate, state.pointer)
+        self._checked(*self._state_call("setFMUstate"), state.pointer)
         self._clock = state.clock
 
     def free_state(self, state: FmuState) -> None:
-        self._checked("fmi2FreeFMUstate", self.slave.freeFMUstate, state.pointer)
+        self._checked(*self._state_call("freeFMUstate"), state.pointer)
 
     def serialize(self) -> bytes:
         """The serialized current FMU state (its communication point is :attr:`time`)."""
         state = self.get_state()
-        data = self._checked("fmi2SerializeFMUstate", self.slave.serializeFMUstate, state.pointer)
+        data = self._checked(*self._state_call("serializeFMUstate"), state.pointer)
         self.free_state(state)
         return bytes(data)
 
     def deserialize(self, data: bytes, time_s: float) -> None:
         """Restore a serialized state, taken at communication point time_s (s)."""
-        pointer = self._checked("fmi2DeSerializeFMUstate", self.slave.deSerializeFMUstate, bytes(data))
+        pointer = self._checked(*self._state_call("deSerializeFMUstate"), bytes(data))
         self.set_state(FmuState(pointer, _Clock(base_s=float(time_s))))
         self.free_state(FmuState(pointer, self._clock))
 
