@@ -86,13 +86,25 @@ def build_one(name: str, dest: Path) -> Path:
     return Path(fmu)
 
 
+#: kernels compiled by this process, per slave: a second FMU of the same slave (FMI 2.0 and 3.0) copies them
+_COMPILED_KERNELS: dict[str, Path] = {}
+
+
 def _stage_library(tmp: Path, name: str) -> Path:
     """A copy of twospeed/ for the FMU's resources (with the slave's compiled kernels if it ships them)."""
+    from twospeed._numba_cache import SHIPPED_DIRNAME
+
     # the FMU carries the library's sources only: no bytecode or numba caches of this machine
     stage = tmp / "twospeed"
     shutil.copytree(ROOT / "twospeed", stage, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
     if name in SHIPS_KERNELS:
-        ship_kernels(name, stage)
+        if name in _COMPILED_KERNELS:  # the same sources: the cache is keyed by them, not by the folder
+            shutil.copytree(_COMPILED_KERNELS[name], stage / SHIPPED_DIRNAME)
+        else:
+            ship_kernels(name, stage)
+            kept = Path(tempfile.mkdtemp(prefix=f"{name}-kernels-"))
+            shutil.copytree(stage / SHIPPED_DIRNAME, kept / SHIPPED_DIRNAME)
+            _COMPILED_KERNELS[name] = kept / SHIPPED_DIRNAME
     return stage
 
 
@@ -366,6 +378,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.variables_table and fmi_version == 2:
             print(f"### {name}\n\n{variables_table(fmu)}")
         problems += found
+    for kernels in _COMPILED_KERNELS.values():
+        shutil.rmtree(kernels.parent, ignore_errors=True)
     return len(problems)
 
 

@@ -28,16 +28,22 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from typing import Any
 
-from pythonfmu import Fmi2Causality, Fmi2Variability
-from pythonfmu import Boolean as Boolean2
-from pythonfmu import Integer as Integer2
-from pythonfmu import Real as Real2
-from pythonfmu import String as String2
-from pythonfmu3 import Boolean, Dimension, Fmi3Causality, Fmi3Initial, Fmi3Slave, Fmi3Variability, Float64, Int32, String
+import pythonfmu as fmi2
+from pythonfmu3 import (
+    Boolean,
+    Dimension,
+    Float64,
+    Fmi3Causality,
+    Fmi3Initial,
+    Fmi3Slave,
+    Fmi3Variability,
+    Int32,
+    String,
+)
 from TwoSpeedTransmission import TwoSpeedTransmission
 
 #: FMI 2.0 variable class -> FMI 3.0 variable class.
-_TYPES: dict[type, type] = {Real2: Float64, Integer2: Int32, Boolean2: Boolean, String2: String}
+_TYPES: dict[type, type] = {fmi2.Real: Float64, fmi2.Integer: Int32, fmi2.Boolean: Boolean, fmi2.String: String}
 
 #: Array outputs: name -> (description [unit], element variables of the FMI 2.0 slave, pair 12 then pair 34).
 WINDOW_ARRAYS: dict[str, tuple[str, tuple[str, str]]] = {
@@ -91,9 +97,9 @@ class TwoSpeedTransmission3(Fmi3Slave):
         cls = _TYPES[type(variable)]
         causality = Fmi3Causality[variable.causality.name]
         extra = {"unit": _unit_of(variable.description)} if cls is Float64 else {}
-        if variable.causality is Fmi2Causality.output:
+        if variable.causality is fmi2.Fmi2Causality.output:
             setter = self._refusal(variable.name, "an output")
-        elif variable.variability is Fmi2Variability.fixed:
+        elif variable.variability is fmi2.Fmi2Variability.fixed:
             setter = self._before_initialization(variable.name, variable.setter)
         else:
             setter = variable.setter

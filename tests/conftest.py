@@ -27,9 +27,10 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="session")
 def fmu_dist(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A folder with every FMU of fmu_src/, built and validated once per session by build_fmu.py."""
+    """A folder with every FMU of fmu_src/ (the FMI 2.0 ones and the FMI 3.0 transmission), built and validated
+    once per session by build_fmu.py."""
     dest = tmp_path_factory.mktemp("fmu_dist")
-    proc = subprocess.run([sys.executable, str(REPO_ROOT / "build_fmu.py"), "--dest", str(dest)],
+    proc = subprocess.run([sys.executable, str(REPO_ROOT / "build_fmu.py"), "--fmi", "both", "--dest", str(dest)],
                           cwd=REPO_ROOT, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     (dest / "build_stdout.txt").write_text(proc.stdout)
