@@ -1,6 +1,6 @@
 """Build, post-process and validate the FMUs of fmu_src/ (the transmission and its companions).
 
-    python build_fmu.py [--dest dist] [--stock-library]
+    python build_fmu.py [--dest dist] [--stock-library] [--fmi {2,3,both}]
 
 Steps: pythonfmu builds the co-simulation FMU (no external tool, FMU state get/
 set and serialize) with its own copy of ``twospeed/`` in resources, into which
@@ -17,6 +17,14 @@ of published values without Python) and the binaries of other platforms
 Python (resources/python_environment.txt: hosts that are not Python processes
 load it); the FMU file is written with mode 0644; then fmpy validates the FMU.
 The exit code is the number of problems found (0 = valid FMU).
+
+``--fmi 3`` (or ``both``) builds the transmission as an FMI 3.0 co-simulation
+FMU too, ``TwoSpeedTransmission3.fmu``: pythonfmu3 on the thin adapter
+fmu_src/TwoSpeedTransmission3.py, which runs the FMI 2.0 slave (carried in its
+resources with pythonfmu's Python side and the same compiled kernels); unit
+definitions and the default experiment are added, our build of pythonfmu3's
+export library (``buildtools/pythonfmu3-export/``) replaces the stock binary
+and fmpy validates it. It has no bootstrap binary (that one speaks FMI 2.0).
 """
 
 from __future__ import annotations
