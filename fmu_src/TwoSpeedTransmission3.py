@@ -82,7 +82,8 @@ class TwoSpeedTransmission3(Fmi3Slave):
         self.log_queue = core.log_queue  # one queue: the C++ side reads the core's messages
         self.register_variable(Float64("time", causality=Fmi3Causality.independent,
                                        variability=Fmi3Variability.continuous, description=TIME_DESCRIPTION,
-                                       unit="s", getter=lambda: core._time))
+                                       unit="s", getter=lambda: core._time,
+                                       setter=self._refusal("time", "the independent variable")))
         for variable in core.vars.values():
             self.register_variable(self._translate(variable))
         for name, (text, (first, second)) in WINDOW_ARRAYS.items():
