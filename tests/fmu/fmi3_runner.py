@@ -45,7 +45,8 @@ def bad_input(a: dict) -> dict:
     from twospeed.cosim.fmu import fmi_status
 
     f = _open(a)
-    torque_vr, omega_vr, module_vr = f.value_references(["torque_drive_Nm", "omega_1_rad_s", "module_m"])
+    torque_vr, omega_vr, module_vr, time_vr = f.value_references(["torque_drive_Nm", "omega_1_rad_s", "module_m",
+                                                                  "time"])
     result: dict[str, Any] = {}
 
     def attempt(key: str, call, *args) -> None:
@@ -58,6 +59,7 @@ def bad_input(a: dict) -> dict:
     attempt("huge_torque", f.slave.setFloat64, [torque_vr], [1e300])
     attempt("set_output", f.slave.setFloat64, [omega_vr], [1.0])
     attempt("fixed_after_init", f.slave.setFloat64, [module_vr], [0.004])
+    attempt("set_time", f.slave.setFloat64, [time_vr], [1.0])
     result["torque_kept"] = f.get(["torque_drive_Nm"])["torque_drive_Nm"]
     f.step(1e-4)  # still usable
     saved = f.get_state()

@@ -139,6 +139,7 @@ def test_bad_input_is_fmi3_error_with_a_log_line_and_the_instance_survives(fmu3:
     result = _run("bad_input", fmu3)
     expected = {"nan_torque": ("torque_drive_Nm", "nan"), "huge_torque": ("torque_drive_Nm", "1e+300"),
                 "set_output": ("omega_1_rad_s", "output"), "fixed_after_init": ("module_m", "fixed parameter"),
+                "set_time": ("time", "independent variable"),
                 "wrong_point": ("communication point", "expected")}
     for key, words in expected.items():
         assert result[key]["status"] == ERROR, key
