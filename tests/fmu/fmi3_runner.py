@@ -72,6 +72,26 @@ def bad_input(a: dict) -> dict:
     return result
 
 
+def bounded(a: dict) -> dict:
+    """In initialization mode, NaN and 1e300 (beyond any max here) into every bounded Float64: status, log, value."""
+    from twospeed.cosim.fmu import fmi_status
+
+    f = _open(a)
+    f.slave.enterInitializationMode(startTime=0.0)
+    result = {}
+    for name, variable in f.variables.items():
+        if variable.type != "Float64" or variable.max is None:
+            continue
+        before = f.get([name])[name]
+        statuses = [fmi_status(f.slave.setFloat64, [variable.valueReference], [bad]) for bad in (math.nan, 1e300)]
+        result[name] = {"statuses": statuses, "log": [msg for _, msg in f.log[-2:]],
+                        "unchanged": f.get([name])[name] == before}
+    f.slave.exitInitializationMode()
+    f.slave.terminate()
+    f.slave.freeInstance()
+    return result
+
+
 def odd_path(a: dict) -> dict:
     """Instantiate from a copy of the extracted FMU under ODD_FOLDER and run a few steps."""
     folder = Path(a["tmp"]) / ODD_FOLDER / "fmu"
@@ -115,7 +135,7 @@ def simulate(a: dict) -> dict:
             "last": {name: last[name].tolist() for name in result.dtype.names}}
 
 
-SCENARIOS = {fn.__name__: fn for fn in (trajectory, bad_input, odd_path, missing_package, simulate)}
+SCENARIOS = {fn.__name__: fn for fn in (trajectory, bad_input, bounded, odd_path, missing_package, simulate)}
 
 
 def main() -> int:

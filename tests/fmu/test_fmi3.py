@@ -150,6 +150,15 @@ def test_bad_input_is_fmi3_error_with_a_log_line_and_the_instance_survives(fmu3:
     assert 50.0 < result["after_errors"]["omega_1_rad_s"] < 150.0
 
 
+def test_nan_and_1e300_are_refused_for_every_bounded_variable(fmu3: dict[str, str]) -> None:
+    result = _run("bounded", fmu3)
+    assert len(result) > 25  # every model parameter, the start speed, the internal step and both torques
+    for name, outcome in result.items():
+        assert outcome["statuses"] == [ERROR, ERROR], name
+        assert outcome["unchanged"], name
+        assert all(name in line for line in outcome["log"]), (name, outcome["log"])
+
+
 def test_fmi3_state_get_set_serialize_and_reset_round_trip(fmu3: dict[str, str]) -> None:
     result = _run("state_and_reset", {**fmu3, "torque_drive": 1100.0, "steps": 5, "step": 1e-3},
                   runner=HERE / "fmu_runner.py")
