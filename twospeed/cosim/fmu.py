@@ -250,12 +250,12 @@ class FmuInstance:
             self._checked("fmi2SetupExperiment", self.slave.setupExperiment, None, start_time)
             self._checked("fmi2EnterInitializationMode", self.slave.enterInitializationMode)
         self.set(start_values or {})
-        self._checked("fmi2ExitInitializationMode", self.slave.exitInitializationMode)
+        self._checked(f"fmi{self.fmi_version}ExitInitializationMode", self.slave.exitInitializationMode)
         self._clock = _Clock(base_s=float(start_time))
         self._stepping = True
 
     def reset(self) -> None:
-        self._checked("fmi2Reset", self.slave.reset)
+        self._checked(f"fmi{self.fmi_version}Reset", self.slave.reset)
         self._clock = _Clock()
         self._stepping = False
 
@@ -263,7 +263,7 @@ class FmuInstance:
         """One communication step of h (s) from the current point; raises FmuCallError on Error/Discard."""
         t = self.time
         try:
-            self._checked(f"fmi2DoStep(t={t:.9g}, h={h:.6g})", self.slave.doStep, t, h)
+            self._checked(f"fmi{self.fmi_version}DoStep(t={t:.9g}, h={h:.6g})", self.slave.doStep, t, h)
         except FmuCallError:
             self._stepping = False  # Discard or Error: close() frees without fmi2Terminate
             raise
