@@ -204,7 +204,6 @@ directions = ["up"]
 """
 
 
-@pytest.mark.slow
 def test_the_scenario_runner_gives_the_same_table_with_either_fmu(fmu_dist: Path, tmp_path: Path) -> None:
     from twospeed.cosim.runner import run_scenario
 
