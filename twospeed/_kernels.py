@@ -65,6 +65,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numpy.polynomial import chebyshev, polynomial
 
 from ._laws import SPRAG, clutch_engaged, clutch_torque, mesh_excitation, mesh_excitation_cs, mesh_force, shaft_torque
 from .dofs import E_CLUTCH, E_MESH12, E_MESH34, E_SHAFT1, E_SHAFT2, N_BODIES, N_ELEMENTS, N_STATES, RIGID
@@ -173,17 +174,38 @@ def model_constants(v, torque_drive, torque_load):
     )
 
 
+#: Monomial coefficients of the Chebyshev polynomials T_i, i = 1 .. N_HARMONICS (rows; columns: degree 0 ..
+#: N_HARMONICS): cos(i psi) = T_i(cos psi).
+COS_MULTIPLE = np.array([np.pad(chebyshev.cheb2poly(np.eye(i + 1)[i]), (0, N_HARMONICS - i))
+                         for i in range(1, N_HARMONICS + 1)])
+#: Monomial coefficients of U_{i-1} = T_i' / i (rows i = 1 .. N_HARMONICS; columns: degree 0 .. N_HARMONICS - 1):
+#: sin(i psi) = sin psi U_{i-1}(cos psi).
+SIN_MULTIPLE = np.array([polynomial.polyder(row)[:N_HARMONICS] / i for i, row in enumerate(COS_MULTIPLE, start=1)])
+
+
 @njit(cache=True, fastmath={"contract"})
 def mesh_constants(v, pair):
-    """Constants of mesh pair 0 (gears 1-2) or 1 (gears 3-4) for :func:`twospeed._laws.mesh_excitation`."""
+    """Constants of mesh pair 0 (gears 1-2) or 1 (gears 3-4) for :func:`twospeed._laws.mesh_excitation_cs`.
+
+    k_tp (eps + sum_i A_i cos(i psi - phi_i)) with cos(i psi - phi_i) = cos(i psi) cos phi_i +
+    sin(i psi) sin phi_i, written as polynomials in cos psi (:data:`COS_MULTIPLE`, :data:`SIN_MULTIPLE`).
+    """
     ktp, eps, amp, phase, ea, phe = ((P_KTP1, P_EPS1, P_A1, P_PHI1, P_EA1, P_PHE1) if pair == 0
                                      else (P_KTP2, P_EPS2, P_A2, P_PHI2, P_EA2, P_PHE2))
-    return (v[ktp], v[eps], (v[amp], v[amp + 1], v[amp + 2], v[amp + 3], v[amp + 4]),
-            (math.cos(v[phase]), math.cos(v[phase + 1]), math.cos(v[phase + 2]), math.cos(v[phase + 3]),
-             math.cos(v[phase + 4])),
-            (math.sin(v[phase]), math.sin(v[phase + 1]), math.sin(v[phase + 2]), math.sin(v[phase + 3]),
-             math.sin(v[phase + 4])),
-            v[ea], math.cos(v[phe]), math.sin(v[phe]))
+    on_cos = np.zeros(N_HARMONICS + 1)
+    on_sin = np.zeros(N_HARMONICS)
+    on_cos[0] = v[eps]
+    for i in range(N_HARMONICS):
+        a_cos = v[amp + i] * math.cos(v[phase + i])
+        a_sin = v[amp + i] * math.sin(v[phase + i])
+        for j in range(N_HARMONICS + 1):
+            on_cos[j] += a_cos * COS_MULTIPLE[i, j]
+        for j in range(N_HARMONICS):
+            on_sin[j] += a_sin * SIN_MULTIPLE[i, j]
+    k = v[ktp]
+    return ((k * on_cos[0], k * on_cos[1], k * on_cos[2], k * on_cos[3], k * on_cos[4], k * on_cos[5]),
+            (k * on_sin[0], k * on_sin[1], k * on_sin[2], k * on_sin[3], k * on_sin[4]),
+            v[ea] * math.cos(v[phe]), v[ea] * math.sin(v[phe]))
 
 
 @njit(cache=True)
@@ -225,7 +247,7 @@ def _element_forces(p, w, ex, c, general):
     return (f12, ts1, tc, ts2, f34), (kp12, kps1, kpc, kps2, kp34), (kw12, kws1, kwc, kws2, kw34)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _stage(p, w, ex, c, general):
     """Accelerations (6-tuple: elements, then the rigid body) and the force slopes kp, kw of a stage.
 
@@ -338,6 +360,12 @@ def _gear3(first, q, c):
 
 
 @njit(cache=True, inline="always")
+def _mesh_rates(w, c):
+    """Rates of the mesh phases (z_1 omega_1, z_3 omega_3 in rad/s) at the rates w of a stage."""
+    return c[M_Z1] * w[RIGID], c[M_Z3] * _gear3(w[RIGID], w, c)
+
+
+@njit(cache=True, inline="always")
 def _phases(p, wref, c):
     """(cos psi_1, sin psi_1, cos psi_2, sin psi_2) of the mesh phases psi_1 = z_1 theta_1, psi_2 = z_3 theta_3."""
     th3 = _gear3(p[RIGID], (p[0], p[1], p[2] + wref, p[3]), c)
@@ -347,47 +375,49 @@ def _phases(p, wref, c):
 
 
 @njit(cache=True, inline="always")
-def _excitation_at(ph, omega1, omega3, c, m12, m34):
-    """Stage excitation at phases ph (see _phases), gear speeds omega1, omega3 (rad/s) for the STE rates."""
+def _excitation_at(ph, rates, m12, m34):
+    """Stage excitation at phases ph (see _phases) and phase rates (see _mesh_rates) for the STE rates."""
     k1, e1, de1 = mesh_excitation_cs(ph[0], ph[1], m12)
     k2, e2, de2 = mesh_excitation_cs(ph[2], ph[3], m34)
-    return k1, e1, de1 * (c[M_Z1] * omega1), k2, e2, de2 * (c[M_Z3] * omega3)
+    return k1, e1, de1 * rates[0], k2, e2, de2 * rates[1]
 
 
-#: Largest phase increment (rad) rotated by the series of _rotation: its first omitted term, 0.25^14 / 14!,
-#: is 4e-20; a step of the FMU's step rule advances a phase by at most 2 pi / 64 = 0.098 rad.
-ROTATION_SERIES_MAX_RAD = 0.25
+#: Largest phase increment (rad) rotated by the series of _rotation, the rest by libm: a step of the FMU's step
+#: rule advances the pair-12 phase by 2 pi / 64 = 0.098 rad at most. The first omitted terms at this bound,
+#: 0.125^12 / 12! (cosine) and 0.125^10 / 11! (sine, relative), are 3e-20 and 2e-17: below half an ulp.
+ROTATION_SERIES_MAX_RAD = 0.125
 
 
 @njit(cache=True, inline="always")
 def _rotation(delta):
-    """(cos delta, sin delta) of a phase increment within one step: Taylor series to delta^13 (libm beyond 0.25 rad)."""
+    """(cos delta, sin delta) of a phase increment within one step: Taylor series to delta^10 and delta^9."""
     if abs(delta) > ROTATION_SERIES_MAX_RAD:
         return math.cos(delta), math.sin(delta)
     d2 = delta * delta
     cd = 1.0 + d2 * (-1.0 / 2.0 + d2 * (1.0 / 24.0 + d2 * (-1.0 / 720.0 + d2 * (
-        1.0 / 40320.0 + d2 * (-1.0 / 3628800.0 + d2 * (1.0 / 479001600.0))))))
-    sd = delta * (1.0 + d2 * (-1.0 / 6.0 + d2 * (1.0 / 120.0 + d2 * (-1.0 / 5040.0 + d2 * (
-        1.0 / 362880.0 + d2 * (-1.0 / 39916800.0 + d2 * (1.0 / 6227020800.0)))))))
+        1.0 / 40320.0 + d2 * (-1.0 / 3628800.0)))))
+    sd = delta * (1.0 + d2 * (-1.0 / 6.0 + d2 * (1.0 / 120.0 + d2 * (-1.0 / 5040.0 + d2 * (1.0 / 362880.0)))))
     return cd, sd
 
 
 @njit(cache=True, inline="always")
-def _stage_excitation(ph, dtheta1, w, c, m12, m34):
-    """Excitation of a stage whose angles lie dtheta1 (gear 1) and the chain's share of it past the step start
-    (phases ph there), at stage rates w: the start phases rotated, two sincos per step instead of eight."""
-    dtheta3 = _gear3(dtheta1[0], dtheta1[1], c)
-    cd1, sd1 = _rotation(c[M_Z1] * dtheta1[0])
-    cd2, sd2 = _rotation(c[M_Z3] * dtheta3)
-    rotated = (ph[0] * cd1 - ph[1] * sd1, ph[1] * cd1 + ph[0] * sd1,
-               ph[2] * cd2 - ph[3] * sd2, ph[3] * cd2 + ph[2] * sd2)
-    return _excitation_at(rotated, w[RIGID], _gear3(w[RIGID], w, c), c, m12, m34)
+def _rotated(ph, dt, rates):
+    """Phases ph (see _phases) advanced by dt (s) at the phase rates (rad/s): the angles move by dt times the rates."""
+    cd1, sd1 = _rotation(dt * rates[0])
+    cd2, sd2 = _rotation(dt * rates[1])
+    return (ph[0] * cd1 - ph[1] * sd1, ph[1] * cd1 + ph[0] * sd1,
+            ph[2] * cd2 - ph[3] * sd2, ph[3] * cd2 + ph[2] * sd2)
+
+
+#: Steps after which the variable-speed loop takes the phases afresh from the angles (two sincos per mesh) instead
+#: of rotating them on: each rotation may add an ulp of error to the phase, so they stay within 64 ulp (1e-14).
+PHASE_RESYNC_STEPS = 64
 
 
 @njit(cache=True, inline="always")
 def _angle_excitation(p, w, wref, c, m12, m34):
     """Excitation at the phases of the rotation angles of (p, w): psi_1 = z_1 theta_1, psi_2 = z_3 theta_3."""
-    return _excitation_at(_phases(p, wref, c), w[RIGID], _gear3(w[RIGID], w, c), c, m12, m34)
+    return _excitation_at(_phases(p, wref, c), _mesh_rates(w, c), m12, m34)
 
 
 @njit(cache=True)
@@ -439,15 +469,16 @@ def _rk4_sum6(x, a, k1, k2, k3, k4):
 
 
 @njit(cache=True, inline="always")
-def _rk4_step(p, w, ex1, ex_mid, ex_end, ph, h, c, general, wref, m12, m34, by_angle):
+def _rk4_step(p, w, ex1, ex_mid, ex_end, ph, h, c, general, m12, m34, by_angle):
     """One classical RK4 step of (p, w) of size h (s).
 
     ex1 is the excitation at the step's start. by_angle None (constant speed):
     ex_mid serves stages 2 and 3, ex_end stage 4 and the step's end, ph is
-    ignored. Otherwise every stage's excitation comes from its own angles:
-    ph holds the phases at the step's start (see _phases), the stages rotate
-    them by their angle increments (:func:`_stage_excitation`), the step's end
-    takes fresh phases (windup reference wref, rad); ex_mid, ex_end are ignored.
+    ignored. Otherwise every stage's excitation comes from its own angles: ph
+    holds the phases at the step's start (see _phases) and each stage rotates
+    them through its angle increment, the stage's step fraction times the
+    previous stage's phase rates (:func:`_rotated`; no trigonometry), the
+    step's end through the RK4 increment; ex_mid, ex_end are ignored.
     Returns the new positions, rates, the excitation and phases at the new
     state and the force slopes of the four stages (kp1, kw1, ..., kp4, kw4)
     for :func:`_rk4_tangent`.
@@ -456,29 +487,31 @@ def _rk4_step(p, w, ex1, ex_mid, ex_end, ph, h, c, general, wref, m12, m34, by_a
     a1, kp1, kw1 = _stage(p, w, ex1, c, general)
     p2 = _axpy6(p, hh, w)
     w2 = _axpy6(w, hh, a1)
-    ex2 = ex_mid if by_angle is None else _stage_excitation(ph, (hh * w[RIGID], _scale4(hh, w)), w2, c, m12, m34)
-    a2, kp2, kw2 = _stage(p2, w2, ex2, c, general)
+    if by_angle is not None:
+        r1 = _mesh_rates(w, c)
+        r2 = _mesh_rates(w2, c)
+        ex_mid = _excitation_at(_rotated(ph, hh, r1), r2, m12, m34)
+    a2, kp2, kw2 = _stage(p2, w2, ex_mid, c, general)
     p3 = _axpy6(p, hh, w2)
     w3 = _axpy6(w, hh, a2)
-    ex3 = ex_mid if by_angle is None else _stage_excitation(ph, (hh * w2[RIGID], _scale4(hh, w2)), w3, c, m12, m34)
-    a3, kp3, kw3 = _stage(p3, w3, ex3, c, general)
+    if by_angle is not None:
+        r3 = _mesh_rates(w3, c)
+        ex_mid = _excitation_at(_rotated(ph, hh, r2), r3, m12, m34)
+    a3, kp3, kw3 = _stage(p3, w3, ex_mid, c, general)
     p4 = _axpy6(p, h, w3)
     w4 = _axpy6(w, h, a3)
-    ex4 = ex_end if by_angle is None else _stage_excitation(ph, (h * w3[RIGID], _scale4(h, w3)), w4, c, m12, m34)
-    a4, kp4, kw4 = _stage(p4, w4, ex4, c, general)
+    if by_angle is not None:
+        r4 = _mesh_rates(w4, c)
+        ex_end = _excitation_at(_rotated(ph, h, r3), r4, m12, m34)
+    a4, kp4, kw4 = _stage(p4, w4, ex_end, c, general)
     h6 = h / 6.0
     p_new = _rk4_sum6(p, h6, w, w2, w3, w4)
     w_new = _rk4_sum6(w, h6, a1, a2, a3, a4)
-    ph_new = ph if by_angle is None else _phases(p_new, wref, c)
-    ex_new = ex_end if by_angle is None else _excitation_at(ph_new, w_new[RIGID], _gear3(w_new[RIGID], w_new, c),
-                                                            c, m12, m34)
-    return p_new, w_new, ex_new, ph_new, (kp1, kw1, kp2, kw2, kp3, kw3, kp4, kw4)
-
-
-@njit(cache=True, inline="always")
-def _scale4(a, w):
-    """a times the first four element rates of w (the chain's part of an angle increment a w)."""
-    return a * w[0], a * w[1], a * w[2], a * w[3]
+    if by_angle is not None:
+        # the angles' RK4 increment: h / 6 times the weighted sum of the stages' phase rates
+        ph = _rotated(ph, h6, (r1[0] + 2.0 * r2[0] + 2.0 * r3[0] + r4[0], r1[1] + 2.0 * r2[1] + 2.0 * r3[1] + r4[1]))
+        ex_end = _excitation_at(ph, _mesh_rates(w_new, c), m12, m34)
+    return p_new, w_new, ex_end, ph, (kp1, kw1, kp2, kw2, kp3, kw3, kp4, kw4)
 
 
 @njit(cache=True, inline="always")
@@ -577,7 +610,7 @@ def _integrate(x, v, torque_drive, torque_load, h, n_skip, n_record, stats, hist
         steps_in_table = 1
         j = 0
         ph = _phases(p, wref, c)
-        ex = _excitation_at(ph, w[RIGID], _gear3(w[RIGID], w, c), c, m12, m34)
+        ex = _excitation_at(ph, _mesh_rates(w, c), m12, m34)
     keep_history = history.shape[0] > 0
     keep_stats = stats.shape[0] == S_SIZE
     b1 = c[M_B12]
@@ -596,6 +629,7 @@ def _integrate(x, v, torque_drive, torque_load, h, n_skip, n_record, stats, hist
         sh1 = sum1 = sq1 = sh2 = sum2 = sq2 = shw = sumw = sqw = 0.0
         fmax1 = fmin1 = fmax2 = fmin2 = loss1 = loss2 = back1 = back2 = over = 0.0
     code = OK
+    to_resync = PHASE_RESYNC_STEPS
     n_total = n_skip + n_record
     for i in range(n_total):
         if by_angle is None:
@@ -603,10 +637,16 @@ def _integrate(x, v, torque_drive, torque_load, h, n_skip, n_record, stats, hist
         else:
             ex_mid = ex
             ex_end = ex
-        p, w, ex, ph, _ = _rk4_step(p, w, ex, ex_mid, ex_end, ph, h, c, general, wref, m12, m34, by_angle)
+        p, w, ex, ph, _ = _rk4_step(p, w, ex, ex_mid, ex_end, ph, h, c, general, m12, m34, by_angle)
         if ratchet and p[E_CLUTCH] < 0.0:  # overrunning: the sprags slip, the spring's zero follows
             wref += p[E_CLUTCH]
             p = (p[0], p[1], 0.0, p[3], p[4], p[5])
+        if by_angle is not None:
+            to_resync -= 1
+            if to_resync == 0:  # phases afresh from the angles (the ratchet keeps theta_3: p[2] + wref)
+                to_resync = PHASE_RESYNC_STEPS
+                ph = _phases(p, wref, c)
+                ex = _excitation_at(ph, _mesh_rates(w, c), m12, m34)
         if _blown_up(p, w, ex, c):
             code = -(1 + i)
             break

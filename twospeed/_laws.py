@@ -38,7 +38,7 @@ VELOCITY = CLUTCH_LAW_CODE["velocity"]
 LOCKED = CLUTCH_LAW_CODE["locked"]
 SPRAG = CLUTCH_LAW_CODE["sprag"]
 
-assert N_HARMONICS == 5, "mesh_excitation spells out five harmonics"
+assert N_HARMONICS == 5, "mesh_excitation_cs spells out the polynomials of five harmonics"
 
 
 @njit(cache=True, inline="always")
@@ -63,28 +63,31 @@ def mesh_excitation(psi, m):
     """Mesh stiffness k (N/m), STE e (m) and its phase derivative de/dpsi (m/rad) at mesh phase psi (rad).
 
     k = k_tp (eps + sum_i A_i cos(i psi - phi_i)), e = e_a cos(psi + phi_e);
-    m = (k_tp, eps, (A_i), (cos phi_i), (sin phi_i), e_a, cos phi_e, sin phi_e)
-    (see :func:`twospeed._kernels.mesh_constants`).
+    m holds them as polynomials in cos psi (see :func:`mesh_excitation_cs` and
+    :func:`twospeed._kernels.mesh_constants`).
     """
     return mesh_excitation_cs(math.cos(psi), math.sin(psi), m)
 
 
 @njit(cache=True, inline="always")
 def mesh_excitation_cs(c1, s1, m):
-    """:func:`mesh_excitation` from c1 = cos(psi), s1 = sin(psi): the harmonics by angle addition."""
-    ck = c1
-    sk = s1
-    s = m[1]
-    amp = m[2]
-    cp = m[3]
-    sp = m[4]
-    for i in range(N_HARMONICS):
-        s += amp[i] * (ck * cp[i] + sk * sp[i])
-        ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
-    ea = m[5]
-    ce = m[6]
-    se = m[7]
-    return m[0] * s, ea * (c1 * ce - s1 * se), -ea * (s1 * ce + c1 * se)
+    """:func:`mesh_excitation` from c1 = cos(psi), s1 = sin(psi), without further trigonometry.
+
+    With cos(i psi) = T_i(c1) and sin(i psi) = s1 U_{i-1}(c1) (Chebyshev
+    polynomials of the first and second kind) the stiffness is
+    k = P(c1) + s1 Q(c1), P of degree N_HARMONICS and Q of degree N_HARMONICS - 1;
+    m = (P's coefficients, Q's coefficients (N/m, lowest degree first), e_a cos phi_e, e_a sin phi_e (m)).
+    Both polynomials are evaluated in Estrin's scheme (c1^2, c1^4 shared).
+    """
+    p = m[0]
+    q = m[1]
+    c2 = c1 * c1
+    c4 = c2 * c2
+    k_cos = (p[0] + p[1] * c1) + c2 * (p[2] + p[3] * c1) + c4 * (p[4] + p[5] * c1)
+    k_sin = (q[0] + q[1] * c1) + c2 * (q[2] + q[3] * c1) + c4 * q[4]
+    ec = m[2]
+    es = m[3]
+    return k_cos + s1 * k_sin, c1 * ec - s1 * es, -(s1 * ec + c1 * es)
 
 
 @njit(cache=True, inline="always")

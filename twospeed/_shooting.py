@@ -90,7 +90,7 @@ def _chain_period(y, tab, j_start, n_steps, h, omega_m1, omega_m2, v, sens, ncol
     code = 0
     for i in range(n_steps):
         ex_mid, ex_end = _step_rows(tab, j, omega_m1, omega_m2)
-        p, w, ex, _, slopes = _rk4_step(p, w, ex, ex_mid, ex_end, NO_PHASES, h, c, general, 0.0, m12, m34, None)
+        p, w, ex, _, slopes = _rk4_step(p, w, ex, ex_mid, ex_end, NO_PHASES, h, c, general, m12, m34, None)
         if ncol > 0:
             _rk4_tangent(sens, slopes, h, c, ncol, work)
         if _blown_up(p, w, ex, c):
