@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/bench_core.py            # everything (about a minute)
     .venv/bin/python benchmarks/bench_core.py --no-ivp   # skip the scipy comparison
     .venv/bin/python benchmarks/bench_core.py --no-ivp --against /tmp/base   # before/after in one run
+    .venv/bin/python benchmarks/bench_core.py --no-ivp --compile /tmp/base   # cold compile times, both checkouts
 
 Figures, in order:
 1. nanoseconds per RK4 step of ``twospeed._kernels.integrate_point``;
@@ -13,11 +14,16 @@ Figures, in order:
    right-hand side ``rhs_py`` + ``excitation_py``) on the same single points, both integrators running
    the same standard points (100 + 50 mesh periods from the static state), with the metric differences;
 6. the second-run start: a fresh interpreter importing twospeed and running one sweep point, warm cache;
-7. the FMU's variable-speed kernel (``twospeed._drive.communication_step`` called from Python, one call per
-   mesh period at omega_h = 1.0), per RK4 step and as a ratio to the sweep kernel's step;
+7. the FMU's variable-speed kernel (``twospeed._drive.communication_step`` called from Python at omega_h = 1.0)
+   per RK4 step, called once per mesh period (as the FMU's doStep does) and once for all 150 periods (the
+   kernel without its per-call cost), and the ratios to the sweep kernel's step, on the standard point and
+   recording every step (the FMU accumulates the window statistics at every step);
 8. with ``--against DIR`` (another checkout, e.g. ``git worktree add /tmp/base <commit>``): the sweep kernel,
    the FMU kernel, the shooting map with its Jacobian and a short continuation, timed in fresh interpreters
-   alternating between DIR and this checkout (best of each), with the ratios this / DIR.
+   alternating between DIR and this checkout (best of each), with the ratios this / DIR;
+9. with ``--compile [DIR ...]``: the cold compile of the sweep kernel (one sweep point after the imports) and
+   of the FMU kernel (``twospeed._drive.advance`` of 10 steps), each in a fresh interpreter with an empty
+   ``NUMBA_CACHE_DIR``, for each DIR and this checkout in turn, with the load average and the ratios.
 
 All times are the best of a few repetitions (the minimum is the least disturbed by other load) unless
 said otherwise; everything is measured in this one run.
@@ -212,12 +218,20 @@ x0[6:] = D.rigid_speeds(v, omega_1)
 acc = np.zeros(getattr(D, "S_SIZE", getattr(D, "A_SIZE", 0)))
 out, window, weights = np.zeros(D.O_SIZE), np.zeros(D.C_SIZE), D.mean_speed_weights(v)
 general = D.clutch_specialization(v)
+torques = (p.torque_drive_Nm, p.derived.torque_load_Nm)
+if hasattr(D, "BACKUP_SIZE"):  # the call of the FMU's doStep: mesh constants kept, state backed up in the kernel
+    backup, mesh = np.zeros(D.BACKUP_SIZE), D.mesh_array(v)
+    def fmu_call(x, vv):
+        D.communication_step(x, backup, period / n_fmu, n_fmu, np.array(torques), vv, mesh, acc, out, weights,
+                             window, general)
+else:
+    def fmu_call(x, vv):
+        D.communication_step(x, period / n_fmu, n_fmu, *torques, vv, acc, out, weights, window, general)
 
 def fmu_run():
     x, vv = x0.copy(), v.copy()
     for _ in range(150):
-        D.communication_step(x, period / n_fmu, n_fmu, p.torque_drive_Nm, p.derived.torque_load_Nm, vv, acc, out,
-                             weights, window, general)
+        fmu_call(x, vv)
 
 fmu_s = best(fmu_run, 5)
 problem = TransmissionProblem(p)
@@ -265,20 +279,73 @@ def fmu_kernel_step(grid: StepGrid, sweep_ns: float) -> None:
     x0 = static_state(p)
     x0[6:] = D.rigid_speeds(v, om / p.teeth_1)
     acc, out, window = np.zeros(D.S_SIZE), np.zeros(D.O_SIZE), np.zeros(D.C_SIZE)
+    backup, mesh, torques = np.zeros(D.BACKUP_SIZE), D.mesh_array(v), np.array([p.torque_drive_Nm,
+                                                                                 p.derived.torque_load_Nm])
     weights, general = D.mean_speed_weights(v), D.clutch_specialization(v)
     periods = 150
 
-    def run():
+    def run(calls: int) -> None:
         x, vv = x0.copy(), v.copy()
-        for _ in range(periods):
-            D.communication_step(x, period / n, n, p.torque_drive_Nm, p.derived.torque_load_Nm, vv, acc, out,
-                                 weights, window, general)
+        for _ in range(calls):
+            D.communication_step(x, backup, period / n, n * periods // calls, torques, vv, mesh, acc, out, weights,
+                                 window, general)
 
-    run()
-    seconds = best_of(run, 5)
-    per_step = seconds / (periods * n) * 1e9
-    print(f"  {per_step:5.1f} ns per RK4 step ({n} steps per call, {periods} calls), "
-          f"{per_step / sweep_ns:.2f}x the sweep kernel's step")
+    # the sweep kernel on the same 150 periods, every step recorded (as the FMU's window statistics are)
+    grid_n = grid.steps_per_period(1.0)
+    tab = grid.table(grid_n)
+    all_recorded_ns = best_of(lambda: K.integrate_point(
+        static_state(p), tab, 0, 2.0 * math.pi / (grid_n * om), om, om * grid.mesh_ratio, 0, periods * grid_n,
+        v[P_TD], v[P_TL], v, new_statistics()), 5) / (periods * grid_n) * 1e9
+    for calls, label in ((periods, f"one call per mesh period ({n} steps)"), (1, "one call of all periods")):
+        run(calls)
+        per_step = best_of(lambda calls=calls: run(calls), 5) / (periods * n) * 1e9
+        print(f"  {per_step:5.1f} ns per RK4 step, {label}: {per_step / sweep_ns:.2f}x the sweep kernel's step "
+              f"({sweep_ns:.1f} ns), {per_step / all_recorded_ns:.2f}x its step recording every step "
+              f"({all_recorded_ns:.1f} ns)")
+
+
+_COLD_COMPILE = r"""
+import json, os, sys, time
+t0 = time.perf_counter()
+import numpy as np
+from twospeed import Parameters, sweep
+from twospeed.sweep import SweepSettings
+from twospeed import _drive as D
+from twospeed.equations import pack, static_state
+t1 = time.perf_counter()
+if sys.argv[1] == "sweep":
+    sweep(Parameters(), "up", settings=SweepSettings(omega_h_start=1.0, omega_h_stop=1.0))
+else:
+    p = Parameters()
+    v = pack(p)
+    x = static_state(p)
+    x[6:] = D.rigid_speeds(v, 100.0)
+    acc = np.zeros(getattr(D, "S_SIZE", getattr(D, "A_SIZE", 0)))
+    D.advance(x, 1e-5, 10, p.torque_drive_Nm, p.derived.torque_load_Nm, v, acc, np.zeros(D.O_SIZE))
+print(json.dumps({"import_s": t1 - t0, "compile_s": time.perf_counter() - t1, "load": os.getloadavg()[0]}))
+"""
+
+
+def cold_compile(others: list[str]) -> None:
+    """Figure 9: cold compile times (empty numba cache) of both kernels, for each of others and this checkout."""
+    import tempfile
+
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    roots = [os.path.abspath(other) for other in others] + [here]
+    print("\n9. cold compile (fresh interpreter, empty NUMBA_CACHE_DIR): seconds after the imports")
+    for kernel in ("sweep", "fmu"):
+        times = []
+        for root in roots:
+            with tempfile.TemporaryDirectory(prefix="bench_compile_") as cache:
+                env = dict(os.environ, PYTHONPATH=root, NUMBA_CACHE_DIR=cache)
+                run = subprocess.run([sys.executable, "-c", _COLD_COMPILE, kernel], env=env, cwd=root,
+                                     capture_output=True, text=True, check=True)
+            r = json.loads(run.stdout.splitlines()[-1])
+            times.append(r["compile_s"])
+            print(f"  {kernel:5s} kernel, {root}: {r['compile_s']:6.1f} s (imports {r['import_s']:.1f} s,"
+                  f" load average {r['load']:.2f})")
+        for root, seconds in zip(roots[:-1], times):
+            print(f"  {kernel} kernel: this checkout / {root} = {times[-1] / seconds:.2f}")
 
 
 def main() -> None:
@@ -286,6 +353,8 @@ def main() -> None:
     parser.add_argument("--no-ivp", action="store_true", help="skip the solve_ivp comparison")
     parser.add_argument("--workers", type=int, default=2, help="worker processes of the seed study (default 2)")
     parser.add_argument("--against", metavar="DIR", help="also time another checkout, alternating (figure 8)")
+    parser.add_argument("--compile", nargs="*", metavar="DIR",
+                        help="cold compile times of both kernels, also for the checkouts DIR (figure 9)")
     args = parser.parse_args()
 
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}")
@@ -333,6 +402,8 @@ def main() -> None:
 
     if args.against:
         compare_against(args.against)
+    if args.compile is not None:
+        cold_compile(args.compile)
 
 
 if __name__ == "__main__":

@@ -202,14 +202,15 @@ def _kernel_step_ns(n_periods: int = 100) -> tuple[float, int]:
     x0[6:] = D.rigid_speeds(v0, omega_1)
     weights = D.mean_speed_weights(v0)
     acc, out, window = np.zeros(D.S_SIZE), np.zeros(D.O_SIZE), np.zeros(D.C_SIZE)
+    backup, mesh, torques = np.zeros(D.BACKUP_SIZE), D.mesh_array(v0), np.array([p.torque_drive_Nm,
+                                                                                  p.derived.torque_load_Nm])
     general = D.clutch_specialization(v0)
     best = math.inf
     for _ in range(ROUNDS):  # the first round loads or compiles
         x, v = x0.copy(), v0.copy()
         t0 = time.perf_counter()
         for _ in range(n_periods):
-            D.communication_step(x, period / n, n, p.torque_drive_Nm, p.derived.torque_load_Nm, v, acc, out,
-                                 weights, window, general)
+            D.communication_step(x, backup, period / n, n, torques, v, mesh, acc, out, weights, window, general)
         best = min(best, time.perf_counter() - t0)
     return best / (n_periods * n) * 1e9, n
 

@@ -107,8 +107,8 @@ OUTPUTS: dict[str, tuple[str, type]] = {
 
 _STATE_KEYS = ("_clock", "_initialized", "torque_drive_Nm", "torque_load_Nm", *OUTPUTS)
 
-#: Real outputs in the layout of the kernel's window vector (twospeed._drive.C_*): one assignment per doStep.
-_WINDOW_REALS: tuple[str, ...] = tuple(name for name, _ in sorted({
+#: Real outputs in the layout of the kernel's window vector (twospeed._drive.C_*), which the kernel writes in place.
+_REAL_OUTPUTS: tuple[str, ...] = tuple(name for name, _ in sorted({
     "mesh_force_12_N": D.C_F1, "mesh_force_34_N": D.C_F2, "dte_12_m": D.C_DTE1, "dte_34_m": D.C_DTE2,
     "clutch_windup_rad": D.C_WINDUP, "clutch_torque_Nm": D.C_TC,
     "mesh_force_12_max_N": D.C_F1_MAX, "mesh_force_12_min_N": D.C_F1_MIN,
@@ -118,18 +118,20 @@ _WINDOW_REALS: tuple[str, ...] = tuple(name for name, _ in sorted({
     "contact_loss_fraction_12": D.C_LOSS_FRACTION1, "contact_loss_fraction_34": D.C_LOSS_FRACTION2,
     "overrun_fraction": D.C_OVERRUN_FRACTION, "omega_1_rad_s": D.C_OMEGA1, "omega_4_rad_s": D.C_OMEGA4,
     "theta_1_rad": D.C_THETA1, "theta_4_rad": D.C_THETA4, "mesh_frequency_12_rad_s": D.C_MESH_FREQUENCY1,
-    "omega_rigid_rad_s": D.C_OMEGA_RIGID,
+    "omega_rigid_rad_s": D.C_OMEGA_RIGID, "internal_step_size_s": D.C_STEP_SIZE,
 }.items(), key=lambda item: item[1]))
-assert len(_WINDOW_REALS) == D.C_ENGAGED and set(_WINDOW_REALS) <= set(OUTPUTS)
+assert len(_REAL_OUTPUTS) == D.C_ENGAGED and set(_REAL_OUTPUTS) <= set(OUTPUTS)
+#: The other outputs, read from the window too: flags (1.0/0.0) and the internal step count.
+_WINDOW_FLAGS = {"clutch_engaged": D.C_ENGAGED, "contact_lost_12": D.C_LOSS1, "contact_lost_34": D.C_LOSS2}
+_WINDOW_COUNT = ("internal_steps", D.C_STEPS)
 
 #: The slave keeps its Real outputs and inputs in two arrays that the export library reads and writes directly
-#: (FastReals.hpp: getReal/setReal without a Python call): outputs in the order of the kernel's window vector,
-#: then the internal step size; the inputs with the library's allowed range, checked on the fast path too.
-_REAL_OUTPUTS = (*_WINDOW_REALS, "internal_step_size_s")
-_STEP_SIZE_SLOT = len(_WINDOW_REALS)
+#: (FastReals.hpp: getReal/setReal without a Python call): the outputs are the head of the kernel's window vector;
+#: the inputs with the library's allowed range, checked on the fast path too.
 _INPUTS = ("torque_drive_Nm", "torque_load_Nm")
 _INPUT_BOUNDS = np.array([[Parameters.field_info()[n].minimum, Parameters.field_info()[n].maximum] for n in _INPUTS])
 assert set(_REAL_OUTPUTS) == {name for name, (_, kind) in OUTPUTS.items() if kind is float}
+assert {*_REAL_OUTPUTS, *_WINDOW_FLAGS, _WINDOW_COUNT[0]} == set(OUTPUTS)
 
 #: A communication point may differ from the expected one (the slave's integer-count clock) by this fraction of
 #: the step: masters that count time exactly (t = t0 + n h, integer nanoseconds) differ from it by rounding, a
@@ -154,7 +156,8 @@ class TwoSpeedTransmission(Fmi2Slave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        self._real_outputs = np.zeros(len(_REAL_OUTPUTS))  # before any output or input is assigned
+        self._window = np.zeros(D.C_SIZE)  # every output, written by the kernel (before any output is assigned)
+        self._real_outputs = self._window[:D.C_ENGAGED]  # the Real outputs: a view the export library reads
         self._inputs = np.zeros(len(_INPUTS))
         for name in PARAMETERS:
             setattr(self, name, getattr(_DEFAULTS, name))
@@ -252,29 +255,32 @@ class TwoSpeedTransmission(Fmi2Slave):
         self._model = model
         self._x = model.initial_state(self.omega_1_start_rad_s, self.torque_drive_Nm, self.start_static)
         self._clock = (self._start_time, 0, 0.0)
-        model.write_instant(self, self._x)
+        model.write_instant(self._x, self._window)
         self._initialized = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        """Advance by step_size (s) in internal RK4 steps; False (fmi2Discard) on numerical blow-up."""
+        """Advance by step_size (s) in internal RK4 steps; False (fmi2Discard) on numerical blow-up.
+
+        One compiled call (:func:`twospeed._drive.communication_step`) integrates and writes every output.
+        """
         if not self._initialized:
             raise RuntimeError("doStep before fmi2ExitInitializationMode")
         if not (math.isfinite(step_size) and step_size > 0.0):
             raise ValueError(f"communication step size = {step_size!r} is not allowed; allowed: finite and > 0 [s]")
-        expected = self._time
+        base, count, last = self._clock
+        expected = base + count * last
         if not (math.isfinite(current_time)
                 and abs(current_time - expected) <= COMMUNICATION_POINT_TOLERANCE * step_size):
             raise ValueError(f"communication point t = {current_time!r} s is not the expected one, "
                              f"t = {expected!r} s (previous point + step size)")
         model = self._model
-        x = model.work
-        x[:] = self._x
-        n_steps, h = model.plan(step_size, self.internal_step_s)
+        n_steps, h = model.plan(step_size, self.internal_step_s, self._window[D.C_OMEGA_RIGID])
         refusal = step_budget_refusal(n_steps, self.max_internal_steps, step_size, h)
         if refusal is not None:
             self.log(refusal, Fmi2Status.discard)
             return False
-        code = model.advance(x, n_steps, h, self.torque_drive_Nm, self.torque_load_Nm)
+        x = self._x
+        code = model.advance(x, n_steps, h, self._inputs, self._window)
         if code < 0:
             failed = -code - 1
             t_fail = current_time + (failed + 1) * h
@@ -282,11 +288,9 @@ class TwoSpeedTransmission(Fmi2Slave):
             self.log(f"numerical blow-up at t = {t_fail:.9g} s (internal step {failed} of {n_steps}, h = {h:.6g} s, "
                      f"torques T_D = {self.torque_drive_Nm:.9g} N.m, T_L = {self.torque_load_Nm:.9g} N.m); "
                      f"state: {state}; the step is rolled back to t = {current_time:.9g} s", Fmi2Status.discard)
+            model.roll_back(x)
             return False
-        model.work, self._x = self._x, x  # x becomes the state; the old state array is the next step's buffer
-        base, count, last = self._clock
         self._clock = (base, count + 1, last) if step_size == last else (current_time, 1, step_size)
-        model.write(self, n_steps, h)
         return True
 
     # ---- FMU state: the full internal state, JSON-serializable ----
@@ -312,7 +316,6 @@ class TwoSpeedTransmission(Fmi2Slave):
         self._model = _Model.build(self) if self._initialized else None
         if self._model is not None:
             self._model.v[P_WINDUP_REF] = state["_windup_ref"]
-            self._model.omega_rigid = D.mean_speed_rad_s(self._x, self._model.weights)
 
     def _parameter_names(self) -> tuple[str, ...]:
         return (*PARAMETERS, "omega_1_start_rad_s", "internal_step_s", "start_static", "max_internal_steps")
@@ -344,14 +347,39 @@ def _array_element(array: str, index: int) -> property:
     return property(get, put)
 
 
+def _window_flag(index: int) -> property:
+    """A bool attribute that lives in element index of the slave's window (1.0/0.0)."""
+    def get(self: TwoSpeedTransmission) -> bool:
+        return bool(self._window[index] != 0.0)
+
+    def put(self: TwoSpeedTransmission, value: bool) -> None:
+        self._window[index] = 1.0 if value else 0.0
+
+    return property(get, put)
+
+
+def _window_count(index: int) -> property:
+    """An int attribute that lives in element index of the slave's window."""
+    def get(self: TwoSpeedTransmission) -> int:
+        return int(self._window[index])
+
+    def put(self: TwoSpeedTransmission, value: int) -> None:
+        self._window[index] = value
+
+    return property(get, put)
+
+
 for _slot, _name in enumerate(_REAL_OUTPUTS):
     setattr(TwoSpeedTransmission, _name, _array_element("_real_outputs", _slot))
+for _name, _slot in _WINDOW_FLAGS.items():
+    setattr(TwoSpeedTransmission, _name, _window_flag(_slot))
+setattr(TwoSpeedTransmission, _WINDOW_COUNT[0], _window_count(_WINDOW_COUNT[1]))
 for _slot, _name in enumerate(_INPUTS):
     setattr(TwoSpeedTransmission, _name, _array_element("_inputs", _slot))
 
 
 class _Model:
-    """What exit_initialization_mode derives from the parameters: packed vector, w_max, kernel buffers."""
+    """What exit_initialization_mode derives from the parameters: packed vector, mesh constants, w_max, buffers."""
 
     _derived_cache: dict[tuple, tuple[np.ndarray, float]] = {}
     """Packed vector and w_max (rad/s) per parameter set, shared by the instances of a process."""
@@ -366,6 +394,7 @@ class _Model:
             self._derived_cache[key] = (pack(p), highest_frequency_rad_s(p))
         cached_v, self.w_max = self._derived_cache[key]
         self.v = cached_v.copy()  # the sprag law keeps its ratchet in v: one copy per instance
+        self.mesh = D.mesh_array(self.v)
         self.general = D.clutch_specialization(self.v)
         self.z1 = float(p.teeth_1)
         self.weights = D.mean_speed_weights(self.v)
@@ -373,9 +402,7 @@ class _Model:
         self._static_state = static_state
         self.acc = np.zeros(D.S_SIZE)
         self.out = np.zeros(D.O_SIZE)
-        self.window = np.zeros(D.C_SIZE)
-        self.work = np.zeros(N_STATES)  # the state buffer of the next doStep (rolled back on blow-up)
-        self.omega_rigid = 0.0  # rigid-body speed (rad/s) of the current state: sets the next internal step
+        self.backup = np.zeros(D.BACKUP_SIZE)  # state and clutch ratchet before the last doStep (for a roll-back)
 
     @classmethod
     def build(cls, slave: TwoSpeedTransmission) -> _Model:
@@ -397,43 +424,28 @@ class _Model:
         x[W1:] = D.rigid_speeds(self.v, omega_1)
         return x
 
-    def plan(self, step: float, h_override: float) -> tuple[int, float]:
-        """(number of internal steps, their size in s) for a communication step of step s from the current state."""
+    def plan(self, step: float, h_override: float, omega_rigid: float) -> tuple[int, float]:
+        """(number of internal steps, their size in s) for a communication step of step s from a state whose
+        rigid-body speed is omega_rigid (rad/s)."""
         if h_override > 0.0:
             h_target = h_override
         else:
-            h_target = D.step_size_s(self.z1 * self.omega_rigid, self.w_max)
+            h_target = D.step_size_s(self.z1 * omega_rigid, self.w_max)
         ratio = step / h_target * (1.0 - 1e-12)
         n = max(1, math.ceil(ratio)) if math.isfinite(ratio) else STEP_BUDGET_LIMIT + 1
         return n, step / n
 
-    def advance(self, x: np.ndarray, n: int, h: float, torque_drive: float, torque_load: float) -> int:
-        """Integrate x (the current state) over n internal steps of h s; outputs into self.window.
+    def advance(self, x: np.ndarray, n: int, h: float, torques: np.ndarray, window: np.ndarray) -> int:
+        """Integrate x (the current state) over n internal steps of h s at torques (T_D, T_L in N m); every
+        output into window. Returns the kernel code (< 0: blow-up; :meth:`roll_back` restores the start)."""
+        return D.communication_step(x, self.backup, h, n, torques, self.v, self.mesh, self.acc, self.out,
+                                    self.weights, window, self.general)
 
-        Returns the kernel code (< 0: blow-up). On blow-up the clutch ratchet
-        (v[P_WINDUP_REF]) is rolled back with the state.
-        """
-        v = self.v
-        windup_ref = v[P_WINDUP_REF]
-        code = D.communication_step(x, h, n, torque_drive, torque_load, v, self.acc, self.out, self.weights,
-                                    self.window, self.general)
-        if code < 0:
-            v[P_WINDUP_REF] = windup_ref
-        return code
+    def roll_back(self, x: np.ndarray) -> None:
+        """Restore x and the clutch ratchet (v[P_WINDUP_REF]) to their values before the last advance."""
+        D.roll_back(x, self.backup, self.v)
 
-    def write_instant(self, slave: TwoSpeedTransmission, x: np.ndarray) -> None:
-        """Outputs of state x with a one-sample window (used at initialization)."""
-        D.communication_step(x, 0.0, 0, 0.0, 0.0, self.v, self.acc, self.out, self.weights, self.window,
-                             self.general)
-        self.write(slave, 0, 0.0)
-
-    def write(self, slave: TwoSpeedTransmission, n_steps: int, h: float) -> None:
-        """Copy the window vector of the last communication_step into the slave's outputs (one array copy)."""
-        window, outputs = self.window, slave._real_outputs
-        outputs[:_STEP_SIZE_SLOT] = window[:_STEP_SIZE_SLOT]
-        outputs[_STEP_SIZE_SLOT] = h
-        slave.clutch_engaged = bool(window[D.C_ENGAGED] != 0.0)
-        slave.contact_lost_12 = bool(window[D.C_LOSS1] != 0.0)
-        slave.contact_lost_34 = bool(window[D.C_LOSS2] != 0.0)
-        slave.internal_steps = n_steps
-        self.omega_rigid = float(window[D.C_OMEGA_RIGID])
+    def write_instant(self, x: np.ndarray, window: np.ndarray) -> None:
+        """Outputs of state x as a one-sample window (used at initialization)."""
+        D.communication_step(x, self.backup, 0.0, 0, np.zeros(2), self.v, self.mesh, self.acc, self.out,
+                             self.weights, window, self.general)

@@ -50,18 +50,20 @@ from ._kernels import (
     X_K2,
     _angle_excitation,
     _integrate,
+    _mesh_row,
     _to_relative,
     clutch_specialization,
     clutch_state,
-    mesh_constants,
+    mesh_array,
     model_constants,
 )
 from ._laws import mesh_force
-from .dofs import E_CLUTCH, E_MESH12, E_MESH34, N_BODIES, TH1, TH4, W1, W4
+from .dofs import E_CLUTCH, E_MESH12, E_MESH34, N_BODIES, N_STATES, TH1, TH4, W1, W4
 from .equations import P_B1, P_B2, P_C12, P_C34, P_I1, P_I4, P_RB1, P_RB2, P_RB3, P_RB4, P_WINDUP_REF, P_Z1
 from .point_runner import steps_per_mesh_period
 
 __all__ = [
+    "BACKUP_SIZE",
     "C_SIZE",
     "O_SIZE",
     "S_SIZE",
@@ -70,9 +72,11 @@ __all__ = [
     "communication_step",
     "drive_outputs",
     "effective_inertia_kgm2",
+    "mesh_array",
     "mean_speed_rad_s",
     "mean_speed_weights",
     "rigid_speeds",
+    "roll_back",
     "speed_ratios",
     "step_size_s",
 ]
@@ -85,12 +89,15 @@ __all__ = [
 
 
 @njit(cache=True)
-def drive_outputs(x, v, out):
-    """Write mesh forces (N), DTEs (m), windup (rad), clutch torque (N m) and flags (1.0/0.0) of x into out."""
+def drive_outputs(x, v, mesh, out):
+    """Write mesh forces (N), DTEs (m), windup (rad), clutch torque (N m) and flags (1.0/0.0) of x into out.
+
+    mesh is :func:`twospeed._kernels.mesh_array` of v.
+    """
     c = model_constants(v, 0.0, 0.0)
     wref = v[P_WINDUP_REF]
     p, w = _to_relative(x, wref, c)
-    ex = _angle_excitation(p, w, wref, c, mesh_constants(v, 0), mesh_constants(v, 1))
+    ex = _angle_excitation(p, w, wref, c, _mesh_row(mesh, 0), _mesh_row(mesh, 1))
     q12 = p[E_MESH12] - ex[X_E1]
     q34 = p[E_MESH34] - ex[X_E2]
     f12, _, _ = mesh_force(q12, w[E_MESH12] - ex[X_DE1], ex[X_K1], v[P_B1], v[P_C12])
@@ -108,15 +115,16 @@ def drive_outputs(x, v, out):
 
 
 @njit(cache=True)
-def _advance(x, h, n_steps, torque_drive, torque_load, v, acc, out, general):
-    """:func:`advance` with the clutch specialisation general (see :func:`clutch_specialization`)."""
+def _advance(x, h, n_steps, torque_drive, torque_load, v, mesh, acc, out, general):
+    """:func:`advance` with the mesh constants of v and the clutch specialisation general (see
+    :func:`clutch_specialization`)."""
     acc[:] = 0.0
-    code = _integrate(x, v, torque_drive, torque_load, h, 0, n_steps, acc, np.empty((0, 2 * N_BODIES)),
+    code = _integrate(x, v, mesh, torque_drive, torque_load, h, 0, n_steps, acc, np.empty((0, N_STATES)),
                       np.empty((0, 6)), 0, 0.0, 0.0, True, general)
     if code < 0:
         return code
     if n_steps > 0:
-        drive_outputs(x, v, out)
+        drive_outputs(x, v, mesh, out)
     return 0
 
 
@@ -134,9 +142,11 @@ def advance(x, h, n_steps, torque_drive, torque_load, v, acc, out):
     out is left unchanged.
 
     A plain-Python dispatcher: it compiles (or loads) only the specialisation
-    of the clutch law of v (see :func:`clutch_specialization`).
+    of the clutch law of v (see :func:`clutch_specialization`); a caller that
+    steps the same parameters repeatedly calls :func:`communication_step`
+    with :func:`mesh_array` kept.
     """
-    return _advance(x, h, n_steps, torque_drive, torque_load, v, acc, out, clutch_specialization(v))
+    return _advance(x, h, n_steps, torque_drive, torque_load, v, mesh_array(v), acc, out, clutch_specialization(v))
 
 
 # ---- one communication step of the FMU: advance plus every output, in one compiled call ----
@@ -145,12 +155,16 @@ def advance(x, h, n_steps, torque_drive, torque_load, v, acc, out):
     C_F1_MAX, C_F1_MIN, C_F2_MAX, C_F2_MIN,
     C_DTE1_RMS, C_DTE1_MEAN, C_DTE2_RMS, C_DTE2_MEAN, C_WINDUP_RMS, C_WINDUP_MEAN,
     C_LOSS_FRACTION1, C_LOSS_FRACTION2, C_OVERRUN_FRACTION,
-    C_OMEGA1, C_OMEGA4, C_THETA1, C_THETA4, C_MESH_FREQUENCY1, C_OMEGA_RIGID,
-    C_ENGAGED, C_LOSS1, C_LOSS2,
+    C_OMEGA1, C_OMEGA4, C_THETA1, C_THETA4, C_MESH_FREQUENCY1, C_OMEGA_RIGID, C_STEP_SIZE,
+    C_ENGAGED, C_LOSS1, C_LOSS2, C_STEPS,
     C_SIZE,
-) = range(29)
+) = range(31)
 """Layout of the outputs of :func:`communication_step` (``window``): forces N, DTEs m, windup rad, torque N m,
-fractions 1, speeds and mesh frequency rad/s, angles rad, flags 1.0/0.0 (the last three)."""
+fractions 1, speeds and mesh frequency rad/s, angles rad, the internal step s; then flags 1.0/0.0 (three) and
+the number of internal steps. The real-valued outputs are ``window[:C_ENGAGED]``."""
+
+#: Length of the backup of :func:`communication_step`: the state, then the clutch spring's zero v[P_WINDUP_REF].
+BACKUP_SIZE = N_STATES + 1
 
 
 @njit(cache=True, inline="always")
@@ -163,19 +177,25 @@ def _rms_mean(count, shift, total, squares):
 
 
 @njit(cache=True)
-def communication_step(x, h, n_steps, torque_drive, torque_load, v, acc, out, weights, window, general):
-    """:func:`advance` (general from :func:`clutch_specialization`) and the outputs of the window into window.
+def communication_step(x, backup, h, n_steps, torques, v, mesh, acc, out, weights, window, general):
+    """:func:`advance` (mesh from :func:`mesh_array`, general from :func:`clutch_specialization`) at the torques
+    (T_D, T_L in N m), with the outputs of the window into window: one compiled call per communication step.
 
-    window (C_SIZE) receives the instantaneous outputs of the end state, the
-    statistics of the n_steps step ends (max/min forces, RMS and mean of DTEs
-    and windup, fractions of steps with contact loss and overrun), the speeds
-    and angles of gears 1 and 4, the pair-12 mesh frequency and the rigid-body
-    speed (weights: :func:`mean_speed_weights`). n_steps = 0 takes no step
-    and gives the outputs of x as a window of one sample. Returns the code of
+    backup (BACKUP_SIZE) first receives x and v[P_WINDUP_REF], for
+    :func:`roll_back` after a blow-up. window (C_SIZE) receives the
+    instantaneous outputs of the end state, the statistics of the n_steps
+    step ends (max/min forces, RMS and mean of DTEs and windup, fractions of
+    steps with contact loss and overrun), the speeds and angles of gears 1
+    and 4, the pair-12 mesh frequency, the rigid-body speed (weights:
+    :func:`mean_speed_weights`), h and n_steps. n_steps = 0 takes no step and
+    gives the outputs of x as a window of one sample. Returns the code of
     advance; on blow-up window is left unchanged.
     """
+    for i in range(N_STATES):
+        backup[i] = x[i]
+    backup[N_STATES] = v[P_WINDUP_REF]
     if n_steps > 0:
-        code = _advance(x, h, n_steps, torque_drive, torque_load, v, acc, out, general)
+        code = _advance(x, h, n_steps, torques[0], torques[1], v, mesh, acc, out, general)
         if code < 0:
             return code
         count = acc[S_COUNT]
@@ -192,7 +212,7 @@ def communication_step(x, h, n_steps, torque_drive, torque_load, v, acc, out, we
         window[C_OVERRUN_FRACTION] = acc[S_OVERRUN] / count
     else:
         code = 0
-        drive_outputs(x, v, out)
+        drive_outputs(x, v, mesh, out)
         window[C_F1_MAX] = window[C_F1_MIN] = out[O_F1]
         window[C_F2_MAX] = window[C_F2_MIN] = out[O_F2]
         window[C_DTE1_RMS], window[C_DTE1_MEAN] = abs(out[O_DTE1]), out[O_DTE1]
@@ -219,7 +239,15 @@ def communication_step(x, h, n_steps, torque_drive, torque_load, v, acc, out, we
     for i in range(1, N_BODIES):
         omega += weights[i] * x[N_BODIES + i]
     window[C_OMEGA_RIGID] = omega
+    window[C_STEP_SIZE] = h
+    window[C_STEPS] = n_steps
     return code
+
+
+def roll_back(x: np.ndarray, backup: np.ndarray, v: np.ndarray) -> None:
+    """Restore the state x and the clutch spring's zero v[P_WINDUP_REF] saved in backup by communication_step."""
+    x[:] = backup[:N_STATES]
+    v[P_WINDUP_REF] = backup[N_STATES]
 
 
 # ---- rigid-body helpers (plain Python, called once per communication step) ----

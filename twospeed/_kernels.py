@@ -16,7 +16,15 @@ the mesh phases of a stage are produced:
   phases are the rotation angles of the stage, psi_1 = z_1 theta_1 and
   psi_2 = z_3 theta_3 (rad), with mesh frequencies z_1 omega_1 and z_3 omega_3
   (rad/s) in the STE rate; the sprag law's ratchet moves the clutch spring's
-  zero (v[P_WINDUP_REF]) after every step that ends overrunning.
+  zero (v[P_WINDUP_REF]) after every step that ends overrunning. The loop
+  carries (cos psi, sin psi) and rotates them through each stage's angle
+  increment (a short series, :func:`_rotation`), so a step needs no
+  trigonometry; every PHASE_RESYNC_STEPS steps and at every call they are
+  taken afresh from the angles.
+
+The mesh stiffness is evaluated as polynomials in cos psi
+(:func:`mesh_constants`, :func:`twospeed._laws.mesh_excitation_cs`), the same
+numbers for both users.
 
 Conventions: float64 arrays and scalars only, no Python objects; the model is
 the packed vector ``v`` of :func:`twospeed.equations.pack` and the state is
@@ -42,7 +50,12 @@ within these rules:
 
 - Helpers of the inner loop are ``inline="always"`` and take scalars and
   tuples only: an array passed to an inlined helper costs atomic reference
-  counting on every call.
+  counting on every call. The RK4 stage (:func:`_stage`, four calls per
+  step) is the exception: numba's inliner re-translates an inlined function
+  and everything it inlines at each call site, which made the cold compile
+  of a loop about four times longer, while LLVM inlines the separately
+  compiled stage anyway (the same run time, measured in
+  benchmarks/bench_core.py).
 - The loop is compiled with ``fastmath={"contract"}`` only (fused
   multiply-add); no reassociation, no finite-math assumptions. Results agree
   with the uncompiled code and the straightforward evaluation to rounding
@@ -208,6 +221,34 @@ def mesh_constants(v, pair):
             v[ea] * math.cos(v[phe]), v[ea] * math.sin(v[phe]))
 
 
+#: Length of a row of :func:`mesh_array`: P's N_HARMONICS + 1 and Q's N_HARMONICS coefficients, e_a cos phi_e,
+#: e_a sin phi_e (see :func:`twospeed._laws.mesh_excitation_cs`).
+MESH_SIZE = 2 * N_HARMONICS + 3
+
+
+@njit(cache=True)
+def mesh_array(v):
+    """:func:`mesh_constants` of both pairs as the rows of one array (2, MESH_SIZE): kept by callers that step
+    the same parameters many times (the FMU), so a communication step spends no trigonometry on them."""
+    out = np.empty((2, MESH_SIZE))
+    for pair in range(2):
+        on_cos, on_sin, ec, es = mesh_constants(v, pair)
+        for j in range(N_HARMONICS + 1):
+            out[pair, j] = on_cos[j]
+        for j in range(N_HARMONICS):
+            out[pair, N_HARMONICS + 1 + j] = on_sin[j]
+        out[pair, MESH_SIZE - 2] = ec
+        out[pair, MESH_SIZE - 1] = es
+    return out
+
+
+@njit(cache=True, inline="always")
+def _mesh_row(mesh, pair):
+    """Row pair of :func:`mesh_array` as the tuple of :func:`mesh_constants`."""
+    r = mesh[pair]
+    return ((r[0], r[1], r[2], r[3], r[4], r[5]), (r[6], r[7], r[8], r[9], r[10]), r[11], r[12])
+
+
 @njit(cache=True)
 def _is_linear_clutch(v):
     """Whether the clutch law of v has the default exponents a = b = 1, c = 0 (spring and damper linear)."""
@@ -247,7 +288,7 @@ def _element_forces(p, w, ex, c, general):
     return (f12, ts1, tc, ts2, f34), (kp12, kps1, kpc, kps2, kp34), (kw12, kws1, kwc, kws2, kw34)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"contract"})
 def _stage(p, w, ex, c, general):
     """Accelerations (6-tuple: elements, then the rigid body) and the force slopes kp, kw of a stage.
 
@@ -583,10 +624,11 @@ def _blown_up(p, w, ex, c):
 # ---- the time-stepping loop ----
 
 @njit(cache=True, fastmath={"contract"})
-def _integrate(x, v, torque_drive, torque_load, h, n_skip, n_record, stats, history, tab, j_start,
+def _integrate(x, v, mesh, torque_drive, torque_load, h, n_skip, n_record, stats, history, tab, j_start,
                omega_m1, omega_m2, by_angle, general):
     """The loop behind every time integration: n_skip + n_record RK4 steps of size h (s) from x, in place.
 
+    mesh is :func:`mesh_array` of v.
     by_angle None: constant speed, excitation from tab (rows at half steps,
     wrapping; j_start the first step's index, omega_m1/2 the mesh frequencies
     in rad/s). Otherwise the phases come from the rotation angles and tab,
@@ -598,8 +640,8 @@ def _integrate(x, v, torque_drive, torque_load, h, n_skip, n_record, stats, hist
     blow-up. Returns the next table index (>= 0), or -(1 + i) if step i blew up.
     """
     c = model_constants(v, torque_drive, torque_load)
-    m12 = mesh_constants(v, 0)
-    m34 = mesh_constants(v, 1)
+    m12 = _mesh_row(mesh, 0)
+    m34 = _mesh_row(mesh, 1)
     wref = v[P_WINDUP_REF]
     ratchet = v[P_LAW] == SPRAG
     p, w = _to_relative(x, wref, c)
@@ -705,7 +747,10 @@ def _integrate(x, v, torque_drive, torque_load, h, n_skip, n_record, stats, hist
     return code if code < 0 else j
 
 
-@njit(cache=True)
+_NO_HISTORY = np.empty((0, N_STATES))
+_NO_STATISTICS = np.empty(0)
+
+
 def integrate_point(x, tab, j_start, h, omega_m1, omega_m2, n_skip, n_record, torque_drive, torque_load, v, stats):
     """RK4 at constant speed: n_skip steps of transient, then n_record steps accumulated into stats.
 
@@ -713,24 +758,18 @@ def integrate_point(x, tab, j_start, h, omega_m1, omega_m2, n_skip, n_record, to
     excitation table (it wraps). Returns the next step index (>= 0), or
     -(1 + i) if step i blew up (non-finite state or a bound of v exceeded);
     x then holds the state right after that step.
+
+    A plain-Python dispatcher: it compiles (or loads) only the specialisation
+    of the clutch law of v (see :func:`clutch_specialization`).
     """
-    history = np.empty((0, N_STATES))
-    if _is_linear_clutch(v):
-        return _integrate(x, v, torque_drive, torque_load, h, n_skip, n_record, stats, history, tab, j_start,
-                          omega_m1, omega_m2, None, None)
-    return _integrate(x, v, torque_drive, torque_load, h, n_skip, n_record, stats, history, tab, j_start,
-                      omega_m1, omega_m2, None, True)
+    return _integrate(x, v, mesh_array(v), torque_drive, torque_load, h, n_skip, n_record, stats, _NO_HISTORY, tab,
+                      j_start, omega_m1, omega_m2, None, clutch_specialization(v))
 
 
-@njit(cache=True)
 def integrate_history(x, tab, j_start, h, omega_m1, omega_m2, n_steps, torque_drive, torque_load, v, out):
     """As :func:`integrate_point` but storing the state after every step in out[i, :] (no statistics)."""
-    stats = np.empty(0)
-    if _is_linear_clutch(v):
-        return _integrate(x, v, torque_drive, torque_load, h, n_steps, 0, stats, out, tab, j_start,
-                          omega_m1, omega_m2, None, None)
-    return _integrate(x, v, torque_drive, torque_load, h, n_steps, 0, stats, out, tab, j_start,
-                      omega_m1, omega_m2, None, True)
+    return _integrate(x, v, mesh_array(v), torque_drive, torque_load, h, n_steps, 0, _NO_STATISTICS, out, tab,
+                      j_start, omega_m1, omega_m2, None, clutch_specialization(v))
 
 
 @njit(cache=True)

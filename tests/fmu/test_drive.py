@@ -17,6 +17,7 @@ import pytest
 
 from twospeed import Parameters
 from twospeed import _drive as D
+from twospeed import _kernels as K
 from twospeed.eigen import highest_frequency_rad_s
 from twospeed.equations import (
     CLUTCH_LAW_CODE,
@@ -55,6 +56,7 @@ from twospeed.metrics import rms_and_oscillating
 from twospeed.parameters import CLUTCH_LAWS, N_HARMONICS
 
 SPRAG = CLUTCH_LAW_CODE["sprag"]
+N_BODIES_PER_HALF = 6  # the state is six angles, then six speeds
 
 
 def _excitations_py(x, v):
@@ -106,6 +108,14 @@ def _run_py(x, h, n, v, td, tl):
             return x, v, samples, i
         samples.append(s)
     return x, v, samples, None
+
+
+def _communication_step(x, h, n, td, tl, v, acc, out, window):
+    """One compiled communication step as the FMU calls it: (code, backup); mesh constants and weights of v."""
+    backup = np.zeros(D.BACKUP_SIZE)
+    code = D.communication_step(x, backup, h, n, np.array([td, tl]), v, D.mesh_array(v), acc, out,
+                                D.mean_speed_weights(v), window, D.clutch_specialization(v))
+    return code, backup
 
 
 def _start(p, v, omega_h, offset=0.3):
@@ -216,9 +226,9 @@ def test_advance_and_window_statistics_match_the_oracle(changes, torque_drive, l
         assert acc[a_min] == pytest.approx(col[k].min(), abs=tol)
     window = np.zeros(D.C_SIZE)
     xc, vc = x0.copy(), v.copy()
-    code = D.communication_step(xc, h, n, torque_drive, tl, vc, np.zeros(D.S_SIZE), np.zeros(D.O_SIZE),
-                                D.mean_speed_weights(v), window, D.clutch_specialization(v))
+    code, _ = _communication_step(xc, h, n, torque_drive, tl, vc, np.zeros(D.S_SIZE), np.zeros(D.O_SIZE), window)
     assert code == 0 and (xc == x).all() and vc[P_WINDUP_REF] == vk[P_WINDUP_REF]
+    assert window[D.C_STEP_SIZE] == h and window[D.C_STEPS] == n
     for k, i_rms, i_mean in (("dte1", D.C_DTE1_RMS, D.C_DTE1_MEAN), ("dte2", D.C_DTE2_RMS, D.C_DTE2_MEAN),
                              ("windup", D.C_WINDUP_RMS, D.C_WINDUP_MEAN)):
         tol = 1e-9 * np.abs(col[k]).max()
@@ -258,21 +268,23 @@ def test_blow_up_reports_the_oracles_failing_step_and_state(law):
     assert acc[D.S_COUNT] == failed and (out == 7.0).all()
     assert vk[P_WINDUP_REF] == pytest.approx(v_ref[P_WINDUP_REF], rel=1e-9, abs=1e-15)
     window = np.full(D.C_SIZE, 5.0)
-    code = D.communication_step(x0.copy(), 1e-5, 100, td, 0.0, v.copy(), acc, out, D.mean_speed_weights(v), window,
-                                D.clutch_specialization(v))
+    x, vk = x0.copy(), v.copy()
+    code, backup = _communication_step(x, 1e-5, 100, td, 0.0, vk, acc, out, window)
     assert code == -(1 + failed) and (window == 5.0).all()
+    np.testing.assert_allclose(x, ref, rtol=1e-9)  # the failing state, for the FMU's message
+    D.roll_back(x, backup, vk)
+    assert (x == x0).all() and vk[P_WINDUP_REF] == v[P_WINDUP_REF]  # and back to the step's start
 
 
 def test_communication_step_without_steps_gives_the_state_as_one_sample(model):
     p, v, x0 = model
     out = np.zeros(D.O_SIZE)
-    D.drive_outputs(x0, v, out)
+    D.drive_outputs(x0, v, D.mesh_array(v), out)
     weights = D.mean_speed_weights(v)
     window = np.zeros(D.C_SIZE)
     x = x0.copy()
-    assert D.communication_step(x, 0.0, 0, 0.0, 0.0, v.copy(), np.zeros(D.S_SIZE), np.zeros(D.O_SIZE), weights,
-                                window, D.clutch_specialization(v)) == 0
-    assert (x == x0).all()
+    assert _communication_step(x, 0.0, 0, 0.0, 0.0, v.copy(), np.zeros(D.S_SIZE), np.zeros(D.O_SIZE), window)[0] == 0
+    assert (x == x0).all() and window[D.C_STEPS] == 0
     assert window[D.C_F1] == window[D.C_F1_MAX] == window[D.C_F1_MIN] == out[D.O_F1]
     assert window[D.C_DTE1_RMS] == abs(out[D.O_DTE1]) and window[D.C_DTE1_MEAN] == out[D.O_DTE1]
     assert window[D.C_OVERRUN_FRACTION] == 1.0 - out[D.O_ENGAGED]
@@ -287,8 +299,7 @@ def test_window_rms_and_mean_are_those_of_metrics(model):
     p, v, x0 = model
     acc, window = np.zeros(D.S_SIZE), np.zeros(D.C_SIZE)
     x = x0.copy()
-    assert D.communication_step(x, 1e-5, 300, 1100.0, 1400.0, v.copy(), acc, np.zeros(D.O_SIZE),
-                                D.mean_speed_weights(v), window, D.clutch_specialization(v)) == 0
+    assert _communication_step(x, 1e-5, 300, 1100.0, 1400.0, v.copy(), acc, np.zeros(D.O_SIZE), window)[0] == 0
     for shift, total, squares, i_rms, i_mean in (
             (D.S_SHIFT_DTE1, D.S_SUM_DTE1, D.S_SQ_DTE1, D.C_DTE1_RMS, D.C_DTE1_MEAN),
             (D.S_SHIFT_DTE2, D.S_SUM_DTE2, D.S_SQ_DTE2, D.C_DTE2_RMS, D.C_DTE2_MEAN),
@@ -296,3 +307,36 @@ def test_window_rms_and_mean_are_those_of_metrics(model):
         rms, _, mean = rms_and_oscillating(acc[D.S_COUNT], acc[shift], acc[total], acc[squares])
         assert window[i_rms] == pytest.approx(rms, rel=1e-15) and window[i_mean] == pytest.approx(mean, rel=1e-15)
     assert window[D.C_OMEGA_RIGID] == D.mean_speed_rad_s(x, D.mean_speed_weights(v))
+
+
+def test_phases_rotated_through_the_steps_stay_those_of_the_angles(model):
+    """The loop rotates the mesh phases from step to step and takes them afresh from the angles every
+    PHASE_RESYNC_STEPS steps and at every call: splitting a run into calls changes it by rounding only.
+    Over 1000 steps (15 fresh starts) the state agrees with the oracle's to the 1e-9 of the module."""
+    p, v, x0 = model
+    h, n, td, tl = 1e-5, 1000, 1100.0, 1400.0
+    ref = x0.copy()
+    for _ in range(n):
+        ref = _rk4_py(ref, h, v, td, tl)
+    whole = x0.copy()
+    assert D.advance(whole, h, n, td, tl, v.copy(), np.zeros(D.S_SIZE), np.zeros(D.O_SIZE)) == 0
+    parts, vp = x0.copy(), v.copy()
+    for _ in range(n // 40):  # 40 steps per call: never reaches the resync inside a call
+        assert D.advance(parts, h, 40, td, tl, vp, np.zeros(D.S_SIZE), np.zeros(D.O_SIZE)) == 0
+    scale = np.abs(ref).reshape(2, -1).max(axis=1).repeat(N_BODIES_PER_HALF)
+    np.testing.assert_allclose(whole, ref, rtol=0, atol=1e-9 * scale.max())
+    # the two runs differ by the rounding of the phases only: far below the oracle's tolerance
+    assert (np.abs(parts - whole) <= 1e-12 * scale).all(), np.abs(parts - whole) / scale
+
+
+def test_a_step_beyond_the_rotation_series_takes_its_phases_from_libm(model):
+    """An internal step long enough that a phase moves more than ROTATION_SERIES_MAX_RAD per step (the FMU's
+    fixed internal_step_s allows it) agrees with the oracle as well."""
+    p, v, x0 = model
+    h = 1.5 * K.ROTATION_SERIES_MAX_RAD / (v[P_Z1] * x0[6])
+    ref = x0.copy()
+    for _ in range(20):
+        ref = _rk4_py(ref, h, v, 1100.0, 1400.0)
+    x = x0.copy()
+    assert D.advance(x, h, 20, 1100.0, 1400.0, v.copy(), np.zeros(D.S_SIZE), np.zeros(D.O_SIZE)) == 0
+    np.testing.assert_allclose(x, ref, rtol=1e-9, atol=1e-15)
