@@ -16,7 +16,8 @@ their own (one slave module per process):
   same step, getReal of every Real output and of one, setReal of the two inputs;
 - one sweep point (400 + 50 mesh periods, one doStep and one getReal of the
   window statistics per period) against the library's sweep point;
-- the FMU's kernel alone per RK4 step against the sweep kernel's.
+- the FMU's kernel alone per RK4 step (each FMU's own copy, in a process of its own) against the sweep
+  kernel's, and the doStep overhead beyond it.
 """
 
 from __future__ import annotations
@@ -185,7 +186,11 @@ def md_start(md, name: str) -> float:
 
 
 def _kernel_step_ns(n_periods: int = 100) -> tuple[float, int]:
-    """The FMU's kernel alone, one call per mesh period at OMEGA_H: (best ns per RK4 step, RK4 steps per period)."""
+    """The FMU's kernel alone, one call per mesh period at OMEGA_H: (best ns per RK4 step, RK4 steps per period).
+
+    Times the twospeed package first on sys.path: run with an FMU's resources/ there (``--kernel``), it times
+    that FMU's own copy, whichever version of the kernel's call it has.
+    """
     import numpy as np
 
     from twospeed import Parameters
@@ -202,15 +207,23 @@ def _kernel_step_ns(n_periods: int = 100) -> tuple[float, int]:
     x0[6:] = D.rigid_speeds(v0, omega_1)
     weights = D.mean_speed_weights(v0)
     acc, out, window = np.zeros(D.S_SIZE), np.zeros(D.O_SIZE), np.zeros(D.C_SIZE)
-    backup, mesh, torques = np.zeros(D.BACKUP_SIZE), D.mesh_array(v0), np.array([p.torque_drive_Nm,
-                                                                                  p.derived.torque_load_Nm])
     general = D.clutch_specialization(v0)
+    torques = (p.torque_drive_Nm, p.derived.torque_load_Nm)
+    if hasattr(D, "BACKUP_SIZE"):  # the FMU's call: mesh constants kept, the state backed up by the kernel
+        backup, mesh = np.zeros(D.BACKUP_SIZE), D.mesh_array(v0)
+
+        def call(x, v):
+            D.communication_step(x, backup, period / n, n, np.array(torques), v, mesh, acc, out, weights, window,
+                                 general)
+    else:  # an FMU built before that
+        def call(x, v):
+            D.communication_step(x, period / n, n, *torques, v, acc, out, weights, window, general)
     best = math.inf
     for _ in range(ROUNDS):  # the first round loads or compiles
         x, v = x0.copy(), v0.copy()
         t0 = time.perf_counter()
         for _ in range(n_periods):
-            D.communication_step(x, backup, period / n, n, torques, v, mesh, acc, out, weights, window, general)
+            call(x, v)
         best = min(best, time.perf_counter() - t0)
     return best / (n_periods * n) * 1e9, n
 
@@ -238,6 +251,7 @@ def measure(fmu: Path, tmp: Path) -> dict[str, float]:
     figures = _start_up(fmu, tmp)
     unzip = _extract(fmu, tmp / "stable")
     figures.update(_subprocess_json([__file__, "--per-call", str(fmu), str(unzip), repr(omega_1)]))
+    figures.update(_subprocess_json([__file__, "--kernel", str(unzip)]))
     return figures
 
 
@@ -246,7 +260,13 @@ def main(argv: list[str]) -> int:
     parser.add_argument("fmu", nargs="?", type=Path, default=DEFAULT_FMU)
     parser.add_argument("--before", type=Path, default=None, help="an older FMU, measured in the same run")
     parser.add_argument("--per-call", nargs=3, metavar=("FMU", "UNZIP", "OMEGA_1"), help=argparse.SUPPRESS)
+    parser.add_argument("--kernel", metavar="UNZIP", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.kernel:
+        sys.path.insert(0, str(Path(args.kernel) / "resources"))
+        kernel_ns, n_period = _kernel_step_ns()
+        print(json.dumps({"kernel_ns": kernel_ns, "kernel_steps_per_period": float(n_period)}))
+        return 0
     if args.per_call:
         fmu, unzip, omega_1 = args.per_call
         print(json.dumps(per_call(fmu, unzip, float(omega_1))))
@@ -261,11 +281,11 @@ def main(argv: list[str]) -> int:
     for label, path in fmus.items():
         with tempfile.TemporaryDirectory(prefix=f"bench_fmu_{label}_") as tmp:
             results[label] = measure(path, Path(tmp))
-    kernel_ns, n_period = _kernel_step_ns()
-    lib_point_s, lib_ns = _library_point(n_period)
+    lib_point_s, lib_ns = _library_point(int(results["after"]["kernel_steps_per_period"]))
     for r in results.values():
-        r["doStep_overhead_us"] = r["doStep_period_us"] - kernel_ns * n_period * 1e-3
+        r["doStep_overhead_us"] = r["doStep_period_us"] - r["kernel_ns"] * r["kernel_steps_per_period"] * 1e-3
         r["sweep_point_ratio"] = r["sweep_point_s"] / lib_point_s
+        r["kernel_ratio"] = r["kernel_ns"] / lib_ns
     rows = [
         ("fresh folder to first doStep, new machine", "fresh_new_machine_s", "s", "<= 1.5 s"),
         ("  of which initialize", "initialize_new_machine_s", "s", ""),
@@ -273,6 +293,8 @@ def main(argv: list[str]) -> int:
         ("fmpy.simulate_fmu of 0.1 s", "simulate_fmu_s", "s", "<= 2 s"),
         ("doStep, one mesh period (64 RK4 steps)", "doStep_period_us", "us", ""),
         ("doStep, 1 ms", "doStep_1ms_us", "us", ""),
+        ("FMU kernel alone, per RK4 step (one call per period)", "kernel_ns", "ns", ""),
+        ("  ratio to the library's sweep step", "kernel_ratio", "x", "<= 1.3x"),
         ("doStep overhead beyond the kernel", "doStep_overhead_us", "us", "<= 5 us"),
         ("getReal of every Real output", "getReal_all_us", "us", "<= 5 us"),
         ("getReal of one output", "getReal_one_us", "us", ""),
@@ -290,10 +312,10 @@ def main(argv: list[str]) -> int:
         values = "".join(f"{results[lab][key] * scale:10.2f} {shown_unit:<1s}" for lab in labels)
         print(f"  {text:46s}{values}   {target}")
     if "before" in results:
-        for key in ("fresh_new_machine_s", "simulate_fmu_s", "doStep_period_us", "getReal_all_us", "sweep_point_s"):
+        for key in ("fresh_new_machine_s", "simulate_fmu_s", "doStep_period_us", "kernel_ns", "doStep_overhead_us",
+                    "getReal_all_us", "sweep_point_s"):
             print(f"  before / after, {key}: {results['before'][key] / results['after'][key]:.1f}x")
-    print(f"  library sweep point: {lib_point_s * 1e3:.2f} ms ({lib_ns:.0f} ns per RK4 step); FMU kernel alone: "
-          f"{kernel_ns:.0f} ns per RK4 step ({kernel_ns / lib_ns:.2f}x the sweep kernel; target <= 1.3x)")
+    print(f"  library sweep point: {lib_point_s * 1e3:.2f} ms ({lib_ns:.0f} ns per RK4 step)")
     return 0
 
 
