@@ -50,12 +50,14 @@ within these rules:
 
 - Helpers of the inner loop are ``inline="always"`` and take scalars and
   tuples only: an array passed to an inlined helper costs atomic reference
-  counting on every call. The RK4 stage (:func:`_stage`, four calls per
-  step) is the exception: numba's inliner re-translates an inlined function
-  and everything it inlines at each call site, which made the cold compile
-  of a loop about four times longer, while LLVM inlines the separately
-  compiled stage anyway (the same run time, measured in
-  benchmarks/bench_core.py).
+  counting on every call. The helpers called at every RK4 stage
+  (:func:`_stage`, :func:`_rotated`, :func:`_excitation_at`) are the
+  exception: numba's inliner re-translates an inlined function and
+  everything it inlines at each call site, which made the cold compile of a
+  loop several times longer, while LLVM inlines these separately compiled
+  functions anyway (the same run time; both measured in
+  benchmarks/bench_core.py). They state the loop's fastmath flags, so they
+  compile the same whichever caller needs them first.
 - The loop is compiled with ``fastmath={"contract"}`` only (fused
   multiply-add); no reassociation, no finite-math assumptions. Results agree
   with the uncompiled code and the straightforward evaluation to rounding
@@ -415,7 +417,7 @@ def _phases(p, wref, c):
     return math.cos(psi1), math.sin(psi1), math.cos(psi2), math.sin(psi2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, fastmath={"contract"})
 def _excitation_at(ph, rates, m12, m34):
     """Stage excitation at phases ph (see _phases) and phase rates (see _mesh_rates) for the STE rates."""
     k1, e1, de1 = mesh_excitation_cs(ph[0], ph[1], m12)
@@ -441,7 +443,7 @@ def _rotation(delta):
     return cd, sd
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, fastmath={"contract"})
 def _rotated(ph, dt, rates):
     """Phases ph (see _phases) advanced by dt (s) at the phase rates (rad/s): the angles move by dt times the rates."""
     cd1, sd1 = _rotation(dt * rates[0])
