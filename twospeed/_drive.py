@@ -12,7 +12,10 @@ statistics of every step's end (the sweep metrics of docs/model.md over one
 communication step, in the layout S_* of :mod:`twospeed._kernels`) and writes
 the instantaneous outputs after the last step; :func:`communication_step`
 does the same and computes every output of the FMU's communication step in
-the same compiled call. Tests compare them with the plain-Python oracle for
+the same compiled call, into the array the FMU's getReal reads, after backing
+up the state for :func:`roll_back`. A caller that steps one parameter set
+repeatedly keeps its mesh constants (:func:`mesh_array`), so a call spends no
+trigonometry on them. Tests compare them with the plain-Python oracle for
 every clutch law (tests/fmu/test_drive.py).
 """
 
