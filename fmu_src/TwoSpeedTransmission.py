@@ -267,8 +267,7 @@ class TwoSpeedTransmission(Fmi2Slave):
             raise RuntimeError("doStep before fmi2ExitInitializationMode")
         if not (math.isfinite(step_size) and step_size > 0.0):
             raise ValueError(f"communication step size = {step_size!r} is not allowed; allowed: finite and > 0 [s]")
-        base, count, last = self._clock
-        expected = base + count * last
+        expected = self._time
         if not (math.isfinite(current_time)
                 and abs(current_time - expected) <= COMMUNICATION_POINT_TOLERANCE * step_size):
             raise ValueError(f"communication point t = {current_time!r} s is not the expected one, "
@@ -290,6 +289,7 @@ class TwoSpeedTransmission(Fmi2Slave):
                      f"state: {state}; the step is rolled back to t = {current_time:.9g} s", Fmi2Status.discard)
             model.roll_back(x)
             return False
+        base, count, last = self._clock
         self._clock = (base, count + 1, last) if step_size == last else (current_time, 1, step_size)
         return True
 
