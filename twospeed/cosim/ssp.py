@@ -93,10 +93,28 @@ class SsdSystem:
 
 # ---- model descriptions ---------------------------------------------------------------------------
 
-def _variables(fmu: Path) -> dict[str, Any]:
+#: FMI 3.0 variable types -> the SSP 1.0 (and FMI 2.0) type of the same values.
+FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String"}
+
+
+@dataclass(frozen=True)
+class _Variable:
+    """What the SSP export needs of an FMU variable: name, causality and its SSP 1.0 type."""
+
+    name: str
+    causality: str
+    type: str
+
+
+def _variables(fmu: Path) -> dict[str, _Variable]:
+    """The FMU's scalar variables in SSP 1.0 types (an FMI 3.0 FMU's Float64 is Real; arrays are left out: SSP 1.0
+    has no array connectors)."""
     from fmpy import read_model_description
 
-    return {v.name: v for v in read_model_description(str(fmu)).modelVariables}
+    md = read_model_description(str(fmu))
+    fmi3 = md.fmiVersion.startswith("3")
+    return {v.name: _Variable(v.name, v.causality, FMI3_TYPES.get(v.type, v.type) if fmi3 else v.type)
+            for v in md.modelVariables if not getattr(v, "dimensions", None)}
 
 
 def _split(ref: str) -> tuple[str, str]:
