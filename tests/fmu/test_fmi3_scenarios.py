@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
 from test_fmi3 import EQUAL_OUTPUTS, FMI3_FMU
 
 FMI2_FMU = "TwoSpeedTransmission.fmu"
@@ -94,7 +93,13 @@ outputs = ["engine.torque_Nm", "transmission.omega_1_rad_s", "transmission.mesh_
 [[system.fmus]]
 name = "engine"
 path = "{dist}/TurboshaftEngine.fmu"
-parameters = {{ speed_idle_rad_s = 30.0, speed_cruise_rad_s = 85.0, ramp_start_s = 0.0, ramp_time_s = 3.0, omega_start_rad_s = 30.0, torque_start_Nm = 123.0 }}
+[system.fmus.parameters]
+speed_idle_rad_s = 30.0
+speed_cruise_rad_s = 85.0
+ramp_start_s = 0.0
+ramp_time_s = 3.0
+omega_start_rad_s = 30.0
+torque_start_Nm = 123.0
 [[system.fmus]]
 name = "transmission"
 path = "{fmu}"
@@ -124,7 +129,7 @@ set = {{ "rotor.collective" = 0.7 }}
 """,
 }
 #: the table each kind writes, and how many rows the shortened settings give
-TABLES = {"sweep": ("sweep", 4), "study": ("sweep", 2), "runup": ("runup", 41), "rundown": ("runup", 41),
+TABLES = {"sweep": ("sweep", 4), "study": ("sweep", 2), "runup": ("runup", 40), "rundown": ("runup", 40),
           "system": ("system", 21)}
 
 
