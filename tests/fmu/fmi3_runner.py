@@ -135,7 +135,171 @@ def simulate(a: dict) -> dict:
             "last": {name: last[name].tolist() for name in result.dtype.names}}
 
 
-SCENARIOS = {fn.__name__: fn for fn in (trajectory, bad_input, bounded, odd_path, missing_package, simulate)}
+#: Communication step (s) of the call-state scenarios.
+STATE_STEP_S = 1e-4
+#: The FMI 3.0 states of the export library, and the calls of the random sequences with the states each is
+#: allowed in (fmu_src/README.md, the FMI 3.0 call x state table).
+GET_STATES = {"InitializationMode", "StepMode", "Terminated", "Error"}
+SET_STATES = {"Instantiated", "InitializationMode", "StepMode"}
+ANY_STATE = {"Instantiated", "InitializationMode", "StepMode", "Terminated", "Error"}
+CALLS = {"enter_init": {"Instantiated"}, "exit_init": {"InitializationMode"}, "step": {"StepMode"},
+         "step_wrong_point": set(), "terminate": {"StepMode"}, "reset": ANY_STATE, "get": GET_STATES,
+         "set_input": SET_STATES, "get_state": ANY_STATE, "set_state": ANY_STATE, "enter_step_mode": set(),
+         "enter_event_mode": set(), "enter_configuration_mode": set()}
+
+
+class _CallStateDriver:
+    """Makes each call of CALLS on a raw fmpy FMU3Slave: status, new log lines, the expected communication point."""
+
+    def __init__(self, f: Any) -> None:
+        self.f = f
+        self.torque_vr, self.time_vr = f.value_references(["torque_drive_Nm", "time"])
+        self.time_s = 0.0
+        self.saved: Any = None  # (fmpy state, time) of the last get_state
+
+    def call(self, name: str) -> tuple[int, list[str]]:
+        from twospeed.cosim.fmu import fmi_status
+
+        slave = self.f.slave
+        mark = len(self.f.log)
+        if name == "enter_init":
+            status = fmi_status(slave.enterInitializationMode, None, 0.0)
+        elif name == "exit_init":
+            status = fmi_status(slave.exitInitializationMode)
+        elif name in ("step", "step_wrong_point"):
+            point = self.time_s + (0.0 if name == "step" else 1e-3)
+            status = fmi_status(slave.doStep, point, STATE_STEP_S)
+            if status == 0:
+                self.time_s += STATE_STEP_S
+        elif name == "terminate":
+            status = fmi_status(slave.terminate)
+        elif name == "reset":
+            status = fmi_status(slave.reset)
+            if status == 0:
+                self.time_s = 0.0
+        elif name == "get":
+            status = fmi_status(slave.getFloat64, [self.time_vr])
+        elif name == "set_input":
+            status = fmi_status(slave.setFloat64, [self.torque_vr], [1000.0])
+        elif name == "get_state":
+            holder: list[Any] = []
+            status = fmi_status(lambda: holder.append(slave.getFMUState()))
+            if status == 0:
+                if self.saved is not None:
+                    slave.freeFMUState(self.saved[0])
+                self.saved = (holder[0], self.time_s)
+        elif name == "set_state":
+            status = fmi_status(slave.setFMUState, self.saved[0])
+            if status == 0:
+                self.time_s = self.saved[1]
+        else:
+            method = {"enter_step_mode": slave.enterStepMode, "enter_event_mode": slave.enterEventMode,
+                      "enter_configuration_mode": slave.enterConfigurationMode}[name]
+            status = fmi_status(method)
+        return status, [msg for _, msg in self.f.log[mark:]]
+
+    def fmu_time(self) -> float:
+        return self.f.slave.getFloat64([self.time_vr])[0]
+
+    def close(self) -> None:
+        if self.saved is not None:
+            self.f.slave.freeFMUState(self.saved[0])
+        self.f.slave.freeInstance()
+
+
+def wrong_states(a: dict) -> dict:
+    """A fixed walk through the states with the calls each state refuses: (state, call, status, log) per call,
+    and the outputs of a run after it all (the instance must survive)."""
+    d = _CallStateDriver(_open(a))
+    calls = []
+
+    def attempt(state: str, name: str) -> None:
+        status, log = d.call(name)
+        calls.append({"state": state, "call": name, "status": status, "log": log})
+
+    for name in ("step", "get", "exit_init", "terminate", "enter_step_mode", "enter_event_mode",
+                 "enter_configuration_mode"):
+        attempt("Instantiated", name)
+    attempt("Instantiated", "enter_init")
+    for name in ("enter_init", "step", "terminate"):
+        attempt("InitializationMode", name)
+    attempt("InitializationMode", "exit_init")
+    for name in ("enter_init", "exit_init", "enter_step_mode"):
+        attempt("StepMode", name)
+    attempt("StepMode", "step")
+    attempt("StepMode", "get_state")
+    attempt("StepMode", "step_wrong_point")  # the slave refuses the point: Error
+    for name in ("step", "terminate", "set_input", "exit_init"):
+        attempt("Error", name)
+    attempt("Error", "get")
+    attempt("Error", "set_state")  # back to Step Mode, at the saved point
+    attempt("StepMode", "step")
+    attempt("StepMode", "terminate")
+    for name in ("step", "set_input", "terminate", "enter_init"):
+        attempt("Terminated", name)
+    attempt("Terminated", "get")
+    attempt("Terminated", "reset")
+    for name in ("enter_init", "set_input", "exit_init", "step", "step"):
+        attempt("run", name)
+    result = {"calls": calls, "time": d.fmu_time(), "expected_time": d.time_s,
+              "omega_1_rad_s": d.f.get(["omega_1_rad_s"])["omega_1_rad_s"]}
+    d.close()
+    return result
+
+
+def random_sequences(a: dict) -> dict:
+    """Hypothesis: random call sequences (each from a reset) against the call x state table; a mismatch
+    raises (the process exits non-zero). Returns how many sequences and calls ran, and which states they saw."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    d = _CallStateDriver(_open(a))
+    seen: dict[str, int] = {}
+    counts = {"sequences": 0, "calls": 0}
+    next_state = {"enter_init": "InitializationMode", "exit_init": "StepMode", "terminate": "Terminated",
+                  "reset": "Instantiated", "step_wrong_point": "Error"}
+
+    @settings(max_examples=a["examples"], deadline=None, derandomize=True, database=None)
+    # the calls that lead on (to Step Mode and beyond) drawn more often, so that the later states are reached
+    @given(st.lists(st.sampled_from(sorted(CALLS) + ["enter_init", "exit_init", "step", "get_state"] * 3),
+                    max_size=a["length"]))
+    def check(sequence: list[str]) -> None:
+        status, _ = d.call("reset")
+        assert status == 0, "reset refused"
+        state, saved_state = "Instantiated", None
+        for name in sequence:
+            if name == "set_state" and saved_state is None:
+                continue
+            status, log = d.call(name)
+            expected_ok = state in CALLS[name]
+            assert (status == 0) == expected_ok, (sequence, name, state, status, log)
+            seen[state] = seen.get(state, 0) + 1
+            counts["calls"] += 1
+            if not expected_ok:
+                if name == "step_wrong_point" and state == "StepMode":  # refused by the slave: a failed step
+                    assert any("communication point" in line for line in log), (sequence, log)
+                    state = "Error"
+                    continue
+                assert len(log) == 1, (sequence, name, state, log)  # one message, naming the call and the state
+                assert f"not allowed in state {state}" in log[0], (name, state, log)
+                continue
+            if name == "get_state":
+                saved_state = state
+            elif name == "set_state":
+                state = saved_state
+            else:
+                state = next_state.get(name, state)
+            if state in GET_STATES:
+                assert d.fmu_time() == d.time_s, (sequence, name, state)
+        counts["sequences"] += 1
+
+    check()
+    d.close()
+    return {**counts, "states": seen}
+
+
+SCENARIOS = {fn.__name__: fn for fn in (trajectory, bad_input, bounded, odd_path, missing_package, simulate,
+                                          wrong_states, random_sequences)}
 
 
 def main() -> int:

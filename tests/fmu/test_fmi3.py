@@ -189,6 +189,39 @@ def test_fmi3_processes_exit_cleanly_every_time(fmu3: dict[str, str]) -> None:
         assert out["omega_1_rad_s"] > 0.0
 
 
+#: where each call of the fixed walk is refused (status fmi3Error): every call the walk makes in these states
+REFUSED_IN = {"Instantiated": {"step", "get", "exit_init", "terminate", "enter_step_mode", "enter_event_mode",
+                               "enter_configuration_mode"},
+              "InitializationMode": {"enter_init", "step", "terminate"},
+              "StepMode": {"enter_init", "exit_init", "enter_step_mode", "step_wrong_point"},
+              "Error": {"step", "terminate", "set_input", "exit_init"},
+              "Terminated": {"step", "set_input", "terminate", "enter_init"}}
+
+
+def test_a_call_in_the_wrong_state_is_fmi3_error_with_a_message_and_changes_nothing(fmu3: dict[str, str]) -> None:
+    result = _run("wrong_states", fmu3)
+    calls = result["calls"]
+    assert {c["state"] for c in calls} == set(REFUSED_IN) | {"run"}
+    for c in calls:
+        refused = c["call"] in REFUSED_IN.get(c["state"], ())
+        assert c["status"] == (ERROR if refused else 0), c
+        if refused and c["call"] != "step_wrong_point":  # that one is the slave's refusal (see bad_input)
+            assert c["log"] == [next(line for line in c["log"] if f"not allowed in state {c['state']}" in line)], c
+    assert sum(c["status"] == ERROR for c in calls) == sum(len(v) for v in REFUSED_IN.values())
+    # after it all: reset, initialize and two steps work, and time is the expected communication point
+    assert result["time"] == result["expected_time"] == pytest.approx(2e-4)
+    assert 50.0 < result["omega_1_rad_s"] < 150.0
+
+
+def test_random_call_sequences_follow_the_call_state_table(fmu3: dict[str, str]) -> None:
+    # the runner checks every call's status against fmu_src/README.md's table and raises on a mismatch
+    # (exit code != 0); 300 sequences of up to 25 calls take about 2 s
+    result = _run("random_sequences", {**fmu3, "examples": 300, "length": 25})
+    assert result["sequences"] == 300 and result["calls"] > 1000
+    assert set(result["states"]) == {"Instantiated", "InitializationMode", "StepMode", "Error", "Terminated"}
+    assert min(result["states"].values()) > 50  # every state is met often, not once by chance
+
+
 SWEEP = """
 kind = "sweep"
 title = "short sweep, FMI {version}"
