@@ -24,7 +24,8 @@ fmu_src/TwoSpeedTransmission3.py, which runs the FMI 2.0 slave (carried in its
 resources with pythonfmu's Python side and the same compiled kernels); unit
 definitions and the default experiment are added, our build of pythonfmu3's
 export library (``buildtools/pythonfmu3-export/``) replaces the stock binary
-and fmpy validates it. It has no bootstrap binary (that one speaks FMI 2.0).
+and the bootstrap binary goes in front of it (compiled for FMI 3.0), then fmpy
+validates it.
 """
 
 from __future__ import annotations
@@ -315,7 +316,7 @@ def install_fixed_library(fmu: Path, *, fmi_version: int = 2) -> list[str]:
 
 
 #: modules the FMUs import at run time (pythonfmu travels in resources/): the bootstrap checks them at
-#: fmi2Instantiate and names the missing one
+#: fmi2Instantiate / fmi3InstantiateCoSimulation and names the missing one
 REQUIRED_MODULES = ("numpy", "numba")
 
 
@@ -377,8 +378,7 @@ def main(argv: list[str] | None = None) -> int:
         found = rewrite_model_description(fmu, fmi_version=fmi_version)
         if not args.stock_library:
             found += install_fixed_library(fmu, fmi_version=fmi_version)
-        if fmi_version == 2:  # the bootstrap binary speaks FMI 2.0 only
-            found += install_bootstrap(fmu)
+        found += install_bootstrap(fmu)
         found += validate(fmu)
         for problem in found:
             print(f"{fmu.name}: {problem}", file=sys.stderr)

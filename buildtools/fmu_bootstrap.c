@@ -37,7 +37,16 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+/* FMU_BOOTSTRAP_FMI (2 or 3) picks the FMI version the binary speaks; for FMI 3.0, fmu_bootstrap.py generates
+ * fmi3_forwarders.h from the standard's fmi3FunctionTypes.h (the list of functions and their forwarders). */
+#ifndef FMU_BOOTSTRAP_FMI
+#define FMU_BOOTSTRAP_FMI 2
+#endif
+#if FMU_BOOTSTRAP_FMI == 3
+#include "fmi3Functions.h"
+#else
 #include "fmi2Functions.h"
+#endif
 
 #define EXPORT __attribute__((visibility("default")))
 #define RECORD_NAME "python_environment.txt"
@@ -349,8 +358,13 @@ static int check_requirements(const char* resources, char* msg)
     X(fmi2GetBooleanStatus)           \
     X(fmi2GetStringStatus)
 
+#if FMU_BOOTSTRAP_FMI == 3
+#include "fmi3_forwarders.h" /* FMI_FUNCTIONS(X), the f_ pointers and every function but the instantiations */
+#else
+#define FMI_FUNCTIONS FMI2_FUNCTIONS
 #define DECLARE_FMI(name) static name##TYPE* f_##name;
 FMI2_FUNCTIONS(DECLARE_FMI)
+#endif
 
 static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
 static int loaded = 0;
@@ -394,11 +408,95 @@ static int load_export_library(char* msg)
         snprintf(msg, MESSAGE_SIZE, "the export library %s has no %s", library, #name);                  \
         return -1;                                                                                       \
     }
-    FMI2_FUNCTIONS(RESOLVE_FMI)
+    FMI_FUNCTIONS(RESOLVE_FMI)
     return 0;
 }
 
+/* Load Python and the export library on the first instantiation of the process; false after logging why not
+ * through `log(message)`. */
+static int ensure_loaded(void (*log)(void* context, const char* message), void* context)
+{
+    char msg[MESSAGE_SIZE] = "";
+    pthread_mutex_lock(&load_lock);
+    if (!loaded) loaded = load_export_library(msg) == 0;
+    pthread_mutex_unlock(&load_lock);
+    if (!loaded && log != NULL) log(context, msg);
+    return loaded;
+}
+
+#if FMU_BOOTSTRAP_FMI == 3
+
+/* ---- the FMI 3.0 instantiation functions (every other one is forwarded by fmi3_forwarders.h) ---- */
+
+typedef struct
+{
+    fmi3InstanceEnvironment environment;
+    fmi3LogMessageCallback log;
+} Fmi3Logger;
+
+static void log_fmi3(void* context, const char* message)
+{
+    const Fmi3Logger* logger = context;
+    if (logger->log != NULL) logger->log(logger->environment, fmi3Error, "logStatusError", message);
+}
+
+EXPORT const char* fmi3GetVersion(void)
+{
+    return fmi3Version;
+}
+
+EXPORT fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
+    fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
+    fmi3Boolean earlyReturnAllowed, const fmi3ValueReference requiredIntermediateVariables[],
+    size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
+    fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate)
+{
+    Fmi3Logger logger = {instanceEnvironment, logMessage};
+    if (!ensure_loaded(log_fmi3, &logger)) return NULL;
+    return f_fmi3InstantiateCoSimulation(instanceName, instantiationToken, resourcePath, visible, loggingOn,
+        eventModeUsed, earlyReturnAllowed, requiredIntermediateVariables, nRequiredIntermediateVariables,
+        instanceEnvironment, logMessage, intermediateUpdate);
+}
+
+EXPORT fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
+    fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
+    fmi3LogMessageCallback logMessage)
+{
+    Fmi3Logger logger = {instanceEnvironment, logMessage};
+    if (!ensure_loaded(log_fmi3, &logger)) return NULL;
+    return f_fmi3InstantiateModelExchange(instanceName, instantiationToken, resourcePath, visible, loggingOn,
+        instanceEnvironment, logMessage);
+}
+
+EXPORT fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
+    fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
+    fmi3LogMessageCallback logMessage, fmi3ClockUpdateCallback clockUpdate,
+    fmi3LockPreemptionCallback lockPreemption, fmi3UnlockPreemptionCallback unlockPreemption)
+{
+    Fmi3Logger logger = {instanceEnvironment, logMessage};
+    if (!ensure_loaded(log_fmi3, &logger)) return NULL;
+    return f_fmi3InstantiateScheduledExecution(instanceName, instantiationToken, resourcePath, visible, loggingOn,
+        instanceEnvironment, logMessage, clockUpdate, lockPreemption, unlockPreemption);
+}
+
+#else
+
 /* ---- the FMI 2.0 functions ---- */
+
+typedef struct
+{
+    const fmi2CallbackFunctions* functions;
+    fmi2String instanceName;
+} Fmi2Logger;
+
+static void log_fmi2(void* context, const char* message)
+{
+    const Fmi2Logger* logger = context;
+    if (logger->functions != NULL && logger->functions->logger != NULL) {
+        logger->functions->logger(logger->functions->componentEnvironment, logger->instanceName, fmi2Error,
+                                  "logStatusError", "%s", message);
+    }
+}
 
 EXPORT const char* fmi2GetTypesPlatform(void)
 {
@@ -414,16 +512,8 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
                                      fmi2String fmuResourceLocation, const fmi2CallbackFunctions* functions,
                                      fmi2Boolean visible, fmi2Boolean loggingOn)
 {
-    char msg[MESSAGE_SIZE] = "";
-    pthread_mutex_lock(&load_lock);
-    if (!loaded) loaded = load_export_library(msg) == 0;
-    pthread_mutex_unlock(&load_lock);
-    if (!loaded) {
-        if (functions != NULL && functions->logger != NULL) {
-            functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "logStatusError", "%s", msg);
-        }
-        return NULL;
-    }
+    Fmi2Logger logger = {functions, instanceName};
+    if (!ensure_loaded(log_fmi2, &logger)) return NULL;
     return f_fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible, loggingOn);
 }
 
@@ -487,3 +577,5 @@ FORWARD(fmi2Status, fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind k,
 FORWARD(fmi2Status, fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Integer* v), (c, k, v))
 FORWARD(fmi2Status, fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean* v), (c, k, v))
 FORWARD(fmi2Status, fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind k, fmi2String* v), (c, k, v))
+
+#endif /* FMU_BOOTSTRAP_FMI */

@@ -35,6 +35,8 @@ DEFAULT_CACHE_DIR = HERE.parent / "build" / "pythonfmu3-export"
 PYTHONFMU3_VERSION = "0.3.4"
 #: FMI 3.0's name of the one platform we build.
 PLATFORM_DIR = "x86_64-linux"
+#: the export library's name suffix once the bootstrap binary (buildtools/fmu_bootstrap.py) takes its place
+BOOTSTRAP_EXPORT_SUFFIX = "_pythonfmu.so"
 
 
 def _fmi2_module():
@@ -69,6 +71,9 @@ def _library_arcname(zf: zipfile.ZipFile, fmu_path: Path) -> str:
     if cs is None or not cs.get("modelIdentifier"):
         raise ValueError(f"{fmu_path}: no CoSimulation modelIdentifier in modelDescription.xml")
     arcname = f"binaries/{PLATFORM_DIR}/{cs.get('modelIdentifier')}.so"
+    moved = arcname[: -len(".so")] + BOOTSTRAP_EXPORT_SUFFIX  # where the bootstrap binary moves the library to
+    if moved in zf.namelist():
+        return moved
     if arcname not in zf.namelist():
         raise ValueError(f"{fmu_path} has no {arcname}")
     return arcname

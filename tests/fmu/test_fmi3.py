@@ -179,7 +179,9 @@ def test_a_missing_package_gives_no_instance_and_a_message(fmu3: dict[str, str],
     env = {"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin", "HOME": str(Path.home())}
     result = _run("missing_package", fmu3, env=env)
     assert not result["instantiated"]
-    assert any(status == ERROR and "numba is hidden" in text for status, text in result["messages"])
+    # the bootstrap binary imports the recorded requirements first and names the missing one and the fix
+    assert any(status == ERROR and "lacks the module numba" in text and "pip install" in text
+               for status, text in result["messages"]), result["messages"]
 
 
 @pytest.mark.slow

@@ -39,10 +39,14 @@ static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String ca
 #define LOAD(name) name##TYPE* name = (name##TYPE*)dlsym(fmu, #name)
 
 int main(int argc, char** argv) {
-    /* argv: libpython, FMU binary, instantiation token, resource path, value reference of a Float64 output,
-       start time (s), optionally "no-null" (skip the NULL resource path: for trying a library that crashes on it) */
+    /* argv: libpython ("-": none, the FMU's bootstrap binary finds its Python), FMU binary, instantiation token,
+       resource path, value reference of a Float64 output, start time (s), optionally "no-null" (skip the NULL
+       resource path: for trying a library that crashes on it) */
     setvbuf(stdout, NULL, _IONBF, 0);
-    if (!dlopen(argv[1], RTLD_NOW | RTLD_GLOBAL)) { printf("no libpython: %s\n", dlerror()); return 2; }
+    if (strcmp(argv[1], "-") != 0 && !dlopen(argv[1], RTLD_NOW | RTLD_GLOBAL)) {
+        printf("no libpython: %s\n", dlerror());
+        return 2;
+    }
     void* fmu = dlopen(argv[2], RTLD_NOW);
     if (!fmu) { printf("no FMU binary: %s\n", dlerror()); return 2; }
     LOAD(fmi3InstantiateCoSimulation); LOAD(fmi3FreeInstance); LOAD(fmi3EnterInitializationMode);
@@ -100,19 +104,31 @@ def c_host3(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return exe
 
 
-def test_c_host_runs_the_fmi3_fmu_from_an_odd_folder(c_host3: Path, fmu_dist: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("host", ["python_preloaded", "empty_environment"])
+def test_c_host_runs_the_fmi3_fmu_from_an_odd_folder(c_host3: Path, fmu_dist: Path, tmp_path: Path,
+                                                     host: str) -> None:
+    """python_preloaded: the host loads libpython and sets PYTHONHOME/PYTHONPATH; empty_environment: ``env -i``
+    and no libpython, so the FMU's bootstrap binary must find its Python from resources/python_environment.txt
+    (as tests/fmu/test_any_host.py checks for the FMI 2.0 FMU)."""
     fmu = fmu_dist / "TwoSpeedTransmission3.fmu"
     folder = tmp_path / "c host #1 %20 Zürich"
     with zipfile.ZipFile(fmu) as zf:
         zf.extractall(folder)
     md = read_model_description(str(fmu))
     vr = next(v.valueReference for v in md.modelVariables if v.name == "time")
-    binary = folder / "binaries" / "x86_64-linux" / "TwoSpeedTransmission3.so"
-    binary.chmod(0o755)
-    env = dict(os.environ, PYTHONHOME=sys.base_prefix,
-               PYTHONPATH=os.pathsep.join(p for p in sys.path if p.endswith("site-packages")))
-    proc = subprocess.run([str(c_host3), str(_libpython()), str(binary), md.guid, f"{folder / 'resources'}/",
-                           str(vr), "0.5"], capture_output=True, text=True, timeout=300, env=env)
+    binaries = folder / "binaries" / "x86_64-linux"
+    for so in binaries.glob("*.so"):
+        so.chmod(0o755)
+    binary = binaries / "TwoSpeedTransmission3.so"
+    args = [str(binary), md.guid, f"{folder / 'resources'}/", str(vr), "0.5"]
+    if host == "python_preloaded":
+        env = dict(os.environ, PYTHONHOME=sys.base_prefix,
+                   PYTHONPATH=os.pathsep.join(p for p in sys.path if p.endswith("site-packages")))
+        cmd = [str(c_host3), str(_libpython()), *args]
+    else:
+        env = None
+        cmd = ["env", "-i", str(c_host3), "-", *args]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     lines = {line[6:line.index("] ")]: line for line in proc.stdout.splitlines() if line.startswith("case [")}
     assert "instance=NULL messages=1" in lines["null path"], proc.stdout
