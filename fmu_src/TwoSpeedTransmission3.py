@@ -28,6 +28,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 import pythonfmu as fmi2
 from pythonfmu3 import (
     Boolean,
@@ -92,6 +93,20 @@ class TwoSpeedTransmission3(Fmi3Slave):
                 initial=Fmi3Initial.calculated, description=text, unit=_unit_of(text),
                 dimensions=[Dimension(start="2")], getter=self._pair_getter(first, second),
                 setter=self._refusal(name, "an output")))
+        self._fmi_fast_reals = self._publish_reals()
+
+    def _publish_reals(self) -> tuple[np.ndarray, ...]:
+        """The FMI 2.0 slave's published arrays (FastReals.hpp) with the slots indexed by this FMU's value
+        references: the same outputs, inputs and bounds arrays, so fmi3GetFloat64/fmi3SetFloat64 of the
+        published scalars are answered in C++ as in FMI 2.0 (the arrays and ``time`` go through Python)."""
+        outputs, output_slot, inputs, input_slot, bounds = self._core._fmi_fast_reals
+        refs = {variable.name: vr for vr, variable in self.vars.items()}
+        output_slot3 = np.full(max(refs.values()) + 1, -1, dtype=np.int32)
+        input_slot3 = np.full(max(refs.values()) + 1, -1, dtype=np.int32)
+        for vr, variable in self._core.vars.items():
+            output_slot3[refs[variable.name]] = output_slot[vr]
+            input_slot3[refs[variable.name]] = input_slot[vr]
+        return outputs, output_slot3, inputs, input_slot3, bounds
 
     def _translate(self, variable: Any) -> Any:
         """The FMI 3.0 variable of an FMI 2.0 one: same name, causality, variability, initial, description."""

@@ -1,7 +1,8 @@
 #ifndef PYTHONFMU_FASTREALS_HPP
 #define PYTHONFMU_FASTREALS_HPP
 
-// fmi2GetReal / fmi2SetReal without a Python call, for the variables a slave publishes.
+// fmi2GetReal / fmi2SetReal (and FMI 3.0's fmi3GetFloat64 / fmi3SetFloat64: the FMI 3.0 export library includes
+// this file too) without a Python call, for the variables a slave publishes.
 //
 // A slave may set the attribute _fmi_fast_reals to a tuple (outputs, output_slot, inputs, input_slot,
 // input_bounds) of numpy arrays: outputs (float64) holds the current values of its Real outputs, inputs
@@ -17,8 +18,6 @@
 // touches the arrays only inside such calls (doStep, setFMUstate, reset).
 
 #include <Python.h>
-
-#include "fmi/fmi2Functions.h"
 
 #include <cstddef>
 #include <cstdint>
@@ -75,7 +74,9 @@ public:
     ~FastReals() { /* release() needs the GIL: the owner calls it */ }
 
     // Copy the values of vr into values; false (nothing promised) if one of them is not published.
-    bool get(const fmi2ValueReference* vr, std::size_t nvr, fmi2Real* values) const
+    // ValueReference: fmi2ValueReference or fmi3ValueReference (both unsigned 32-bit).
+    template<typename ValueReference>
+    bool get(const ValueReference* vr, std::size_t nvr, double* values) const
     {
         if (outputs_ == nullptr) return false;
         for (std::size_t i = 0; i < nvr; i++) {
@@ -93,7 +94,8 @@ public:
 
     // Write values into the inputs vr; false (nothing written) unless every vr is a published input and
     // every value lies within its bounds (NaN never does).
-    bool set(const fmi2ValueReference* vr, std::size_t nvr, const fmi2Real* values)
+    template<typename ValueReference>
+    bool set(const ValueReference* vr, std::size_t nvr, const double* values)
     {
         if (inputs_ == nullptr) return false;
         for (std::size_t i = 0; i < nvr; i++) {

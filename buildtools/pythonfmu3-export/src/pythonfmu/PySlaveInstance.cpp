@@ -155,6 +155,7 @@ void PySlaveInstance::clearLogBuffer() const
 
 void PySlaveInstance::initialize(PyGILState_STATE gilState)
 {
+    fastReals_.release();
     Py_CLEAR(pInstance_);
     Py_CLEAR(pMessages_);
 
@@ -174,6 +175,7 @@ void PySlaveInstance::initialize(PyGILState_STATE gilState)
     if (pMessages_ == nullptr) {
         handle_py_exception("[initialize] _get_log_queue", gilState);
     }
+    fastReals_.attach(pInstance_);
 }
 
 void PySlaveInstance::SetupExperiment(cppfmu::FMIBoolean, cppfmu::FMIFloat64, cppfmu::FMIFloat64 startTime, cppfmu::FMIBoolean, cppfmu::FMIFloat64)
@@ -278,6 +280,7 @@ void PySlaveInstance::Terminate()
 
 void PySlaveInstance::SetFloat64(const cppfmu::FMIValueReference* vr, std::size_t nvr, const cppfmu::FMIFloat64* values, std::size_t nValues)
 {
+    if (nValues == nvr && fastReals_.set(vr, nvr, values)) return; // published scalar inputs, in range
     py_safe_run([this, &vr, nvr, &values, nValues](PyGILState_STATE gilState) {
         PyObject* vrs = PyList_New(nvr);
         PyObject* refs = PyList_New(nValues);
@@ -417,6 +420,7 @@ void PySlaveInstance::SetString(const cppfmu::FMIValueReference* vr, std::size_t
 
 void PySlaveInstance::GetFloat64(const cppfmu::FMIValueReference* vr, std::size_t nvr, cppfmu::FMIFloat64* values, std::size_t nValues) const
 {
+    if (nValues == nvr && fastReals_.get(vr, nvr, values)) return; // published scalars (FastReals.hpp)
     py_safe_run([this, &vr, nvr, &values, nValues](PyGILState_STATE gilState) {
         PyObject* vrs = PyList_New(nvr);
         for (int i = 0; i < nvr; i++) {
@@ -849,6 +853,7 @@ void PySlaveInstance::handle_py_exception(const std::string& what, PyGILState_ST
 PySlaveInstance::~PySlaveInstance()
 {
     py_safe_run([this](PyGILState_STATE gilState) {
+        fastReals_.release();
         cleanPyObject();
     });
 }

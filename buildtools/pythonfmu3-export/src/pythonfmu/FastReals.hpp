@@ -1,0 +1,1 @@
+../../../pythonfmu-export/src/pythonfmu/FastReals.hpp
