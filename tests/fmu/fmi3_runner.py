@@ -298,8 +298,30 @@ def random_sequences(a: dict) -> dict:
     return {**counts, "states": seen}
 
 
+def fast_path(a: dict) -> dict:
+    """Float64 scalars read and written through the export library's published arrays (FastReals.hpp) against
+    the same read through Python (a request with ``time``, which is not published, goes to Python whole)."""
+    f = _open(a)
+    f.initialize({"torque_drive_Nm": 1100.0})
+    for _ in range(5):
+        f.step(1e-3)
+    scalars = [name for name, v in f.variables.items()
+               if v.type == "Float64" and v.causality == "output" and not v.dimensions]
+    refs = f.value_references(scalars)
+    time_vr, torque_vr = f.value_references(["time", "torque_drive_Nm"])
+    fast = list(f.slave.getFloat64(refs))
+    through_python = list(f.slave.getFloat64([*refs, time_vr]))[:-1]
+    f.slave.setFloat64([torque_vr], [1234.5])  # a published input within its range: written in C++
+    torque_read = list(f.slave.getFloat64([torque_vr, time_vr]))[0]  # read back through Python
+    f.step(1e-3)  # the slave steps with the value written in C++
+    result = {"names": scalars, "fast": fast, "through_python": through_python, "torque_read": torque_read,
+              "torque_after_step": f.get(["torque_drive_Nm"])["torque_drive_Nm"]}
+    f.close()
+    return result
+
+
 SCENARIOS = {fn.__name__: fn for fn in (trajectory, bad_input, bounded, odd_path, missing_package, simulate,
-                                          wrong_states, random_sequences)}
+                                          wrong_states, random_sequences, fast_path)}
 
 
 def main() -> int:

@@ -224,6 +224,14 @@ def test_random_call_sequences_follow_the_call_state_table(fmu3: dict[str, str])
     assert min(result["states"].values()) > 50  # every state is met often, not once by chance
 
 
+def test_published_float64_scalars_read_and_write_the_same_as_through_python(fmu3: dict[str, str]) -> None:
+    # the same slave arrays read two ways: equal to the bit (no arithmetic in between)
+    result = _run("fast_path", fmu3)
+    assert len(result["names"]) > 20 and "omega_1_rad_s" in result["names"]
+    assert result["fast"] == result["through_python"]
+    assert result["torque_read"] == result["torque_after_step"] == 1234.5
+
+
 SWEEP = """
 kind = "sweep"
 title = "short sweep, FMI {version}"
