@@ -135,3 +135,28 @@ def test_c_host_runs_the_fmi3_fmu_from_an_odd_folder(c_host3: Path, fmu_dist: Pa
     # three steps of 1 ms from 0.5 s: the start time reached the slave, time is the last communication point
     assert "status=0 last=0.503000 value=0.503000 unsupported=3 messages=1" in lines["instance"], proc.stdout
     assert "fmi3GetFloat32 is not implemented" in proc.stdout
+
+
+def test_c_host_with_a_broken_python_record_gets_null_and_the_fix(c_host3: Path, fmu_dist: Path,
+                                                                  tmp_path: Path) -> None:
+    """env -i and a record whose site-packages does not exist: no instance, and a message naming the fix (the
+    bootstrap's, as for the FMI 2.0 FMU in tests/fmu/test_any_host.py)."""
+    from twospeed.cosim.fmu_environment import RECORD_ARCNAME
+
+    fmu = fmu_dist / "TwoSpeedTransmission3.fmu"
+    folder = tmp_path / "fmu"
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(folder)
+    record = folder / RECORD_ARCNAME
+    lines = [line for line in record.read_text().splitlines() if not line.startswith("path=")]
+    record.write_text("\n".join([*lines, f"path={tmp_path / 'nowhere' / 'site-packages'}"]) + "\n")
+    binary = folder / "binaries" / "x86_64-linux" / "TwoSpeedTransmission3.so"
+    binary.chmod(0o755)
+    md = read_model_description(str(fmu))
+    proc = subprocess.run(["env", "-i", str(c_host3), "-", str(binary), md.guid, f"{folder / 'resources'}/", "0",
+                           "0", "no-null"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 3, proc.stdout + proc.stderr  # the host's exit code for a NULL instance
+    logged = [line for line in proc.stdout.splitlines() if line.startswith("  log ")]
+    assert len(logged) == 1, proc.stdout
+    assert "does not exist" in logged[0] and "pip install 'twospeed[fmu]'" in logged[0]
+    assert "status=3" in logged[0]  # fmi3Error
