@@ -1,7 +1,8 @@
 /* Bootstrap binary of a pythonfmu FMU: finds the FMU's Python, then hands every FMI call to the export library.
  *
- * An FMU's binaries/linux64/<modelIdentifier>.so is this library; the pythonfmu export library sits beside it as
- * <modelIdentifier>_pythonfmu.so. The export library refers to libpython's symbols without linking it, so a host
+ * An FMU's binaries/linux64/<modelIdentifier>.so (FMI 3.0: binaries/x86_64-linux/) is this library; the pythonfmu
+ * export library sits beside it as <modelIdentifier>_pythonfmu.so. The export library refers to libpython's
+ * symbols without linking it, so a host
  * that is not a Python process cannot even dlopen it. This one has no Python symbols: on the first
  * fmi2Instantiate of the process it
  *
@@ -13,11 +14,11 @@
  *      (resources/twospeed/cosim/fmu_environment.py prints it), loads its libpython globally (extension modules
  *      resolve against it), and initializes the interpreter with the recorded home and module search path;
  *   3. imports the modules the record requires (numpy, numba, pythonfmu, ...);
- *   4. loads the export library and resolves its fmi2 functions.
+ *   4. loads the export library and resolves its fmi2 (fmi3) functions.
  *
- * If any step fails, fmi2Instantiate logs one message (what is missing and the command that fixes it) through the
- * host's logger and returns NULL; later calls try again. Every other fmi2 function is forwarded unchanged (the
- * component pointer is the export library's own).
+ * If any step fails, fmi2Instantiate (fmi3Instantiate*) logs one message (what is missing and the command that
+ * fixes it) through the host's logger and returns NULL; later calls try again. Every other function is forwarded
+ * unchanged (the instance pointer is the export library's own). Compiled once per FMI version (FMU_BOOTSTRAP_FMI).
  */
 
 #define _GNU_SOURCE
