@@ -241,7 +241,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     out = args.out or f"results/{Path(args.scenario).stem}"
     report = run_scenario(args.scenario, out, scheduler=args.scheduler, workers=args.workers,
-                          progress=not args.quiet)
+                          progress=not args.quiet, transmission_fmu=args.fmu)
     for name, path in report.tables.items():
         print(f"{name}: {path}")
     print(f"{len(report.figures)} figures, sidecar {Path(out) / 'run.json'}, {report.wall_time_s:.1f} s")
@@ -397,6 +397,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler for study variants")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local worker processes for study variants (default: the scenario's [study] workers)")
+    p.add_argument("--fmu", default=None, metavar="FMU",
+                   help="run this transmission FMU instead of the scenario's, e.g. dist/TwoSpeedTransmission3.fmu "
+                        "(the FMI 3.0 build); in a system it replaces every transmission FMU")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_run)
 

@@ -16,6 +16,7 @@ cache hands each the same code.
 
 from __future__ import annotations
 
+import json
 import zipfile
 from pathlib import Path
 
@@ -175,3 +176,33 @@ def test_every_scenario_kind_gives_the_same_table_with_either_fmu(kind: str, fmu
         connectors = {v: _ssd_connectors(reports[v].tables["ssp"]) for v in (2, 3)}
         assert connectors[3] == connectors[2]
         assert ("torque_drive_Nm", "input", "Real") in connectors[3]["transmission"]
+
+
+def test_run_option_fmu_swaps_the_transmission_of_a_system(fmu_dist: Path, tmp_path: Path) -> None:
+    """`twospeed run --fmu`: the scenario names the FMI 2.0 transmission, the run uses the FMI 3.0 one, and the
+    table is the one the FMI 3.0 scenario file gives."""
+    from twospeed.cli import main
+
+    scenario = tmp_path / "system2.toml"
+    scenario.write_text(SCENARIOS["system"].format(fmu=fmu_dist / FMI2_FMU, dist=fmu_dist))
+    direct = tmp_path / "system3.toml"
+    direct.write_text(SCENARIOS["system"].format(fmu=fmu_dist / FMI3_FMU, dist=fmu_dist))
+    assert main(["run", str(scenario), "--fmu", str(fmu_dist / FMI3_FMU), "--out", str(tmp_path / "swapped"),
+                 "--quiet"]) == 0
+    assert main(["run", str(direct), "--out", str(tmp_path / "direct"), "--quiet"]) == 0
+    swapped, by_file = (pd.read_csv(tmp_path / d / "system.csv") for d in ("swapped", "direct"))
+    pd.testing.assert_frame_equal(swapped, by_file, check_exact=False, rtol=EQUAL_OUTPUTS, atol=0.0)
+    used = json.loads((tmp_path / "swapped" / "run.json").read_text())["system_fmus"]
+    assert Path(used["transmission"]).name == FMI3_FMU
+    assert Path(used["engine"]).name == "TurboshaftEngine.fmu" and Path(used["rotor"]).name == "MainRotor.fmu"
+
+
+def test_run_option_fmu_refuses_an_fmu_that_is_not_the_transmission(fmu_dist: Path, tmp_path: Path,
+                                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    from twospeed.cli import main
+
+    scenario = tmp_path / "sweep.toml"
+    scenario.write_text(SCENARIOS["sweep"].format(fmu=fmu_dist / FMI2_FMU, dist=fmu_dist))
+    assert main(["run", str(scenario), "--fmu", str(fmu_dist / "MainRotor.fmu"), "--quiet"]) != 0
+    error = capsys.readouterr().err
+    assert "MainRotor.fmu" in error and "'MainRotor'" in error and "allowed: a transmission FMU" in error

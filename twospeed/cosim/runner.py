@@ -32,7 +32,7 @@ import numpy as np
 
 from ..parameters import Parameters
 from ..results import file_stem
-from .scenario import Scenario, load_scenario
+from .scenario import Scenario, load_scenario, with_transmission_fmu
 
 __all__ = ["VariantJob", "run_variant", "run_scenario", "RunReport"]
 
@@ -348,14 +348,18 @@ def _jobs(scenario: Scenario, out: Path, unzip_dir: Path) -> list[VariantJob]:
 
 
 def run_scenario(path: str | Path, out: str | Path, *, scheduler: str | None = None, workers: int | None = None,
-                 progress: bool = True, figures: bool = True) -> RunReport:
+                 progress: bool = True, figures: bool = True, transmission_fmu: str | Path | None = None) -> RunReport:
     """Validate and run a scenario file into out; returns the report (failures listed, not raised).
 
     ``figures=False`` writes the tables and the sidecar only (of sweeps, run-ups and studies).
+    ``transmission_fmu`` runs another transmission FMU than the file names (see
+    :func:`twospeed.cosim.scenario.with_transmission_fmu`), e.g. the FMI 3.0 build.
     """
     from .fmu import extract_once
 
     scenario = load_scenario(path)
+    if transmission_fmu is not None:
+        scenario = with_transmission_fmu(scenario, transmission_fmu)
     out = Path(out)
     t0 = time.perf_counter()
     report = RunReport(scenario=scenario, out=out)
@@ -454,6 +458,7 @@ def _write_sidecar(report: RunReport) -> None:
         "settings": s.settings,
         "parameters": s.params.to_dict(),
         "fmu": str(s.fmu_path),
+        "system_fmus": {ref.name: str(ref.path) for ref in s.fmus},
         "versions": _versions(),
         "wall_time_s": report.wall_time_s,
         "tables": {k: str(v) for k, v in report.tables.items()},

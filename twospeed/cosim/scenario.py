@@ -11,18 +11,21 @@ from __future__ import annotations
 
 import math
 import tomllib
+import zipfile
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from ..parameters import FIELD_NAMES, Parameters
 
-__all__ = ["ScenarioError", "Scenario", "load_scenario", "KINDS", "DEFAULT_FMU"]
+__all__ = ["ScenarioError", "Scenario", "load_scenario", "with_transmission_fmu", "KINDS", "DEFAULT_FMU"]
 
 KINDS = ("sweep", "runup", "study", "system")
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_FMU = REPO_ROOT / "dist" / "TwoSpeedTransmission.fmu"
+#: modelName of the transmission FMU's FMI 2.0 and FMI 3.0 builds (how a system finds it)
+TRANSMISSION_MODEL_NAMES = ("TwoSpeedTransmission", "TwoSpeedTransmission3")
 
 
 class ScenarioError(ValueError):
@@ -282,6 +285,34 @@ def load_scenario(path: str | Path) -> Scenario:
                             f"allowed: >= omega_h_start = {sweep['omega_h_start']}")
     return Scenario(path=path, kind=kind, title=data.get("title", path.stem), description=data.get("description", ""),
                     params=params, fmu_path=fmu_path, settings=settings, fmus=fmus)
+
+
+def _model_name(fmu: Path) -> str | None:
+    """modelName of an FMU archive, None when it is not a readable FMU."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        with zipfile.ZipFile(fmu) as archive:
+            return ET.fromstring(archive.read("modelDescription.xml")).get("modelName")
+    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
+        return None
+
+
+def with_transmission_fmu(scenario: Scenario, fmu: str | Path) -> Scenario:
+    """The scenario with another transmission FMU (e.g. the FMI 3.0 build): ``[fmu] path`` and, in a system,
+    every ``[[system.fmus]]`` whose FMU is a transmission (by modelName)."""
+    fmu = Path(fmu).resolve()
+    name = _model_name(fmu)
+    if name not in TRANSMISSION_MODEL_NAMES:
+        found = "not a readable FMU" if name is None else f"an FMU of model {name!r}"
+        raise ScenarioError(f"transmission FMU {str(fmu)!r} is {found}; allowed: a transmission FMU "
+                            f"(model {' or '.join(TRANSMISSION_MODEL_NAMES)}, built by build_fmu.py)")
+    is_transmission = [_model_name(ref.path) in TRANSMISSION_MODEL_NAMES for ref in scenario.fmus]
+    refs = tuple(replace(ref, path=fmu) if hit else ref for ref, hit in zip(scenario.fmus, is_transmission))
+    if scenario.kind == "system" and not any(is_transmission):
+        raise ScenarioError(f"{scenario.path}: no [[system.fmus]] entry is a transmission FMU "
+                            f"(model {' or '.join(TRANSMISSION_MODEL_NAMES)}), so there is none to replace")
+    return replace(scenario, fmu_path=fmu, fmus=refs)
 
 
 def _check_study_values(where: str, study: dict[str, Any], params: Parameters) -> None:
