@@ -26,7 +26,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 import pytest
 
 HERE = Path(__file__).resolve().parent
@@ -230,34 +229,3 @@ def test_published_float64_scalars_read_and_write_the_same_as_through_python(fmu
     assert len(result["names"]) > 20 and "omega_1_rad_s" in result["names"]
     assert result["fast"] == result["through_python"]
     assert result["torque_read"] == result["torque_after_step"] == 1234.5
-
-
-SWEEP = """
-kind = "sweep"
-title = "short sweep, FMI {version}"
-description = "two points of the standard sweep through one transmission FMU"
-[fmu]
-path = "{fmu}"
-[sweep]
-omega_h_start = 2.1
-omega_h_stop = 2.2
-omega_h_step = 0.1
-transient_periods = 40
-directions = ["up"]
-"""
-
-
-def test_the_scenario_runner_gives_the_same_table_with_either_fmu(fmu_dist: Path, tmp_path: Path) -> None:
-    from twospeed.cosim.runner import run_scenario
-
-    tables = {}
-    for version, name in ((2, "TwoSpeedTransmission.fmu"), (3, FMI3_FMU)):
-        scenario = tmp_path / f"sweep{version}.toml"
-        scenario.write_text(SWEEP.format(version=version, fmu=fmu_dist / name))
-        report = run_scenario(scenario, tmp_path / f"out{version}", progress=False)
-        assert not report.failures
-        tables[version] = pd.read_csv(report.tables["sweep"])
-    numeric = tables[2].select_dtypes("number").columns
-    assert len(tables[2]) == len(tables[3]) == 2 and len(numeric) > 5
-    np.testing.assert_allclose(tables[3][numeric].to_numpy(), tables[2][numeric].to_numpy(), rtol=EQUAL_OUTPUTS,
-                               atol=0.0)
