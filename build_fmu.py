@@ -31,10 +31,10 @@ validates it.
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib.util
 import json
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -42,6 +42,7 @@ import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parent
 FMU_SRC = ROOT / "fmu_src"
@@ -72,7 +73,6 @@ UNITS: dict[str, tuple[dict[str, int], float]] = {
     "N.m.s2": ({"kg": 1, "m": 2}, 1.0),
     "W": ({"kg": 1, "m": 2, "s": -3}, 1.0),
 }
-_UNIT_RE = re.compile(r"\[([^\[\]]+)\]\s*$")
 
 DEFAULT_EXPERIMENT = {"startTime": "0", "stopTime": "0.1", "stepSize": "0.001"}
 
@@ -193,9 +193,15 @@ def ship_kernels(name: str, stage: Path) -> None:
     record_shipped_digest(stage)
 
 
-def _unit_of(description: str) -> str | None:
-    match = _UNIT_RE.search(description or "")
-    return match.group(1) if match else None
+@functools.cache
+def _load_module(path: Path) -> Any:
+    """Import a helper of this repository by its path, once (buildtools/ and fmu_src/ are not packages)."""
+    spec = importlib.util.spec_from_file_location(f"twospeed_buildtools_{path.stem}", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
 
 
 def postprocess_model_description(xml_bytes: bytes) -> tuple[bytes, list[str]]:
@@ -205,7 +211,7 @@ def postprocess_model_description(xml_bytes: bytes) -> tuple[bytes, list[str]]:
     used: list[str] = []
     for sv in root.iter("ScalarVariable"):
         real = sv.find("Real")
-        unit = _unit_of(sv.get("description", ""))
+        unit = _load_module(SUPPORT_MODULE).unit_of(sv.get("description", ""))
         if real is None:
             continue
         if unit is None:
@@ -301,11 +307,7 @@ def install_fixed_library(fmu: Path, *, fmi_version: int = 2) -> list[str]:
     path = ROOT / "buildtools" / ("pythonfmu_export.py" if fmi_version == 2 else "pythonfmu3_export.py")
     if not path.is_file():
         return [f"{path} is missing: the FMU would carry pythonfmu's stock library (exit crash, fmi2Fatal)"]
-    spec = importlib.util.spec_from_file_location(f"twospeed_buildtools_{path.stem}", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
+    module = _load_module(path)
     try:
         module.install_into_fmu(fmu)
     except module.ExportBuildError as exc:
@@ -324,11 +326,7 @@ def install_bootstrap(fmu: Path) -> list[str]:
     """Put buildtools/'s bootstrap binary and the record of this Python into the FMU; returns problems."""
     from twospeed.cosim.fmu_environment import record_of
 
-    spec = importlib.util.spec_from_file_location("twospeed_buildtools_fmu_bootstrap",
-                                                  ROOT / "buildtools" / "fmu_bootstrap.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = _load_module(ROOT / "buildtools" / "fmu_bootstrap.py")
     try:
         module.install_bootstrap(fmu, record_of(sys.executable, requires=REQUIRED_MODULES))
     except (module.BootstrapBuildError, ValueError, RuntimeError) as exc:
@@ -351,7 +349,7 @@ def variables_table(fmu: Path) -> str:
              "|---|---|---|---|---|---|---|---|"]
     for sv in root.iter("ScalarVariable"):
         kind = next(iter(sv))
-        text = _UNIT_RE.sub("", sv.get("description", "")).strip().replace("|", "/")
+        text = _load_module(SUPPORT_MODULE).UNIT_PATTERN.sub("", sv.get("description", "")).strip().replace("|", "/")
         start = kind.get("start", "") if sv.get("initial") != "calculated" else "(calculated)"
         lines.append(f"| `{sv.get('name')}` | {sv.get('causality')} | {kind.tag} | {kind.get('unit', '')} | "
                      f"{start} | {kind.get('min', '')} | {kind.get('max', '')} | {text} |")

@@ -41,6 +41,7 @@ from pythonfmu3 import (
     Int32,
     String,
 )
+from twospeed_fmi_support import unit_of
 from TwoSpeedTransmission import TwoSpeedTransmission
 
 #: FMI 2.0 variable class -> FMI 3.0 variable class.
@@ -61,12 +62,6 @@ WINDOW_ARRAYS: dict[str, tuple[str, tuple[str, str]]] = {
 }
 
 TIME_DESCRIPTION = "Simulation time: the expected communication point [s]"
-
-
-def _unit_of(description: str | None) -> str | None:
-    """The unit at the end of a description, 'text [unit]' -> 'unit' (the FMI 2.0 slave's convention)."""
-    text = description or ""
-    return text[text.rindex("[") + 1:-1] if text.endswith("]") and "[" in text else None
 
 
 class TwoSpeedTransmission3(Fmi3Slave):
@@ -90,7 +85,7 @@ class TwoSpeedTransmission3(Fmi3Slave):
         for name, (text, (first, second)) in WINDOW_ARRAYS.items():
             self.register_variable(Float64(
                 name, causality=Fmi3Causality.output, variability=Fmi3Variability.continuous,
-                initial=Fmi3Initial.calculated, description=text, unit=_unit_of(text),
+                initial=Fmi3Initial.calculated, description=text, unit=unit_of(text),
                 dimensions=[Dimension(start="2")], getter=self._pair_getter(first, second),
                 setter=self._refusal(name, "an output")))
         self._fmi_fast_reals = self._publish_reals()
@@ -112,7 +107,7 @@ class TwoSpeedTransmission3(Fmi3Slave):
         """The FMI 3.0 variable of an FMI 2.0 one: same name, causality, variability, initial, description."""
         cls = _TYPES[type(variable)]
         causality = Fmi3Causality[variable.causality.name]
-        extra = {"unit": _unit_of(variable.description)} if cls is Float64 else {}
+        extra = {"unit": unit_of(variable.description)} if cls is Float64 else {}
         if variable.causality is fmi2.Fmi2Causality.output:
             setter = self._refusal(variable.name, "an output")
         elif variable.variability is fmi2.Fmi2Variability.fixed:

@@ -1,4 +1,4 @@
-"""What the three slaves share: value ranges, their min/max in modelDescription.xml, log categories.
+"""What the slaves share: value ranges, their min/max in modelDescription.xml, log categories, units.
 
 Carried in each FMU's ``resources/`` next to the slave (``build_fmu.py``). The
 module name is this project's own, so no other vendor's FMU shadows it; our
@@ -13,10 +13,21 @@ in the log, and the variable keeps its old value.
 from __future__ import annotations
 
 import math
+import re
 import sys
 from collections.abc import Callable, Mapping
 from typing import Any
 from xml.etree.ElementTree import Element
+
+#: The unit at the end of a variable's description, "text [unit]" (the slaves' convention; group 1 is the unit).
+UNIT_PATTERN = re.compile(r"\[([^\[\]]+)\]\s*$")
+
+
+def unit_of(description: str | None) -> str | None:
+    """The unit of a description written "text [unit]", None when it names none."""
+    match = UNIT_PATTERN.search(description or "")
+    return match.group(1) if match else None
+
 
 #: The FMU's LogCategories (category -> description); the export library files every message under one.
 LOG_CATEGORIES: dict[str, str] = {
