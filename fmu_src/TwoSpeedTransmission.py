@@ -336,35 +336,14 @@ class TwoSpeedTransmission(Fmi2Slave):
         return self._real_outputs, output_slot, self._inputs, input_slot, _INPUT_BOUNDS
 
 
-def _array_element(array: str, index: int) -> property:
-    """A float attribute that lives in element index of the slave's array (so the export library sees it)."""
-    def get(self: TwoSpeedTransmission) -> float:
-        return float(getattr(self, array)[index])
+def _array_element(array: str, index: int, kind: type = float) -> property:
+    """An attribute of type kind (float, bool for a 1.0/0.0 flag, int for a count) that lives in element index of
+    the slave's array (so the export library and the kernel see it)."""
+    def get(self: TwoSpeedTransmission) -> Any:
+        return kind(getattr(self, array)[index])
 
-    def put(self: TwoSpeedTransmission, value: float) -> None:
+    def put(self: TwoSpeedTransmission, value: Any) -> None:
         getattr(self, array)[index] = value
-
-    return property(get, put)
-
-
-def _window_flag(index: int) -> property:
-    """A bool attribute that lives in element index of the slave's window (1.0/0.0)."""
-    def get(self: TwoSpeedTransmission) -> bool:
-        return bool(self._window[index] != 0.0)
-
-    def put(self: TwoSpeedTransmission, value: bool) -> None:
-        self._window[index] = 1.0 if value else 0.0
-
-    return property(get, put)
-
-
-def _window_count(index: int) -> property:
-    """An int attribute that lives in element index of the slave's window."""
-    def get(self: TwoSpeedTransmission) -> int:
-        return int(self._window[index])
-
-    def put(self: TwoSpeedTransmission, value: int) -> None:
-        self._window[index] = value
 
     return property(get, put)
 
@@ -372,8 +351,8 @@ def _window_count(index: int) -> property:
 for _slot, _name in enumerate(_REAL_OUTPUTS):
     setattr(TwoSpeedTransmission, _name, _array_element("_real_outputs", _slot))
 for _name, _slot in _WINDOW_FLAGS.items():
-    setattr(TwoSpeedTransmission, _name, _window_flag(_slot))
-setattr(TwoSpeedTransmission, _WINDOW_COUNT[0], _window_count(_WINDOW_COUNT[1]))
+    setattr(TwoSpeedTransmission, _name, _array_element("_window", _slot, bool))
+setattr(TwoSpeedTransmission, _WINDOW_COUNT[0], _array_element("_window", _WINDOW_COUNT[1], int))
 for _slot, _name in enumerate(_INPUTS):
     setattr(TwoSpeedTransmission, _name, _array_element("_inputs", _slot))
 
