@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from .._drive import effective_inertia_kgm2
+from .._drive import effective_inertia_kgm2, step_size_s
 from ..equations import pack
 from ..metrics import METRIC_COLUMNS
 from ..parameters import Parameters
@@ -240,7 +240,6 @@ class _Stepper:
     """Windows of a given length as few doSteps as the FMU's step budget allows, at the current speed."""
 
     def __init__(self, fmu: FmuInstance, p: Parameters) -> None:
-        from .._drive import step_size_s
         from ..eigen import highest_frequency_rad_s
 
         self.fmu = fmu
@@ -248,11 +247,10 @@ class _Stepper:
         self.budget = int(fmu.get(["max_internal_steps"])["max_internal_steps"])
         self.z1 = p.teeth_1
         self.w_max = highest_frequency_rad_s(p)
-        self._step_size_s = step_size_s
 
     def run(self, duration_s: float, omega_1_rad_s: float, window: _Window | None = None) -> None:
         """Advance by duration_s (s) at gear-1 speed omega_1 (rad/s); the statistics go into window if given."""
-        h_internal = self._step_size_s(self.z1 * omega_1_rad_s, self.w_max)
+        h_internal = step_size_s(self.z1 * omega_1_rad_s, self.w_max)
         chunks = max(1, math.ceil(duration_s / (self.budget * h_internal) * (1.0 + 1e-9)))
         for _ in range(chunks):
             self.fmu.step(duration_s / chunks)
