@@ -6,15 +6,15 @@
     .venv/bin/python benchmarks/bench_core.py --no-ivp --compile /tmp/base   # cold compile times, both checkouts
 
 Figures, in order:
-1. nanoseconds per RK4 step of ``twospeed._kernels.integrate_point``;
+1. nanoseconds per RK4 step of ``twospeed.core._kernels.integrate_point``;
 2. seconds per standard sweep point (100 + 50 mesh periods) at omega_h = 0.1, 1.0, 2.0;
-3. the full standard up sweep ``twospeed.sweep(Parameters(), "up")``;
+3. the full standard up sweep ``twospeed.analysis.sweep(Parameters(), "up")``;
 4. the seed study: 11 variants (module 2 .. 8 mm, clutch stiffness x 0.1 .. 10), up + down, 2 workers;
 5. the ratio to ``scipy.integrate.solve_ivp`` (RK45, rtol 1e-8, atol 1e-12 rad / 1e-8 rad/s, plain-Python
    right-hand side ``rhs_py`` + ``excitation_py``) on the same single points, both integrators running
    the same standard points (100 + 50 mesh periods from the static state), with the metric differences;
 6. the second-run start: a fresh interpreter importing twospeed and running one sweep point, warm cache;
-7. the FMU's variable-speed kernel (``twospeed._drive.communication_step`` called from Python at omega_h = 1.0)
+7. the FMU's variable-speed kernel (``twospeed.core._drive.communication_step`` called from Python at omega_h = 1.0)
    per RK4 step, called once per mesh period (as the FMU's doStep does) and once for all 150 periods (the
    kernel without its per-call cost), and the ratios to the sweep kernel's step, on the standard point and
    recording every step (the FMU accumulates the window statistics at every step);
@@ -22,7 +22,7 @@ Figures, in order:
    the FMU kernel, the shooting map with its Jacobian and a short continuation, timed in fresh interpreters
    alternating between DIR and this checkout (best of each), with the ratios this / DIR;
 9. with ``--compile [DIR ...]``: the cold compile of the sweep kernel (one sweep point after the imports) and
-   of the FMU kernel (``twospeed._drive.advance`` of 10 steps), each in a fresh interpreter with an empty
+   of the FMU kernel (``twospeed.core._drive.advance`` of 10 steps), each in a fresh interpreter with an empty
    ``NUMBA_CACHE_DIR``, for each DIR and this checkout in turn, with the load average and the ratios.
 
 All times are the best of a few repetitions (the minimum is the least disturbed by other load) unless
@@ -42,8 +42,10 @@ import time
 import numpy as np
 
 from twospeed import Parameters, study, sweep
-from twospeed import _kernels as K
-from twospeed.equations import (
+from twospeed.analysis.sweep import StepGrid, SweepSettings, clutch_stiffness_variants, module_variants
+from twospeed.core import _kernels as K
+from twospeed.core.metrics import new_statistics, point_metrics
+from twospeed.model.equations import (
     P_A1,
     P_A2,
     P_EA1,
@@ -67,9 +69,7 @@ from twospeed.equations import (
     rhs_py,
     static_state,
 )
-from twospeed.metrics import new_statistics, point_metrics
-from twospeed.parameters import N_HARMONICS
-from twospeed.sweep import StepGrid, SweepSettings, clutch_stiffness_variants, module_variants
+from twospeed.model.parameters import N_HARMONICS
 
 POINTS = (0.1, 1.0, 2.0)
 IVP_TRANSIENT, IVP_RECORD = 100, 50  # the standard point of a sweep (after its first)
@@ -162,8 +162,7 @@ def seed_study_seconds(workers: int) -> float:
 _SECOND_RUN = """
 import time
 t0 = time.perf_counter()
-from twospeed import sweep
-from twospeed.sweep import SweepSettings
+from twospeed import SweepSettings, sweep
 t1 = time.perf_counter()
 sweep(settings=SweepSettings(omega_h_start=1.0, omega_h_stop=1.0))
 t2 = time.perf_counter()
@@ -183,14 +182,22 @@ def second_run_start() -> tuple[float, float, float]:
 _COMPARED = r"""
 import json, math, time
 import numpy as np
-from twospeed import Parameters
-from twospeed import _drive as D
-from twospeed import _kernels as K
-from twospeed.continuation import TransmissionProblem, continue_response
-from twospeed.eigen import highest_frequency_rad_s
-from twospeed.equations import P_TD, P_TL, pack, static_state
-from twospeed.metrics import new_statistics
-from twospeed.sweep import StepGrid, SweepSettings
+import importlib
+def _module(name, before_layers):  # before_layers: the name in a checkout of the flat layout (414d090, older)
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError:
+        return importlib.import_module(before_layers)
+from twospeed import Parameters, SweepSettings
+D = _module("twospeed.core._drive", "twospeed._drive")
+K = _module("twospeed.core._kernels", "twospeed._kernels")
+cont = _module("twospeed.analysis.continuation", "twospeed.continuation")
+TransmissionProblem, continue_response = cont.TransmissionProblem, cont.continue_response
+highest_frequency_rad_s = _module("twospeed.model.eigen", "twospeed.eigen").highest_frequency_rad_s
+eq = _module("twospeed.model.equations", "twospeed.equations")
+P_TD, P_TL, pack, static_state = eq.P_TD, eq.P_TL, eq.pack, eq.static_state
+new_statistics = _module("twospeed.core.metrics", "twospeed.metrics").new_statistics
+StepGrid = _module("twospeed.analysis.point_runner", "twospeed.point_runner").StepGrid
 
 def best(fn, repeat):
     fn()
@@ -269,8 +276,8 @@ def compare_against(other: str, rounds: int = 3) -> None:
 
 def fmu_kernel_step(grid: StepGrid, sweep_ns: float) -> None:
     """Figure 7: the FMU's variable-speed kernel per RK4 step, and its ratio to the sweep kernel's step."""
-    from twospeed import _drive as D
-    from twospeed.eigen import highest_frequency_rad_s
+    from twospeed.core import _drive as D
+    from twospeed.model.eigen import highest_frequency_rad_s
 
     p, v = grid.params, grid.vector
     om = grid.omega_n
@@ -308,10 +315,16 @@ _COLD_COMPILE = r"""
 import json, os, sys, time
 t0 = time.perf_counter()
 import numpy as np
-from twospeed import Parameters, sweep
-from twospeed.sweep import SweepSettings
-from twospeed import _drive as D
-from twospeed.equations import pack, static_state
+import importlib
+def _module(name, before_layers):  # before_layers: the name in a checkout of the flat layout (414d090, older)
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError:
+        return importlib.import_module(before_layers)
+from twospeed import Parameters, SweepSettings, sweep
+D = _module("twospeed.core._drive", "twospeed._drive")
+eq = _module("twospeed.model.equations", "twospeed.equations")
+pack, static_state = eq.pack, eq.static_state
 t1 = time.perf_counter()
 if sys.argv[1] == "sweep":
     sweep(Parameters(), "up", settings=SweepSettings(omega_h_start=1.0, omega_h_stop=1.0))

@@ -194,9 +194,9 @@ def _kernel_step_ns(n_periods: int = 100) -> tuple[float, int]:
     import numpy as np
 
     from twospeed import Parameters
-    from twospeed import _drive as D
-    from twospeed.eigen import highest_frequency_rad_s
-    from twospeed.equations import pack, static_state
+    from twospeed.core import _drive as D
+    from twospeed.model.eigen import highest_frequency_rad_s
+    from twospeed.model.equations import pack, static_state
 
     p = Parameters()
     v0 = pack(p)

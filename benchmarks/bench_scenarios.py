@@ -29,8 +29,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from twospeed import Parameters, SweepSettings, study, sweep  # noqa: E402
+from twospeed.analysis.sweep import clutch_stiffness_variants, module_variants  # noqa: E402
 from twospeed.cosim.runner import run_scenario  # noqa: E402
-from twospeed.sweep import clutch_stiffness_variants, module_variants  # noqa: E402
 
 MODULES_M = [0.002, 0.0025, 0.003, 0.004, 0.005, 0.006, 0.008]
 CLUTCH_NM_PER_RAD = [2.0e4, 2.0e5, 1.0e6, 2.0e6]

@@ -6,21 +6,21 @@ library runs in a subprocess too, with the same runner code. Three
 comparisons, on the standard parameter set and the sweep settings of
 docs/model.md (or a reduced omega_h grid):
 
-1. **the sweeps**: both builds run the public ``twospeed.sweep.sweep``; each
+1. **the sweeps**: both builds run the public ``twospeed.analysis.sweep.sweep``; each
    point starts from the state its own build's previous point ended in;
 2. **the points from common start states**: every point is run by both builds
    from the state this checkout's sweep entered it with (the kernel
-   ``twospeed._kernels.integrate_point``, the point's transient and recorded
+   ``twospeed.core._kernels.integrate_point``, the point's transient and recorded
    mesh periods), so a difference there is the kernel's own, not one carried
    in from an earlier point;
 3. **the periodic orbits**: at every *periodic point* both builds solve the
-   orbit by Newton (``twospeed.continuation.solve_orbit``, tolerance
+   orbit by Newton (``twospeed.analysis.continuation.solve_orbit``, tolerance
    ``NEWTON_TOL``) from the same start, and the orbit's metrics (whole
    excitation periods on the orbit) are compared.
 
 Every point is classified with this checkout's library (docs/model.md, "Checks"):
 
-- **periodic**: :class:`twospeed.settled.Settler`, with one look at the
+- **periodic**: :class:`twospeed.analysis.settled.Settler`, with one look at the
   state the point ends in (``ONE_LOOK``), finds that it repeats after k = 1,
   2 or 4 excitation periods to its ``repeat_tol``, or finds by Newton a stable
   orbit of k periods within its ``newton_distance`` (the orbit the response
@@ -64,11 +64,11 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from twospeed.continuation import TransmissionProblem, to_reduced  # noqa: E402
-from twospeed.parameters import Parameters  # noqa: E402
-from twospeed.point_runner import Carry, StepGrid, SweepPoint, sweep_loop  # noqa: E402
-from twospeed.settled import SETTLED_METHOD_CODE, SettledSettings, Settler  # noqa: E402
-from twospeed.sweep import SweepSettings  # noqa: E402
+from twospeed.analysis.continuation import TransmissionProblem, to_reduced  # noqa: E402
+from twospeed.analysis.point_runner import Carry, StepGrid, SweepPoint, sweep_loop  # noqa: E402
+from twospeed.analysis.settled import SETTLED_METHOD_CODE, SettledSettings, Settler  # noqa: E402
+from twospeed.analysis.sweep import SweepSettings  # noqa: E402
+from twospeed.model.parameters import Parameters  # noqa: E402
 
 #: Excitation-period multiples of the printed return mismatch (period-1 to period-8 responses).
 RETURN_MULTIPLES = (1, 2, 4, 8)
@@ -98,12 +98,19 @@ RUNNER = """
 import json, math, sys
 from fractions import Fraction
 import numpy as np
+import importlib
+def _module(name, before_layers):  # before_layers: the name in a checkout of the flat layout (414d090, older)
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError:
+        return importlib.import_module(before_layers)
 import twospeed
-from twospeed import _kernels as K
-from twospeed.equations import P_TD, P_TL, pack
-from twospeed.metrics import new_statistics, point_metrics
-from twospeed.parameters import Parameters
-from twospeed.sweep import SweepSettings, sweep
+K = _module("twospeed.core._kernels", "twospeed._kernels")
+eq = _module("twospeed.model.equations", "twospeed.equations")
+P_TD, P_TL, pack = eq.P_TD, eq.P_TL, eq.pack
+metrics = _module("twospeed.core.metrics", "twospeed.metrics")
+new_statistics, point_metrics = metrics.new_statistics, metrics.point_metrics
+from twospeed import Parameters, SweepSettings, sweep
 args = json.loads(sys.stdin.read())
 p = Parameters()
 settings = SweepSettings(**args["settings"])
@@ -120,7 +127,9 @@ for s in args["starts"]:
                              2.0 * math.pi / (n * omega_m1), omega_m1, omega_m1 * float(ratio),
                              s["transient_periods"] * n, s["record_periods"] * n, v[P_TD], v[P_TL], v, stats)
     points.append(point_metrics(stats, p, s["omega_h"]) if code >= 0 else None)
-from twospeed.continuation import ContinuationSettings, ShootingError, TransmissionProblem, solve_orbit
+cont = _module("twospeed.analysis.continuation", "twospeed.continuation")
+ContinuationSettings, ShootingError = cont.ContinuationSettings, cont.ShootingError
+TransmissionProblem, solve_orbit = cont.TransmissionProblem, cont.solve_orbit
 orbits = []
 for o in args["orbits"]:
     try:
@@ -272,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"this checkout {here} against {commit}; omega_h {args.omega_h_start} .. {args.omega_h_stop} "
           f"step {args.omega_h_step}; classification {t_classify:.0f} s, this build {t_new:.0f} s, "
           f"the other {t_old:.0f} s (worktree, compile, runs)")
-    print("periodic: repeating or a stable orbit near the end state (twospeed.settled, one look); "
+    print("periodic: repeating or a stable orbit near the end state (twospeed.analysis.settled, one look); "
           f"insensitive: metrics move <= {INSENSITIVE:g} "
           f"under a {PERTURBATION:g} relative start perturbation; orbits by Newton to {NEWTON_TOL:g}")
     table = []

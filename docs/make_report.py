@@ -4,7 +4,7 @@
     .venv/bin/python docs/make_report.py --no-bench # skip the benchmark scripts
     .venv/bin/python docs/make_report.py --only continuation,fmu   # some sections (others untouched)
 
-Every study and analysis runs through the library APIs (twospeed.sweep, .nonlinear,
+Every study and analysis runs through the library APIs (twospeed.analysis.sweep, .nonlinear,
 .continuation, .eigen) or the scenario runner (twospeed.cosim.runner, the FMUs in
 dist/, built by build_fmu.py when missing). Each section prints the numbers the
 text of docs/validation.md cites; all of them are also written to
@@ -41,15 +41,8 @@ DATA = DOCS / "data"
 FIG = DOCS / "figures"
 DPI = 110
 
-from twospeed import (  # noqa: E402
-    Parameters,
-    SweepSettings,
-    modes,
-    plotting,  # noqa: E402
-    study,
-    sweep,
-)
-from twospeed.sweep import clutch_stiffness_variants, module_variants  # noqa: E402
+from twospeed import Parameters, SweepSettings, modes, plotting, study, sweep  # noqa: E402
+from twospeed.analysis.sweep import clutch_stiffness_variants, module_variants  # noqa: E402
 
 NUMBERS: dict[str, object] = {}
 T0 = time.perf_counter()
@@ -94,8 +87,9 @@ _STATES: dict[tuple, pd.DataFrame] = {}
 
 
 def sweep_table(p: Parameters, direction: str, settings: SweepSettings | None = None) -> pd.DataFrame:
-    """A sweep (exactly twospeed.sweep) with the periodicity of every end state: period_multiple 1, 2, 4 or 0."""
-    from twospeed.continuation import sweep_states
+    """A sweep (exactly twospeed.analysis.sweep) with the periodicity of every end state: period_multiple 1, 2, 4
+    or 0."""
+    from twospeed.analysis.continuation import sweep_states
 
     key = (id(p), direction, settings)
     if key not in _STATES:
@@ -140,8 +134,8 @@ def jumps(df: pd.DataFrame, factor: float = 3.0, min_rel: float = 0.005) -> list
 
 def section_checks() -> None:
     """The checks of docs/model.md with measured numbers (the same procedures as tests/test_physics.py)."""
-    from twospeed import _kernels as K
-    from twospeed.equations import P_TD, P_TL, energy_py, pack, static_state
+    from twospeed.core import _kernels as K
+    from twospeed.model.equations import P_TD, P_TL, energy_py, pack, static_state
 
     log("checks of docs/model.md")
     d = P.derived
@@ -389,7 +383,7 @@ class _StudyTable:
         self.frame = pd.read_csv(path)
 
     def ordered(self) -> list[tuple[str, str, object]]:
-        from twospeed.results import SweepResult
+        from twospeed.analysis.results import SweepResult
 
         out = []
         for (label, direction), g in self.frame.groupby(["variant", "direction"], sort=False):
@@ -471,7 +465,7 @@ CLAIMS_END = "<!-- end of claims table -->"
 
 def section_claims() -> None:
     """The paper's statements evaluated on the study tables (docs/data), the table written into validation.md."""
-    from twospeed.claims import DECIDES, PAPER_CLAIMS, VERDICTS, evaluate
+    from twospeed.analysis.claims import DECIDES, PAPER_CLAIMS, VERDICTS, evaluate
 
     log("claims table: the paper's statements of sections 3.1-3.3 and its conclusions, on our study tables")
     tables = {"module": pd.read_csv(DATA / "module_study.csv"),
@@ -867,7 +861,7 @@ def section_step() -> None:
 
 
 def section_nonlinear() -> None:
-    from twospeed.nonlinear import bifurcation_diagram, time_history
+    from twospeed.analysis.nonlinear import bifurcation_diagram, time_history
     from twospeed.plotting import plot_bifurcation, plot_phase_portrait
 
     res = {}
@@ -920,7 +914,7 @@ def section_nonlinear() -> None:
         picks.append(int(sub.index[len(sub) // 2]))
     if len(ch):
         c = up.points[int(ch.lyapunov_per_s.idxmax())]
-        from twospeed.nonlinear import poincare_section
+        from twospeed.analysis.nonlinear import poincare_section
 
         sec = poincare_section(
             P,
@@ -954,7 +948,7 @@ def section_nonlinear() -> None:
     for i in picks:
         c = up.points[i]
         hist = time_history(P, c.omega_h, state=c.final_state, period_index=c.final_period_index, periods=16 * 16)
-        from twospeed.nonlinear import poincare_section
+        from twospeed.analysis.nonlinear import poincare_section
 
         sec = poincare_section(
             P,
@@ -977,9 +971,9 @@ def section_nonlinear() -> None:
 
 
 def section_continuation() -> None:
-    from twospeed.continuation import continue_response
+    from twospeed.analysis.continuation import continue_response
+    from twospeed.analysis.sweep import SweepSettings as SS
     from twospeed.plotting import plot_multipliers, plot_response
-    from twospeed.sweep import SweepSettings as SS
 
     log("continuation 0.1 <= omega_h <= 2.5 (warm-up first, then timed)")
     continue_response(P, omega_h_start=0.8, omega_h_stop=0.82, seed_from_sweeps=False)
@@ -1129,7 +1123,7 @@ def _match_branch(res, omega_h: float, row, rel_tol: float = 0.01) -> int | None
 
 
 def _attractors_and_landing(res) -> None:
-    from twospeed.attractors import AttractorSettings, attractor_survey, default_seed_grid
+    from twospeed.analysis.attractors import AttractorSettings, attractor_survey, default_seed_grid
 
     grid = default_seed_grid(0.1, 2.5)
     settings = AttractorSettings()

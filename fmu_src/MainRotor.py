@@ -1,9 +1,9 @@
-"""FMI 2.0 co-simulation slave: main rotor on an elastic mast (twospeed.components.MainRotor).
+"""FMI 2.0 co-simulation slave: main rotor on an elastic mast (twospeed.model.components.MainRotor).
 
 Inputs: the transmission output angle and speed (gear 4, rad and rad/s) and
 the collective pitch (0..1); output: the mast torque (N m) for the
 transmission's load-torque input, and the rotor speed. Thin: the model is
-:class:`twospeed.components.MainRotor`. Every parameter and input has a range
+:class:`twospeed.model.components.MainRotor`. Every parameter and input has a range
 (``RANGES``, min/max in modelDescription.xml); a non-finite or out-of-range
 value raises ValueError when it is set (fmi2Error, the variable keeps its value).
 """
@@ -18,8 +18,8 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, In
 from pythonfmu.enums import Fmi2Status
 from twospeed_fmi_support import DEFAULT_STEP_BUDGET, LOG_CATEGORIES, Range, ranged_setter, require_keys, write_ranges
 
-from twospeed.components import MainRotor as RotorModel
-from twospeed.components import RotorSettings, check_communication_step
+from twospeed.model.components import MainRotor as RotorModel
+from twospeed.model.components import RotorSettings, check_communication_step
 
 PARAMETERS = {
     "inertia_kgm2": "Rotor inertia [kg.m2]",

@@ -1,8 +1,8 @@
-"""FMI 2.0 co-simulation slave: turboshaft engine with a PI speed governor (twospeed.components).
+"""FMI 2.0 co-simulation slave: turboshaft engine with a PI speed governor (twospeed.model.components).
 
 Input: the output-shaft speed (rad/s) and the power available (W); output:
 the shaft torque (N m) for the transmission's driving-torque input. Thin: the
-model is :class:`twospeed.components.TurboshaftEngine`. Every parameter and
+model is :class:`twospeed.model.components.TurboshaftEngine`. Every parameter and
 input has a range (``RANGES``, min/max in modelDescription.xml); a non-finite
 or out-of-range value raises ValueError when it is set, which the export
 library returns as fmi2Error (the variable keeps its value).
@@ -17,8 +17,8 @@ from typing import Any
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from twospeed_fmi_support import LOG_CATEGORIES, Range, ranged_setter, require_keys, write_ranges
 
-from twospeed.components import EngineSettings, check_communication_step
-from twospeed.components import TurboshaftEngine as EngineModel
+from twospeed.model.components import EngineSettings, check_communication_step
+from twospeed.model.components import TurboshaftEngine as EngineModel
 
 PARAMETERS = {
     "speed_idle_rad_s": "Governor reference at idle [rad/s]",

@@ -2,7 +2,7 @@
 
 Thin: the parameters are the library's :class:`twospeed.Parameters` fields
 (validated by it), the integration and every output of a communication step
-come from one call of :func:`twospeed._drive.communication_step` (RK4 in
+come from one call of :func:`twospeed.core._drive.communication_step` (RK4 in
 absolute angles, mesh phases from the rotation angles, docs/model.md's step size for
 the current speed). Inputs are the driving torque on gear 1 and the load torque
 on gear 4 (N m). Every variable's description ends with its unit in brackets,
@@ -40,10 +40,10 @@ from twospeed_fmi_support import (
 
 load_numba_without_blas_probe()  # before the library's kernels: half a second of this FMU's start-up
 
-from twospeed import _drive as D  # noqa: E402
-from twospeed.dofs import N_STATES, W1  # noqa: E402
-from twospeed.equations import P_WINDUP_REF  # noqa: E402
-from twospeed.parameters import FIELD_NAMES, PARAMETER_INFO, Parameters  # noqa: E402
+from twospeed.core import _drive as D  # noqa: E402
+from twospeed.model.dofs import N_STATES, W1  # noqa: E402
+from twospeed.model.equations import P_WINDUP_REF  # noqa: E402
+from twospeed.model.parameters import FIELD_NAMES, PARAMETER_INFO, Parameters  # noqa: E402
 
 _DEFAULTS = Parameters()
 
@@ -107,7 +107,8 @@ OUTPUTS: dict[str, tuple[str, type]] = {
 
 _STATE_KEYS = ("_clock", "_initialized", "torque_drive_Nm", "torque_load_Nm", *OUTPUTS)
 
-#: Real outputs in the layout of the kernel's window vector (twospeed._drive.C_*), which the kernel writes in place.
+#: Real outputs in the layout of the kernel's window vector (twospeed.core._drive.C_*), which the kernel writes in
+#: place.
 _REAL_OUTPUTS: tuple[str, ...] = tuple(name for name, _ in sorted({
     "mesh_force_12_N": D.C_F1, "mesh_force_34_N": D.C_F2, "dte_12_m": D.C_DTE1, "dte_34_m": D.C_DTE2,
     "clutch_windup_rad": D.C_WINDUP, "clutch_torque_Nm": D.C_TC,
@@ -261,7 +262,7 @@ class TwoSpeedTransmission(Fmi2Slave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         """Advance by step_size (s) in internal RK4 steps; False (fmi2Discard) on numerical blow-up.
 
-        One compiled call (:func:`twospeed._drive.communication_step`) integrates and writes every output.
+        One compiled call (:func:`twospeed.core._drive.communication_step`) integrates and writes every output.
         """
         if not self._initialized:
             raise RuntimeError("doStep before fmi2ExitInitializationMode")
@@ -364,9 +365,9 @@ class _Model:
     """Packed vector and w_max (rad/s) per parameter set, shared by the instances of a process."""
 
     def __init__(self, p: Parameters, key: tuple) -> None:
-        from twospeed.dofs import STATE_NAMES
-        from twospeed.eigen import highest_frequency_rad_s
-        from twospeed.equations import pack, static_state
+        from twospeed.model.dofs import STATE_NAMES
+        from twospeed.model.eigen import highest_frequency_rad_s
+        from twospeed.model.equations import pack, static_state
 
         self.params = p
         if key not in self._derived_cache:

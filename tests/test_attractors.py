@@ -11,9 +11,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from twospeed.attractors import AttractorSettings, attractor_survey, default_seed_grid, search_attractors
-from twospeed.continuation import ContinuationSettings, TransmissionProblem, continue_branch
-from twospeed.continuation.branches import CLOSED_LOOP
+from twospeed.analysis.attractors import AttractorSettings, attractor_survey, default_seed_grid, search_attractors
+from twospeed.analysis.continuation import ContinuationSettings, TransmissionProblem, continue_branch
+from twospeed.analysis.continuation.branches import CLOSED_LOOP
 
 # The large branch at omega_h 1.30 and 1.70 (ODTE1 um, Kv1), as a second route found it: `twospeed sweep
 # --fresh` lands on it at 2.0 and `continue_branch` from there follows it down. "About" in that report is

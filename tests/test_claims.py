@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from twospeed import SweepSettings, study
-from twospeed.claims import DECIDES, PAPER_CLAIMS, VERDICTS, Claim, evaluate, jumps, spearman
-from twospeed.settled import settled_columns
-from twospeed.sweep import module_variants
+from twospeed.analysis.claims import DECIDES, PAPER_CLAIMS, VERDICTS, Claim, evaluate, jumps, spearman
+from twospeed.analysis.settled import settled_columns
+from twospeed.analysis.sweep import module_variants
 
 RANGE = SweepSettings(omega_h_start=2.0, omega_h_stop=2.1, omega_h_step=0.05)
 MODULES_MM = (3.0, 5.0)

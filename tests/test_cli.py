@@ -125,7 +125,7 @@ def test_import_is_not_shadowed_by_a_folder_named_like_the_package(tmp_path):
     """Python started in the folder that holds a clone named twospeed/ (with its results/) still imports the
     installed package, not the clone folder as a namespace package."""
     (tmp_path / "twospeed" / "results").mkdir(parents=True)
-    code = "import twospeed.results as r; print(r.StudyResult.__name__, r.__file__)"
+    code = "import twospeed.analysis.results as r; print(r.StudyResult.__name__, r.__file__)"
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith("StudyResult ") and str(tmp_path) not in proc.stdout

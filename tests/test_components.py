@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import pytest
 
-from twospeed.components import EngineSettings, MainRotor, RotorSettings, TurboshaftEngine, check_communication_step
+from twospeed.model.components import (
+    EngineSettings,
+    MainRotor,
+    RotorSettings,
+    TurboshaftEngine,
+    check_communication_step,
+)
 
 
 def test_engine_governor_settles_a_speed_error_and_respects_its_limits():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from twospeed import Parameters, SweepSettings
-from twospeed.continuation import (
+from twospeed.analysis.continuation import (
     BacklashOscillator,
     ContinuationSettings,
     TransmissionProblem,
@@ -20,8 +20,8 @@ from twospeed.continuation import (
     to_absolute,
     to_reduced,
 )
-from twospeed.eigen import linear_matrices
-from twospeed.equations import pack
+from twospeed.model.eigen import linear_matrices
+from twospeed.model.equations import pack
 
 # ---- the discrete map and its Jacobian -------------------------------------------------------
 

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from twospeed import Parameters
-from twospeed import _kernels as K
-from twospeed.dofs import N_STATES
-from twospeed.equations import (
+from twospeed.core import _kernels as K
+from twospeed.model.dofs import N_STATES
+from twospeed.model.equations import (
     P_A1,
     P_B1,
     P_B2,
@@ -33,7 +33,7 @@ from twospeed.equations import (
     rhs_py,
     static_state,
 )
-from twospeed.parameters import stiffness_harmonics
+from twospeed.model.parameters import stiffness_harmonics
 
 LAWS = ("displacement", "velocity", "locked", "sprag")
 

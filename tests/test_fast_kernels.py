@@ -1,8 +1,8 @@
 """The optimized constant-speed kernels against a straightforward evaluation.
 
 The oracle steps the absolute six-body state with classical RK4, calling the
-plain-Python right-hand side :func:`twospeed.equations.rhs_py` with the
-excitation evaluated directly by :func:`twospeed.equations.excitation_py` at
+plain-Python right-hand side :func:`twospeed.model.equations.rhs_py` with the
+excitation evaluated directly by :func:`twospeed.model.equations.excitation_py` at
 each stage's phase - no table, no relative coordinates, no specialised clutch
 law. The kernels must agree with it to 1e-9 relative over short runs (a few
 hundred steps, too short for any sensitivity to rounding to grow) in which
@@ -21,9 +21,10 @@ import numpy as np
 import pytest
 
 from twospeed import Parameters
-from twospeed import _kernels as K
-from twospeed import _shooting as S
-from twospeed.equations import (
+from twospeed.core import _kernels as K
+from twospeed.core import _shooting as S
+from twospeed.core.metrics import new_statistics, point_metrics
+from twospeed.model.equations import (
     CLUTCH_LAW_CODE,
     P_A1,
     P_A2,
@@ -54,8 +55,7 @@ from twospeed.equations import (
     rhs_py,
     static_state,
 )
-from twospeed.metrics import new_statistics, point_metrics
-from twospeed.parameters import CLUTCH_LAWS, N_HARMONICS
+from twospeed.model.parameters import CLUTCH_LAWS, N_HARMONICS
 
 RTOL = 1e-9
 N_PER_PERIOD = 32
@@ -325,9 +325,10 @@ def test_shooting_map_is_the_oracle_and_its_tangent_the_finite_difference(name, 
 
 _UNCOMPILED = """
 import json, math, numpy as np
-from twospeed import Parameters, _kernels as K
-from twospeed.equations import P_TD, P_TL, pack, static_state
-from twospeed.metrics import new_statistics
+from twospeed import Parameters
+from twospeed.core import _kernels as K
+from twospeed.model.equations import P_TD, P_TL, pack, static_state
+from twospeed.core.metrics import new_statistics
 p = Parameters(torque_drive_Nm=100.0, ste_amplitude_1_m=40e-6, ste_amplitude_2_m=40e-6, clutch_law={law!r})
 v = pack(p)
 x = static_state(p)
@@ -357,7 +358,7 @@ def test_same_code_runs_uncompiled(law):
 
 _FIRST_CALLS = {
     "sweep kernel first": "",
-    "coordinate kernels first": ("from twospeed import _shooting as S\n"
+    "coordinate kernels first": ("from twospeed.core import _shooting as S\n"
                                  "S.absolute_state(S.reduced_state(x, v), v, 0.0, 0.0)\n"),
 }
 
@@ -368,7 +369,7 @@ def test_compiled_results_do_not_depend_on_which_kernel_compiled_first(tmp_path)
     the sweep kernel's state and statistics agree bit for bit.
 
     numba compiles a helper that states no fastmath flags with those of the first caller that needs it, and
-    caches that; the helpers the contracted loops call (:mod:`twospeed._kernels` docstring) state their own.
+    caches that; the helpers the contracted loops call (:mod:`twospeed.core._kernels` docstring) state their own.
     The same code on the same input gives the same bits, so the comparison is exact.
     """
     body = _UNCOMPILED.format(law="displacement", omega_h=OMEGA_H)

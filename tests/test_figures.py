@@ -9,10 +9,10 @@ import pandas as pd
 import pytest
 
 from twospeed import Parameters, plotting
+from twospeed.analysis.results import file_stem
+from twospeed.analysis.sweep import clutch_stiffness_variants, module_variants
 from twospeed.cosim import figures
-from twospeed.eigen import modes
-from twospeed.results import file_stem
-from twospeed.sweep import clutch_stiffness_variants, module_variants
+from twospeed.model.eigen import modes
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,4 +1,4 @@
-"""Properties of the element laws (twospeed._laws) and of the coordinates of the chain.
+"""Properties of the element laws (twospeed.model.laws) and of the coordinates of the chain.
 
 Hypothesis draws the inputs (derandomized: the suite stays deterministic).
 The laws are called compiled, as every integrator calls them. Tolerances:
@@ -21,9 +21,11 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from twospeed import Parameters
-from twospeed import _kernels as K
-from twospeed import _shooting as S
-from twospeed._laws import (
+from twospeed.core import _kernels as K
+from twospeed.core import _shooting as S
+from twospeed.model.dofs import N_STATES
+from twospeed.model.equations import P_TD, P_TL, excitation_py, pack
+from twospeed.model.laws import (
     DISPLACEMENT,
     LOCKED,
     SPRAG,
@@ -34,9 +36,7 @@ from twospeed._laws import (
     mesh_force,
     shaft_torque,
 )
-from twospeed.dofs import N_STATES
-from twospeed.equations import P_TD, P_TL, excitation_py, pack
-from twospeed.parameters import N_HARMONICS
+from twospeed.model.parameters import N_HARMONICS
 
 PROPERTY = settings(max_examples=150, deadline=None, derandomize=True)
 ULP = 4 * np.finfo(float).eps

@@ -17,9 +17,7 @@ import pandas as pd
 import pytest
 
 from twospeed import Parameters, SweepSettings
-from twospeed import _kernels as K
-from twospeed.equations import P_TD, P_TL, static_state
-from twospeed.nonlinear import (
+from twospeed.analysis.nonlinear import (
     KINDS,
     ElasticNorm,
     SectionSettings,
@@ -34,7 +32,9 @@ from twospeed.nonlinear import (
     poincare_section,
     time_history,
 )
-from twospeed.sweep import StepGrid
+from twospeed.analysis.sweep import StepGrid
+from twospeed.core import _kernels as K
+from twospeed.model.equations import P_TD, P_TL, static_state
 
 # ---- constructed sequences -------------------------------------------------------------------------
 
@@ -312,6 +312,6 @@ def test_figures(short_up, standard, tmp_path):
 
 
 def test_importing_the_tools_and_plotting_does_not_import_matplotlib():
-    code = "import sys, twospeed.nonlinear, twospeed.plotting; print('matplotlib' in sys.modules)"
+    code = "import sys, twospeed.analysis.nonlinear, twospeed.plotting; print('matplotlib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from twospeed import Parameters, load_toml, save_toml
-from twospeed.parameters import CLUTCH_LAWS, FIELD_NAMES, PARAMETER_INFO, TEETH_MAX, undercut_limit_teeth
+from twospeed.model.parameters import CLUTCH_LAWS, FIELD_NAMES, PARAMETER_INFO, TEETH_MAX, undercut_limit_teeth
 
 
 def test_contact_ratios_from_involute_geometry(standard):

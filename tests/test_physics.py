@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from twospeed import Parameters, SweepSettings, modes, sweep
-from twospeed import _kernels as K
-from twospeed.equations import P_TD, P_TL, energy_py, pack, static_state
+from twospeed.core import _kernels as K
+from twospeed.model.equations import P_TD, P_TL, energy_py, pack, static_state
 
 UNEXCITED = dict(ste_amplitude_1_m=0.0, ste_amplitude_2_m=0.0, stiffness_variation=0.0)
 UNDAMPED = dict(mesh_damping_ratio=0.0, clutch_damping_ratio=0.0, shaft_damping_ratio=0.0)

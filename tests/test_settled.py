@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from twospeed import SweepSettings, sweep
-from twospeed.nonlinear import least_damped_decay_rate_per_s
-from twospeed.point_runner import StepGrid
-from twospeed.settled import SETTLED_METHOD_CODE, SETTLED_METRICS, SettledSettings, Settler, settled_columns
+from twospeed.analysis.nonlinear import least_damped_decay_rate_per_s
+from twospeed.analysis.point_runner import StepGrid
+from twospeed.analysis.settled import SETTLED_METHOD_CODE, SETTLED_METRICS, SettledSettings, Settler, settled_columns
 
 LONG_PERIODS = 20_000
 """Mesh periods of the reference integration."""

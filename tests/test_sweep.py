@@ -12,10 +12,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from twospeed import IntegrationError, Parameters, SweepSettings, study, sweep
-from twospeed.dofs import ANGLE
-from twospeed.metrics import METRIC_COLUMNS
-from twospeed.point_runner import STEP_RULE_ROUNDING, steps_per_mesh_period
-from twospeed.sweep import clutch_stiffness_variants, module_variants
+from twospeed.analysis.point_runner import STEP_RULE_ROUNDING, steps_per_mesh_period
+from twospeed.analysis.sweep import clutch_stiffness_variants, module_variants
+from twospeed.core.metrics import METRIC_COLUMNS
+from twospeed.model.dofs import ANGLE
 
 PUBLISHED = ["omega_h", "rms_dte1_um", "odte1_um", "kv1", "contact_loss1", "rms_dte2_um", "odte2_um", "kv2",
              "contact_loss2", "rms_windup_mrad", "osc_windup_mrad", "overrun"]

@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .parameters import FIELD_NAMES, Parameters, load_toml, parameter_field
+from .model.parameters import FIELD_NAMES, Parameters, load_toml, parameter_field
 
 __all__ = ["main"]
 
@@ -85,7 +85,7 @@ def _parameters(args: argparse.Namespace) -> Parameters:
 
 
 def _settings(args: argparse.Namespace):
-    from .sweep import SweepSettings
+    from .analysis.sweep import SweepSettings
 
     kw: dict[str, Any] = {}
     if args.omega_h:
@@ -138,7 +138,7 @@ def _cmd_params(args: argparse.Namespace) -> int:
     for name, value, unit in rows:
         print(f"  {name:<{width}}  {value}  [{unit}]")
     if args.save:
-        from .parameters import save_toml
+        from .model.parameters import save_toml
 
         save_toml(p, args.save)
         print(f"wrote {args.save}")
@@ -146,7 +146,7 @@ def _cmd_params(args: argparse.Namespace) -> int:
 
 
 def _cmd_eigen(args: argparse.Namespace) -> int:
-    from .eigen import ELEMENTS, modes
+    from .model.eigen import ELEMENTS, modes
 
     m = modes(_parameters(args))
     print(f"omega_n = {m.omega_n_rad_s:.6g} rad/s; elastic modes (rigid-body mode at 0 omitted)")
@@ -164,7 +164,7 @@ def _directions(args: argparse.Namespace) -> tuple[str, ...]:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import IntegrationError, sweep
+    from .analysis.sweep import IntegrationError, sweep
 
     p = _parameters(args)
     settings = _settings(args)
@@ -199,7 +199,7 @@ def _plot_curves(curves, out: Path, name: str, p: Parameters) -> None:
 
 def _study_variants(spec: str, base: Parameters) -> tuple[str, str, dict[str, Parameters]]:
     """(file name, title, variants) of a study given as module | clutch-stiffness | PARAM=V1,V2,..."""
-    from .sweep import clutch_stiffness_variants, module_variants
+    from .analysis.sweep import clutch_stiffness_variants, module_variants
 
     if spec == "module":
         return "module_study", "Module study", module_variants(base)
@@ -215,8 +215,8 @@ def _study_variants(spec: str, base: Parameters) -> tuple[str, str, dict[str, Pa
 
 def _cmd_study(args: argparse.Namespace) -> int:
     from . import plotting
-    from .results import file_stem
-    from .sweep import study
+    from .analysis.results import file_stem
+    from .analysis.sweep import study
 
     base = _parameters(args)
     name, title, variants = _study_variants(args.which, base)
@@ -302,8 +302,8 @@ def _cmd_fmu_configure(args: argparse.Namespace) -> int:
 
 def _cmd_continue(args: argparse.Namespace) -> int:
     from . import plotting
-    from .continuation import ShootingError, continue_response
-    from .sweep import SweepSettings, sweep
+    from .analysis.continuation import ShootingError, continue_response
+    from .analysis.sweep import SweepSettings, sweep
 
     p = _parameters(args)
     start, stop, step = args.omega_h if args.omega_h else (0.1, 2.5, 0.01)

@@ -6,9 +6,9 @@ up sweeps solid and down sweeps dashed (the seed's figures 3-16);
 ``plot_campbell`` draws the mesh harmonics against the natural frequencies;
 ``plot_time_history`` stacks time series (run-ups, systems);
 ``plot_bifurcation`` / ``plot_phase_portrait`` draw the nonlinear-dynamics
-results of :mod:`twospeed.nonlinear` (Poincare points coloured by kind,
+results of :mod:`twospeed.analysis.nonlinear` (Poincare points coloured by kind,
 Lyapunov exponents); ``plot_response`` / ``plot_multipliers`` draw
-continuation branches of :mod:`twospeed.continuation` (stable solid, unstable
+continuation branches of :mod:`twospeed.analysis.continuation` (stable solid, unstable
 dashed, bifurcations marked, sweeps overlaid).
 """
 
@@ -20,16 +20,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .eigen import modes
-from .parameters import Parameters
+from .model.eigen import modes
+from .model.parameters import Parameters
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from .continuation import ContinuationResult
-    from .nonlinear import BifurcationResult, PoincareSection, Section, TimeHistory
-    from .results import StudyResult, SweepResult
+    from .analysis.continuation import ContinuationResult
+    from .analysis.nonlinear import BifurcationResult, PoincareSection, Section, TimeHistory
+    from .analysis.results import StudyResult, SweepResult
 
 __all__ = [
     "METRIC_LABELS", "RELATIVE_LABELS", "OMEGA_H_LABEL", "plot_metric", "plot_study", "plot_sweeps", "plot_campbell",
@@ -78,8 +78,8 @@ def parameter_set_text(variants: Iterable[Parameters], *, omit: Iterable[str] = 
 
 def static_windup_mrad(p: Parameters) -> float:
     """Clutch windup of the static state (mrad): the value about which the RMS windup of a sweep point sits."""
-    from .dofs import ANGLE
-    from .equations import static_state
+    from .model.dofs import ANGLE
+    from .model.equations import static_state
 
     x = static_state(p)
     return float(x[ANGLE["clutch1"]] - x[ANGLE["clutch2"]]) * 1e3
@@ -314,7 +314,7 @@ KIND_COLORS: dict[str, str] = {
 
 
 def _coordinate(name: str) -> tuple[int, float, str]:
-    from .nonlinear import ELASTIC_NAMES
+    from .analysis.nonlinear import ELASTIC_NAMES
 
     if name in COORDINATES:
         return COORDINATES[name]
@@ -338,7 +338,7 @@ def plot_bifurcation(
     mesh period (a synchronous response shows up to q points). With lyapunov,
     a second row shows the largest exponent (1/s, symmetric-log) and its tolerance band.
     """
-    from .nonlinear import KINDS, BifurcationResult
+    from .analysis.nonlinear import KINDS, BifurcationResult
 
     plt = _pyplot()
     runs = [results] if isinstance(results, BifurcationResult) else list(results)

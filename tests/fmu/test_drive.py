@@ -1,6 +1,6 @@
-"""The torque-driven kernels of twospeed._drive against the plain-Python oracle (no FMU involved).
+"""The torque-driven kernels of twospeed.core._drive against the plain-Python oracle (no FMU involved).
 
-The oracle steps the equations of twospeed.equations (rhs_py, forces_py, the
+The oracle steps the equations of twospeed.model.equations (rhs_py, forces_py, the
 excitation from cos((i + 1) psi - phi_i)) with a straightforward RK4 in
 absolute angles, ratchets the sprag clutch's spring zero after every step and
 takes the samples of the window statistics from every step's end. The
@@ -16,10 +16,11 @@ import numpy as np
 import pytest
 
 from twospeed import Parameters
-from twospeed import _drive as D
-from twospeed import _kernels as K
-from twospeed.eigen import highest_frequency_rad_s
-from twospeed.equations import (
+from twospeed.core import _drive as D
+from twospeed.core import _kernels as K
+from twospeed.core.metrics import rms_and_oscillating
+from twospeed.model.eigen import highest_frequency_rad_s
+from twospeed.model.equations import (
     CLUTCH_LAW_CODE,
     P_A1,
     P_A2,
@@ -52,8 +53,7 @@ from twospeed.equations import (
     rhs_py,
     static_state,
 )
-from twospeed.metrics import rms_and_oscillating
-from twospeed.parameters import CLUTCH_LAWS, N_HARMONICS
+from twospeed.model.parameters import CLUTCH_LAWS, N_HARMONICS
 
 SPRAG = CLUTCH_LAW_CODE["sprag"]
 N_BODIES_PER_HALF = 6  # the state is six angles, then six speeds

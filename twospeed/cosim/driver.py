@@ -32,10 +32,10 @@ from typing import Any
 
 import numpy as np
 
-from .._drive import effective_inertia_kgm2, step_size_s
-from ..equations import pack
-from ..metrics import METRIC_COLUMNS
-from ..parameters import Parameters
+from ..core._drive import effective_inertia_kgm2, step_size_s
+from ..core.metrics import METRIC_COLUMNS
+from ..model.equations import pack
+from ..model.parameters import Parameters
 from .fmu import FmuInstance, RealReader, RealWriter, steps_covering
 
 __all__ = ["Checkpoint", "start_values", "stepped_sweep", "runup", "STAT_OUTPUTS", "RUNUP_COLUMNS"]
@@ -240,7 +240,7 @@ class _Stepper:
     """Windows of a given length as few doSteps as the FMU's step budget allows, at the current speed."""
 
     def __init__(self, fmu: FmuInstance, p: Parameters) -> None:
-        from ..eigen import highest_frequency_rad_s
+        from ..model.eigen import highest_frequency_rad_s
 
         self.fmu = fmu
         self.read_stats = RealReader(fmu, STAT_OUTPUTS)
@@ -283,7 +283,7 @@ def stepped_sweep(
     but at least settle_periods after the pulse, are dropped, then
     record_periods recorded.
     """
-    from ..eigen import modes
+    from ..model.eigen import modes
 
     omega_n = p.derived.omega_n_rad_s
     z1 = p.teeth_1
@@ -350,7 +350,7 @@ def runup(
     surplus (duration - T_r / 2). Rows every output_every communication steps; checkpointed
     every chunk_steps steps.
     """
-    from ..eigen import modes
+    from ..model.eigen import modes
 
     v = pack(p)
     omega_n = p.derived.omega_n_rad_s

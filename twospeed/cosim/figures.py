@@ -7,7 +7,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from .. import plotting
-from ..parameters import Parameters
+from ..model.parameters import Parameters
 from .scenario import Scenario
 
 __all__ = ["scenario_figures", "system_figure", "RUNUP_PANELS", "RUNUP_LABELS", "SMOOTHING_S", "SYSTEM_SMOOTHING_S"]

@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from ..parameters import Parameters
-from ..results import file_stem
+from ..analysis.results import file_stem
+from ..model.parameters import Parameters
 from .scenario import Scenario, load_scenario, with_transmission_fmu
 
 __all__ = ["VariantJob", "run_variant", "run_scenario", "RunReport"]
@@ -72,7 +72,7 @@ class RunReport:
 
 
 def _sweep_points(settings: dict[str, Any], direction: str) -> np.ndarray:
-    from ..sweep import SweepSettings
+    from ..analysis.sweep import SweepSettings
 
     grid = SweepSettings(omega_h_start=settings["omega_h_start"], omega_h_stop=settings["omega_h_stop"],
                          omega_h_step=settings["omega_h_step"]).grid(direction)  # type: ignore[arg-type]

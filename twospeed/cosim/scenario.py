@@ -17,7 +17,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from ..parameters import FIELD_NAMES, Parameters
+from ..model.parameters import FIELD_NAMES, Parameters
 
 __all__ = ["ScenarioError", "Scenario", "load_scenario", "with_transmission_fmu", "KINDS", "DEFAULT_FMU"]
 

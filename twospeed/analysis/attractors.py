@@ -3,9 +3,9 @@
 A frequency sweep, and a continuation seeded from it, only meet the attractors
 its history leads to. Here every start is integrated on its own at one omega_h
 (whole excitation periods, the common period of both meshes, see
-:mod:`twospeed.continuation`) until its excitation-period Poincare point
+:mod:`twospeed.analysis.continuation`) until its excitation-period Poincare point
 repeats after 1, 2 or 4 periods to ``settle_tol``; Newton on the map
-(:func:`twospeed.continuation.solve_orbit`) then gives the periodic orbit, kept
+(:func:`twospeed.analysis.continuation.solve_orbit`) then gives the periodic orbit, kept
 when it is stable. Orbits are deduplicated by their Poincare points (in every
 phase of a subharmonic). The starts are the static state ("from rest") and
 ``samples`` states whose mesh deflections and rates are drawn uniformly in a
@@ -13,7 +13,7 @@ box of +-``amplitude`` times the continuation's state scale (static deflection
 or backlash, and that times omega_n for the rates) about the static state; the share of those samples
 landing on an orbit is its basin fraction *for that box*.
 
-:func:`attractor_seeds` is what :func:`twospeed.continuation.continue_response`
+:func:`attractor_seeds` is what :func:`twospeed.analysis.continuation.continue_response`
 calls to start branches the sweeps do not visit. Model and step grid:
 ``docs/model.md``.
 """
@@ -27,6 +27,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..model.dofs import E_MESH12, E_MESH34, N_ELEMENTS
+from ..model.parameters import Parameters
 from .continuation import (
     ContinuationSettings,
     OrbitPoint,
@@ -34,8 +36,6 @@ from .continuation import (
     TransmissionProblem,
     solve_orbit,
 )
-from .dofs import E_MESH12, E_MESH34, N_ELEMENTS
-from .parameters import Parameters
 
 if TYPE_CHECKING:
     import pandas as pd

@@ -1,5 +1,5 @@
 """The transmission's response at constant speed: time histories, Poincare sections, the largest Lyapunov exponent,
-the classification of a point and the bifurcation diagram of a sweep (rules in :mod:`twospeed.nonlinear`)."""
+the classification of a point and the bifurcation diagram of a sweep (rules in :mod:`twospeed.analysis.nonlinear`)."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dofs import N_STATES
-from ..equations import static_state
-from ..parameters import Parameters
+from ...model.dofs import N_STATES
+from ...model.equations import static_state
+from ...model.parameters import Parameters
 from ..point_runner import Carry, ConstantSpeed, IntegrationError, StepGrid, SweepPoint, sweep_loop
 from ..sweep import Direction, SweepSettings
 from .elastic import ElasticNorm, least_damped_decay_rate_per_s
@@ -158,7 +158,7 @@ def time_history(
     """Every step's state over ``periods`` mesh periods at omega_h, after ``transient_periods``.
 
     Starts from ``state`` at ``period_index`` (default: the static state, both mesh phases 0),
-    on the step grid of :class:`twospeed.sweep.StepGrid`.
+    on the step grid of :class:`twospeed.analysis.sweep.StepGrid`.
     """
     p = Parameters() if p is None else p
     grid = _grid(p, settings)
@@ -280,13 +280,14 @@ def bifurcation_diagram(
     progress: bool = False,
     on_point: Callable[[Classification], None] | None = None,
 ) -> BifurcationResult:
-    """Classify every point of a sweep, continuing the state point to point as :func:`twospeed.sweep.sweep` does.
+    """Classify every point of a sweep, continuing the state point to point as
+    :func:`twospeed.analysis.sweep.sweep` does.
 
     The points are ``settings.grid(direction)`` unless ``omega_h`` lists them
     (in the order run). Per point: the sweep's transient, then the windows of
     :func:`classify_response`, then ``settings.record_periods`` of sweep
     metrics; the state and period index carry on to the next point. On blow-up
-    raises :class:`twospeed.sweep.IntegrationError` whose ``partial`` holds the finished points.
+    raises :class:`twospeed.analysis.sweep.IntegrationError` whose ``partial`` holds the finished points.
     """
     p = Parameters() if p is None else p
     settings = SweepSettings() if settings is None else settings

@@ -1,5 +1,6 @@
 """Model-free tools for any map x -> f(x): the period of an orbit's samples, the largest Lyapunov exponent by
-two-trajectory renormalization (Benettin) and the kind of response they imply (see :mod:`twospeed.nonlinear`)."""
+two-trajectory renormalization (Benettin) and the kind of response they imply
+(see :mod:`twospeed.analysis.nonlinear`)."""
 
 from __future__ import annotations
 

@@ -5,20 +5,20 @@ response is a fixed point y = P(y; lam) of that map over one excitation period
 - the common period of both meshes, ``q`` pair-12 mesh periods with
 z_3/z_2 = p/q in lowest terms (16 for the standard set) - or over ``k`` such
 periods for subharmonics. The orbit is solved in the 10 reduced coordinates of
-:mod:`twospeed._shooting` (element deflections and rates): the rigid-body
+:mod:`twospeed.core._shooting` (element deflections and rates): the rigid-body
 angle and rate carry two multipliers exactly 1 that are no property of the
 orbit, and leaving them out keeps Newton's matrix regular.
 
 - **Shooting**: multiple shooting - the orbit is cut into segments (one per
   pair-12 mesh period by default) with unknown start states y_k, and Newton
   solves P_k(y_k) = y_{k+1} (cyclic) with the exact Jacobians of the discrete
-  map (:func:`twospeed._shooting.chain_segments` propagates the 10 x 10
+  map (:func:`twospeed.core._shooting.chain_segments` propagates the 10 x 10
   sensitivity through every RK4 stage). A single segment is single shooting,
   G(y) = P(y) - y; it fails on strongly unstable orbits (multipliers of 1e8 and
   more on the middle branches of the standard set), where the map over a whole
   period bends on scales far below any useful Newton step.
 - **Continuation**: pseudo-arclength in omega_h (or any numeric field of
-  :class:`~twospeed.parameters.Parameters`), with step-size control from the
+  :class:`~twospeed.model.parameters.Parameters`), with step-size control from the
   Newton iteration count; turning points are passed.
 - **Stability**: the multipliers are the eigenvalues of the monodromy matrix
   dP/dy at the orbit; an orbit is stable when all lie inside the unit circle.

@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .metrics import METRIC_COLUMNS
-from .parameters import Parameters
+from ..core.metrics import METRIC_COLUMNS
+from ..model.parameters import Parameters
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -28,7 +28,7 @@ __all__ = ["SweepResult", "StudyResult", "library_version", "write_table", "file
 
 def library_version() -> str:
     """The installed twospeed version (or the source tree's)."""
-    from . import __version__
+    from .. import __version__
 
     return __version__
 

@@ -6,7 +6,7 @@ Sections
 The *mesh section* samples the state at the end of every pair-12 mesh period
 (pair-12 mesh phase psi_1 = 0 mod 2 pi). The two excitations together repeat
 only after the *common period* of q pair-12 mesh periods, z_3/z_2 = p/q in
-lowest terms (q = 16 for 95/80; :attr:`twospeed.sweep.StepGrid.common_periods`).
+lowest terms (q = 16 for 95/80; :attr:`twospeed.analysis.sweep.StepGrid.common_periods`).
 The *common section* keeps the mesh-section samples taken where the period
 index (pair-12 periods since both mesh phases were 0, modulo q) is 0, so both
 mesh phases are 0 mod 2 pi there. A response synchronous with the excitation
@@ -41,7 +41,7 @@ Distances
 States are compared in the energy norm of the elastic motion,
 ``||dx||^2 = (dth' K dth + dw' M_el dw) / k_01`` (metres of pair-12
 deflection equivalent), with K and M the linear stiffness and mass matrices of
-:func:`twospeed.eigen.linear_matrices` and M_el the mass matrix with the
+:func:`twospeed.model.eigen.linear_matrices` and M_el the mass matrix with the
 rigid-body mode projected out. The rigid-body rotation, neutral with balanced
 torques (exponent 0), is thus excluded from distances and from the exponent.
 Tolerances are relative to the RMS oscillation of the response in the same
@@ -78,7 +78,7 @@ therefore set in simulated seconds, not in periods.
 Continuation
 ------------
 :func:`bifurcation_diagram` runs the points of a sweep grid as
-:func:`twospeed.sweep.sweep` does: the first point starts from the static state
+:func:`twospeed.analysis.sweep.sweep` does: the first point starts from the static state
 with both mesh phases 0, every later point from the state and period index the
 previous one ended in (phase-continuous), each after ``transient_periods``
 (``first_transient_periods`` at the first point). Then, unlike a sweep, it

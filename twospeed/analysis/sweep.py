@@ -21,7 +21,7 @@ from typing import Literal
 
 import numpy as np
 
-from .parameters import Parameters
+from ..model.parameters import Parameters
 from .point_runner import Carry, IntegrationError, StepGrid, SweepPoint, sweep_loop, warm_kernels
 from .results import StudyResult, SweepResult
 
@@ -103,7 +103,7 @@ def sweep(
     """Run one sweep; returns its table. With csv_path, each finished point is appended and flushed at once.
 
     With ``settled``, each row also gets the metrics of the settled response
-    (:mod:`twospeed.settled`: the periodic orbit by Newton, or band statistics), beside the protocol's.
+    (:mod:`twospeed.analysis.settled`: the periodic orbit by Newton, or band statistics), beside the protocol's.
 
     On blow-up raises :class:`IntegrationError` whose ``partial`` holds the finished points.
     """

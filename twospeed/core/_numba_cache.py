@@ -34,8 +34,8 @@ __all__ = ["SHIPPED_DIRNAME", "DIGEST_FILENAME", "PACKAGE_ROOT", "kernel_sources
 
 #: folder inside the package that holds the kernels compiled at FMU build time
 SHIPPED_DIRNAME = "_numba_cache"
-#: the package folder whose kernels this cache holds
-PACKAGE_ROOT = Path(__file__).resolve().parent
+#: the package folder whose kernels this cache holds (this module sits in its ``core/``)
+PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 #: file in SHIPPED_DIRNAME holding the digest of the sources the shipped kernels were compiled from
 DIGEST_FILENAME = "sources_digest.txt"
 _SEEDED_MARKER = ".seeded"

@@ -1,9 +1,9 @@
 """Compiled numba kernels: the one physics code path of the project.
 
 Every integrator of the project steps the same compiled equations: the
-element laws of :mod:`twospeed._laws`, the chain of :mod:`twospeed.dofs`, the
+element laws of :mod:`twospeed.model.laws`, the chain of :mod:`twospeed.model.dofs`, the
 RK4 step of this module (:func:`_rk4_step`, with its tangent
-:func:`_rk4_tangent` for the shooting method of :mod:`twospeed._shooting`) and
+:func:`_rk4_tangent` for the shooting method of :mod:`twospeed.core._shooting`) and
 one time-stepping loop (:func:`_integrate`). Its two users differ only in how
 the mesh phases of a stage are produced:
 
@@ -12,7 +12,7 @@ the mesh phases of a stage are produced:
   step grid. With ``n`` RK4 steps per pair-12 mesh period and z_3/z_2 = p/q in
   lowest terms, both excitations repeat after q pair-12 periods, so a table of
   ``2 q n`` half-step samples holds every RK4 stage;
-- variable speed (torque-driven runs, the FMU, :mod:`twospeed._drive`): the
+- variable speed (torque-driven runs, the FMU, :mod:`twospeed.core._drive`): the
   phases are the rotation angles of the stage, psi_1 = z_1 theta_1 and
   psi_2 = z_3 theta_3 (rad), with mesh frequencies z_1 omega_1 and z_3 omega_3
   (rad/s) in the STE rate; the sprag law's ratchet moves the clutch spring's
@@ -23,22 +23,22 @@ the mesh phases of a stage are produced:
   taken afresh from the angles.
 
 The mesh stiffness is evaluated as polynomials in cos psi
-(:func:`mesh_constants`, :func:`twospeed._laws.mesh_excitation_cs`), the same
+(:func:`mesh_constants`, :func:`twospeed.model.laws.mesh_excitation_cs`), the same
 numbers for both users.
 
 Conventions: float64 arrays and scalars only, no Python objects; the model is
-the packed vector ``v`` of :func:`twospeed.equations.pack` and the state is
-laid out as in :mod:`twospeed.dofs`. Every kernel is ``cache=True`` and runs
+the packed vector ``v`` of :func:`twospeed.model.equations.pack` and the state is
+laid out as in :mod:`twospeed.model.dofs`. Every kernel is ``cache=True`` and runs
 unchanged (slowly) under ``NUMBA_DISABLE_JIT=1``; tests compare them with the
-plain-Python oracle of :mod:`twospeed.equations` (tests/test_equations.py,
+plain-Python oracle of :mod:`twospeed.model.equations` (tests/test_equations.py,
 tests/test_fast_kernels.py, tests/fmu/test_drive.py).
 
 Relative coordinates. The loop integrates the element deflections ``G theta``
 of the incidence matrix G (mesh displacements u_12, u_34 in m, shaft twists
 s_1, s_2 and the clutch windup d in rad, measured from the spring's zero)
 plus theta_1 as the rigid-body coordinate, as 6-tuples ``(p, w)`` of
-positions and rates in the order of :data:`twospeed.dofs.ELEMENTS` then
-:data:`twospeed.dofs.RIGID`. With body accelerations M^-1 (tau - G^T phi)
+positions and rates in the order of :data:`twospeed.model.dofs.ELEMENTS` then
+:data:`twospeed.model.dofs.RIGID`. With body accelerations M^-1 (tau - G^T phi)
 for element forces phi and external torques tau = (T_D, 0, 0, 0, 0, -T_L),
 
     p'' = G M^-1 tau - (G M^-1 G^T) phi,   theta_1'' = (T_D - G_00 phi_0) / I_1
@@ -82,9 +82,8 @@ import numpy as np
 from numba import njit
 from numpy.polynomial import chebyshev, polynomial
 
-from ._laws import SPRAG, clutch_engaged, clutch_torque, mesh_excitation, mesh_excitation_cs, mesh_force, shaft_torque
-from .dofs import E_CLUTCH, E_MESH12, E_MESH34, E_SHAFT1, E_SHAFT2, N_BODIES, N_ELEMENTS, N_STATES, RIGID
-from .equations import (
+from ..model.dofs import E_CLUTCH, E_MESH12, E_MESH34, E_SHAFT1, E_SHAFT2, N_BODIES, N_ELEMENTS, N_STATES, RIGID
+from ..model.equations import (
     P_A1,
     P_A2,
     P_B1,
@@ -121,7 +120,16 @@ from .equations import (
     P_Z1,
     P_Z3,
 )
-from .parameters import N_HARMONICS
+from ..model.laws import (
+    SPRAG,
+    clutch_engaged,
+    clutch_torque,
+    mesh_excitation,
+    mesh_excitation_cs,
+    mesh_force,
+    shaft_torque,
+)
+from ..model.parameters import N_HARMONICS
 
 # ---- excitation columns: table columns (STE rates per radian of phase) and stage tuples (rates per second) ----
 X_K1, X_E1, X_DE1, X_K2, X_E2, X_DE2 = range(6)
@@ -200,7 +208,7 @@ SIN_MULTIPLE = np.array([polynomial.polyder(row)[:N_HARMONICS] / i for i, row in
 
 @njit(cache=True, fastmath={"contract"})
 def mesh_constants(v, pair):
-    """Constants of mesh pair 0 (gears 1-2) or 1 (gears 3-4) for :func:`twospeed._laws.mesh_excitation_cs`.
+    """Constants of mesh pair 0 (gears 1-2) or 1 (gears 3-4) for :func:`twospeed.model.laws.mesh_excitation_cs`.
 
     k_tp (eps + sum_i A_i cos(i psi - phi_i)) with cos(i psi - phi_i) = cos(i psi) cos phi_i +
     sin(i psi) sin phi_i, written as polynomials in cos psi (:data:`COS_MULTIPLE`, :data:`SIN_MULTIPLE`).
@@ -224,7 +232,7 @@ def mesh_constants(v, pair):
 
 
 #: Length of a row of :func:`mesh_array`: P's N_HARMONICS + 1 and Q's N_HARMONICS coefficients, e_a cos phi_e,
-#: e_a sin phi_e (see :func:`twospeed._laws.mesh_excitation_cs`).
+#: e_a sin phi_e (see :func:`twospeed.model.laws.mesh_excitation_cs`).
 MESH_SIZE = 2 * N_HARMONICS + 3
 
 
@@ -585,7 +593,7 @@ def _rk4_tangent(sens, slopes, h, c, ncol, work):
     """Advance the sensitivity sens (10 x >= ncol, element coordinates) through the RK4 step of slopes.
 
     The exact derivative of the discrete map for constant-speed excitation
-    (the slopes are piecewise constant; see :mod:`twospeed._laws`). work is
+    (the slopes are piecewise constant; see :mod:`twospeed.model.laws`). work is
     a tuple of five arrays shaped like sens.
     """
     s2, d1, d2, d3, d4 = work

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from ..metrics import METRIC_COLUMNS
+from ...core.metrics import METRIC_COLUMNS
 from .settings import ContinuationSettings
 from .transmission import TransmissionProblem
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dofs import ELEMENT_STATE_NAMES, N_BODIES, incidence_matrix
-from ..eigen import linear_matrices, modes
-from ..parameters import Parameters
+from ...model.dofs import ELEMENT_STATE_NAMES, N_BODIES, incidence_matrix
+from ...model.eigen import linear_matrices, modes
+from ...model.parameters import Parameters
 
 __all__ = ["ELASTIC_NAMES", "ElasticNorm", "least_damped_decay_rate_per_s"]
 

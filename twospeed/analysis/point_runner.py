@@ -3,7 +3,7 @@
 A *point* is one dimensionless mesh frequency omega_h = omega_m1 / omega_n run
 on the step grid of the sweep procedure: an integer number n of RK4 steps per
 pair-12 mesh period (:func:`steps_per_mesh_period`) and the excitation table of
-:func:`twospeed._kernels.excitation_table`, which repeats after the *common
+:func:`twospeed.core._kernels.excitation_table`, which repeats after the *common
 period* of both meshes (q pair-12 periods, z_3/z_2 = p/q in lowest terms).
 A :class:`Carry` holds what one point hands the next: the absolute state and
 the pair-12 periods elapsed modulo q, so the mesh phases run on.
@@ -14,8 +14,8 @@ statistics (the sweep metrics), step-by-step time histories, and the
 reduced-coordinate period map with its Jacobian for shooting, Poincare sections.
 :func:`sweep_loop` runs a list of points phase-continuously and hands each to
 a per-point hook, which decides what to do there: record the metrics
-(:func:`twospeed.sweep.sweep`), keep the state (the continuation's seeds) or
-sample sections and classify (:func:`twospeed.nonlinear.bifurcation_diagram`).
+(:func:`twospeed.analysis.sweep.sweep`), keep the state (the continuation's seeds) or
+sample sections and classify (:func:`twospeed.analysis.nonlinear.bifurcation_diagram`).
 """
 
 from __future__ import annotations
@@ -28,13 +28,13 @@ from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
-from . import _kernels as K
-from . import _shooting as S
-from .dofs import N_STATES, STATE_NAMES
-from .eigen import highest_frequency_rad_s
-from .equations import P_TD, P_TL, pack, static_state
-from .metrics import new_statistics, point_metrics
-from .parameters import Parameters
+from ..core import _kernels as K
+from ..core import _shooting as S
+from ..core.metrics import new_statistics, point_metrics
+from ..model.dofs import N_STATES, STATE_NAMES
+from ..model.eigen import highest_frequency_rad_s
+from ..model.equations import P_TD, P_TL, pack, static_state
+from ..model.parameters import Parameters
 
 if TYPE_CHECKING:
     from .sweep import SweepSettings

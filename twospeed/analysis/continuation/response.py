@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..parameters import Parameters
+from ...model.parameters import Parameters
 from ..point_runner import Carry, StepGrid, SweepPoint, sweep_loop
 from ..sweep import SweepSettings
 from .branches import BranchFollower, follow_doublings, on_known_branch
@@ -42,7 +42,7 @@ class SweepState:
 
 def sweep_states(p: Parameters | None = None, direction: str = "up", *, settings: SweepSettings | None = None,
                  periodicity_tol: float = 1e-3, multiples: Sequence[int] = (1, 2, 4)) -> list[SweepState]:
-    """Run a sweep exactly as :func:`twospeed.sweep.sweep` and keep every point's end state.
+    """Run a sweep exactly as :func:`twospeed.analysis.sweep.sweep` and keep every point's end state.
 
     Each state is integrated on (a copy) to the next start of the excitation table so it is directly an
     initial guess of :func:`solve_orbit`; ``period_multiple`` tells whether the sweep point looks periodic.
@@ -214,7 +214,7 @@ def continue_response(p: Parameters | None = None, *, omega_h_start: float = 0.1
     sweeps over the same range (docs/model.md section 7, ``grid``'s step) are run too; each of their points that
     is periodic (period 1, 2 or 4 excitation periods) but lies on no branch found so far seeds a new branch,
     continued both ways (at most ``max_seeds``). Period doublings start doubled-period branches.
-    With ``seed_from_attractors``, every stable orbit that :func:`twospeed.attractors.search_attractors`
+    With ``seed_from_attractors``, every stable orbit that :func:`twospeed.analysis.attractors.search_attractors`
     finds at ``attractor_omega_h`` (default: every 0.1 inside the range) and that lies on no branch found so
     far seeds a branch too: the coexisting orbits that neither sweep's history leads to.
     ``segments_per_period``: shooting segments per excitation period (default: one per mesh period).

@@ -9,7 +9,7 @@ taken on to the next start of the excitation period (both mesh phases 0) and
 
 1. **periodic points**: when its Poincare point nearly repeats after k = 1, 2
    or 4 excitation periods, Newton on the period map
-   (:func:`twospeed.continuation.solve_orbit`) gives the periodic orbit; it is
+   (:func:`twospeed.analysis.continuation.solve_orbit`) gives the periodic orbit; it is
    used when it is stable and within ``newton_distance`` of the end state (the
    orbit the response is settling to, not another one). Its metrics are those
    of k whole excitation periods of the orbit;

@@ -3,7 +3,7 @@
 Each :class:`Claim` restates one sentence of the paper in our words with the
 figure it refers to, its omega_h range, the study (gear module or clutch
 stiffness), the metric and the relation it asserts. :func:`evaluate` computes
-the relation on a study table (:meth:`twospeed.results.StudyResult.to_dataframe`
+the relation on a study table (:meth:`twospeed.analysis.results.StudyResult.to_dataframe`
 - one row per variant, direction and omega_h) and returns our numbers and a
 verdict, so a claims table is computed from the data, never typed in.
 

@@ -1,19 +1,19 @@
 """Compiled kernels of the shooting method: the RK4 map over whole excitation periods and its exact Jacobian.
 
-Conventions (as :mod:`twospeed._kernels`): float64 arrays and scalars only, no
+Conventions (as :mod:`twospeed.core._kernels`): float64 arrays and scalars only, no
 Python objects; the model is the packed vector ``v`` of
-:func:`twospeed.equations.pack`, the excitation comes from
-:func:`twospeed._kernels.excitation_table` (half-step rows, STE rates per
+:func:`twospeed.model.equations.pack`, the excitation comes from
+:func:`twospeed.core._kernels.excitation_table` (half-step rows, STE rates per
 radian of mesh phase).
 
 Reduced coordinates. No force depends on the rigid-body angle, so the periodic
 orbit lives in the 10 element coordinates ``y = (p, w)``: the deflections
-``p = G theta`` of the chain's incidence matrix (:mod:`twospeed.dofs`, in the
+``p = G theta`` of the chain's incidence matrix (:mod:`twospeed.model.dofs`, in the
 order of its ELEMENTS: u12, s1, d, s2, u34; m and rad) and their rates ``w``
-(m/s, rad/s). The map is the one RK4 step of :mod:`twospeed._kernels`
-(:func:`~twospeed._kernels._rk4_step`, constant-speed excitation), so it
+(m/s, rad/s). The map is the one RK4 step of :mod:`twospeed.core._kernels`
+(:func:`~twospeed.core._kernels._rk4_step`, constant-speed excitation), so it
 equals the sweep kernels' map; its derivative comes from the same step's
-force slopes through :func:`~twospeed._kernels._rk4_tangent`: the exact
+force slopes through :func:`~twospeed.core._kernels._rk4_tangent`: the exact
 derivative of the discrete map, away from steps whose stage points lie
 exactly on a switching surface. The rigid-body angle and rate (their
 multipliers are exactly 1) are left out, and the sprag law's ratchet (a
@@ -30,6 +30,9 @@ import math
 import numpy as np
 from numba import njit
 
+from ..model.dofs import N_ELEMENTS, N_STATES
+from ..model.equations import P_TD, P_TL
+from ..model.laws import mesh_force
 from ._kernels import (
     _blown_up,
     _rk4_step,
@@ -42,9 +45,6 @@ from ._kernels import (
     mesh_constants,
     model_constants,
 )
-from ._laws import mesh_force
-from .dofs import N_ELEMENTS, N_STATES
-from .equations import P_TD, P_TL
 
 __all__ = ["N_REDUCED", "absolute_state", "chain_period", "chain_segments", "oscillator_period", "reduced_state"]
 
@@ -124,7 +124,7 @@ def chain_period(y, tab, j_start, n_steps, h, omega_m1, omega_m2, v, sens, ncol)
 #     x'' + 2 zeta x' + f(x; b) = F_m + F_a cos(Omega tau)        (dimensionless, tau = omega_n t)
 #
 # with f the dead zone of docs/model.md: the restoring and damping force is the mesh law of
-# twospeed._laws with unit stiffness and damping 2 zeta. The state is (x, x'); one period
+# twospeed.model.laws with unit stiffness and damping 2 zeta. The state is (x, x'); one period
 # 2 pi / Omega is n_steps RK4 steps; the forcing is evaluated at the stage times.
 
 @njit(cache=True, inline="always")

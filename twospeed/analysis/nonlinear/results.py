@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from ..parameters import Parameters
+from ...model.parameters import Parameters
 from ..results import library_version, write_table
 from .elastic import ELASTIC_NAMES
 from .maps import KINDS, Kind, LyapunovEstimate
@@ -52,7 +52,7 @@ class TimeHistory(_ElasticColumns):
     time_s: np.ndarray
     """From the start of the recorded periods."""
     states: np.ndarray = field(repr=False)
-    """(steps, 12) absolute states in :mod:`twospeed.dofs` order."""
+    """(steps, 12) absolute states in :mod:`twospeed.model.dofs` order."""
     elastic: np.ndarray = field(repr=False)
     """(steps, 10) elastic coordinates, :data:`ELASTIC_NAMES`."""
     steps_per_period: int
