@@ -15,8 +15,10 @@ from .core._numba_cache import use_package_cache
 use_package_cache()  # numba's cache keyed by the kernels' sources, wherever they sit (an FMU's copy included)
 
 # after the cache is set: these modules compile (or load) their numba kernels
+from .analysis.point_runner import IntegrationError  # noqa: E402
+from .analysis.protocol import SweepSettings  # noqa: E402
 from .analysis.results import StudyResult, SweepResult  # noqa: E402
-from .analysis.sweep import IntegrationError, SweepSettings, study, sweep, sweep_both  # noqa: E402
+from .analysis.sweep import study, sweep, sweep_both  # noqa: E402
 from .model.eigen import Modes, modes  # noqa: E402
 from .model.parameters import Derived, Parameters, load_toml, save_toml  # noqa: E402
 

@@ -85,7 +85,7 @@ def _parameters(args: argparse.Namespace) -> Parameters:
 
 
 def _settings(args: argparse.Namespace):
-    from .analysis.sweep import SweepSettings
+    from .analysis.protocol import SweepSettings
 
     kw: dict[str, Any] = {}
     if args.omega_h:
@@ -164,7 +164,8 @@ def _directions(args: argparse.Namespace) -> tuple[str, ...]:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .analysis.sweep import IntegrationError, sweep
+    from .analysis.point_runner import IntegrationError
+    from .analysis.sweep import sweep
 
     p = _parameters(args)
     settings = _settings(args)
@@ -303,7 +304,8 @@ def _cmd_fmu_configure(args: argparse.Namespace) -> int:
 def _cmd_continue(args: argparse.Namespace) -> int:
     from . import plotting
     from .analysis.continuation import ShootingError, continue_response
-    from .analysis.sweep import SweepSettings, sweep
+    from .analysis.protocol import SweepSettings
+    from .analysis.sweep import sweep
 
     p = _parameters(args)
     start, stop, step = args.omega_h if args.omega_h else (0.1, 2.5, 0.01)

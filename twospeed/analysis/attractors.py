@@ -36,11 +36,10 @@ from .continuation import (
     TransmissionProblem,
     solve_orbit,
 )
+from .protocol import SweepSettings
 
 if TYPE_CHECKING:
     import pandas as pd
-
-    from .sweep import SweepSettings
 
 __all__ = [
     "AttractorSettings",

@@ -24,7 +24,7 @@ import math
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import TYPE_CHECKING, TypeVar
+from typing import TypeVar
 
 import numpy as np
 
@@ -34,14 +34,11 @@ from ..core.metrics import new_statistics, point_metrics
 from ..model.dofs import N_STATES, STATE_NAMES
 from ..model.eigen import highest_frequency_rad_s
 from ..model.equations import P_TD, P_TL, pack, static_state
+from ..core.step_rule import steps_per_mesh_period
 from ..model.parameters import Parameters
-
-if TYPE_CHECKING:
-    from .sweep import SweepSettings
+from .protocol import SweepSettings
 
 __all__ = [
-    "STEP_RULE_ROUNDING",
-    "steps_per_mesh_period",
     "IntegrationError",
     "StepGrid",
     "Carry",
@@ -51,21 +48,7 @@ __all__ = [
     "warm_kernels",
 ]
 
-STEP_RULE_ROUNDING = 1e-9
-"""Subtracted before the ceiling of the step rule, so that a ratio that is an integer up to round-off stays it."""
-
 T = TypeVar("T")
-
-
-def steps_per_mesh_period(omega_m1_rad_s: float, w_max_rad_s: float, *, min_steps: int = 64,
-                          steps_per_wmax_period: float = 32.0) -> int:
-    """The step rule of docs/model.md: n = max(min_steps, ceil(steps_per_wmax_period * w_max / omega_m1)).
-
-    omega_m1_rad_s: pair-12 mesh frequency (rad/s, > 0); w_max_rad_s: highest natural frequency (rad/s).
-    """
-    if not (math.isfinite(omega_m1_rad_s) and omega_m1_rad_s > 0.0):
-        raise ValueError(f"omega_m1_rad_s = {omega_m1_rad_s} is out of range; allowed: finite and > 0")
-    return max(min_steps, math.ceil(steps_per_wmax_period * w_max_rad_s / omega_m1_rad_s - STEP_RULE_ROUNDING))
 
 
 class IntegrationError(RuntimeError):

@@ -17,11 +17,10 @@ import numpy as np
 
 from ..core.metrics import METRIC_COLUMNS
 from ..model.parameters import Parameters
+from .protocol import SweepSettings
 
 if TYPE_CHECKING:
     import pandas as pd
-
-    from .sweep import SweepSettings
 
 __all__ = ["SweepResult", "StudyResult", "library_version", "write_table", "file_stem"]
 

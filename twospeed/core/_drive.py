@@ -26,7 +26,6 @@ import math
 import numpy as np
 from numba import njit
 
-from ..analysis.point_runner import steps_per_mesh_period
 from ..model.dofs import E_CLUTCH, E_MESH12, E_MESH34, N_BODIES, N_STATES, TH1, TH4, W1, W4
 from ..model.equations import P_B1, P_B2, P_C12, P_C34, P_I1, P_I4, P_RB1, P_RB2, P_RB3, P_RB4, P_WINDUP_REF, P_Z1
 from ..model.laws import mesh_force
@@ -81,7 +80,6 @@ __all__ = [
     "rigid_speeds",
     "roll_back",
     "speed_ratios",
-    "step_size_s",
 ]
 
 # ---- instantaneous outputs (``out``) after the last step ----
@@ -294,17 +292,3 @@ def mean_speed_rad_s(x: np.ndarray, weights: np.ndarray) -> float:
 def rigid_speeds(v: np.ndarray, omega_1: float) -> np.ndarray:
     """Speeds of the six bodies (rad/s) in rigid rotation at omega_1 (rad/s) of gear 1."""
     return speed_ratios(v) * omega_1
-
-
-def step_size_s(omega_m1: float, w_max: float, *, min_steps: int = 64, steps_per_wmax: float = 32.0) -> float:
-    """The RK4 step of docs/model.md (s) at mesh frequency omega_m1 (rad/s): 2 pi / (n omega_m1).
-
-    n = max(64, ceil(32 w_max / omega_m1)); at low speed the rule tends to
-    2 pi / (32 w_max), which caps it (also at omega_m1 = 0).
-    """
-    omega_m1 = abs(omega_m1)
-    cap = 2.0 * math.pi / (steps_per_wmax * w_max)
-    if not omega_m1 > 0.0 or not math.isfinite(omega_m1):
-        return cap
-    n = steps_per_mesh_period(omega_m1, w_max, min_steps=min_steps, steps_per_wmax_period=steps_per_wmax)
-    return min(2.0 * math.pi / (n * omega_m1), cap)

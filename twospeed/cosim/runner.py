@@ -72,7 +72,7 @@ class RunReport:
 
 
 def _sweep_points(settings: dict[str, Any], direction: str) -> np.ndarray:
-    from ..analysis.sweep import SweepSettings
+    from ..analysis.protocol import SweepSettings
 
     grid = SweepSettings(omega_h_start=settings["omega_h_start"], omega_h_stop=settings["omega_h_stop"],
                          omega_h_step=settings["omega_h_step"]).grid(direction)  # type: ignore[arg-type]

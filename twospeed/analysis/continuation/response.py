@@ -14,7 +14,7 @@ import numpy as np
 
 from ...model.parameters import Parameters
 from ..point_runner import Carry, StepGrid, SweepPoint, sweep_loop
-from ..sweep import SweepSettings
+from ..protocol import SweepSettings
 from .branches import BranchFollower, follow_doublings, on_known_branch
 from .problem import PeriodicProblem, ShootingError
 from .results import Branch, ContinuationResult

@@ -17,7 +17,7 @@ from ...model.dofs import ELEMENT_STATE_NAMES
 from ...model.equations import static_state
 from ...model.parameters import FIELD_NAMES, Parameters
 from ..point_runner import Carry, ConstantSpeed, IntegrationError, StepGrid
-from ..sweep import SweepSettings
+from ..protocol import SweepSettings
 from .problem import ShootingError
 
 __all__ = ["REDUCED_NAMES", "to_reduced", "to_absolute", "TransmissionProblem"]

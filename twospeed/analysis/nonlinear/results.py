@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from ...model.parameters import Parameters
+from ..protocol import SweepSettings
 from ..results import library_version, write_table
 from .elastic import ELASTIC_NAMES
 from .maps import KINDS, Kind, LyapunovEstimate
@@ -18,7 +19,6 @@ from .maps import KINDS, Kind, LyapunovEstimate
 if TYPE_CHECKING:
     import pandas as pd
 
-    from ..sweep import SweepSettings
     from .transmission import SectionSettings
 
 __all__ = ["Section", "TimeHistory", "PoincareSection", "Classification", "BifurcationResult"]

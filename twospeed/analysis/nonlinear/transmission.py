@@ -14,7 +14,7 @@ from ...model.dofs import N_STATES
 from ...model.equations import static_state
 from ...model.parameters import Parameters
 from ..point_runner import Carry, ConstantSpeed, IntegrationError, StepGrid, SweepPoint, sweep_loop
-from ..sweep import Direction, SweepSettings
+from ..protocol import Direction, SweepSettings
 from .elastic import ElasticNorm, least_damped_decay_rate_per_s
 from .maps import Benettin, LyapunovEstimate, decide_kind, find_period
 from .results import BifurcationResult, Classification, PoincareSection, Section, TimeHistory
