@@ -4,7 +4,7 @@
 
 Steps: pythonfmu builds the co-simulation FMU (no external tool, FMU state get/
 set and serialize) with its own copy of ``twospeed/`` in resources, into which
-the slave's numba kernels are compiled first (twospeed/core/_numba_cache.py: the FMU
+the slave's numba kernels are compiled first (twospeed/core/numba_cache.py: the FMU
 starts without compiling, from any folder); the modelDescription.xml gets unit
 definitions and ``unit`` attributes (taken from the ``[unit]`` at the end of
 each variable's description) and a default experiment, and every output
@@ -101,7 +101,7 @@ _COMPILED_KERNELS: dict[str, Path] = {}
 
 def _stage_library(tmp: Path, name: str) -> Path:
     """A copy of twospeed/ for the FMU's resources (with the slave's compiled kernels if it ships them)."""
-    from twospeed.core._numba_cache import SHIPPED_DIRNAME
+    from twospeed.core.numba_cache import SHIPPED_DIRNAME
 
     # the FMU carries the library's sources only: no bytecode or numba caches of this machine
     stage = tmp / "twospeed"
@@ -150,7 +150,7 @@ def build_fmi3(dest: Path) -> Path:
     return Path(fmu)
 
 
-#: slaves whose FMU carries its compiled kernels (twospeed.core._numba_cache), and the runs that compile them:
+#: slaves whose FMU carries its compiled kernels (twospeed.core.numba_cache), and the runs that compile them:
 #: every clutch law, with the linear and a power-law clutch (two specializations of the compiled loop)
 SHIPS_KERNELS = ("TwoSpeedTransmission",)
 _WARM_UP_RUNS = tuple({"clutch_law": law, "clutch_exponent_a": a, "clutch_exponent_b": b, "clutch_exponent_c": c}
@@ -177,12 +177,12 @@ for run in runs:
 
 
 def ship_kernels(name: str, stage: Path) -> None:
-    """Compile the slave's numba kernels into the staged package copy (see twospeed/core/_numba_cache.py).
+    """Compile the slave's numba kernels into the staged package copy (see twospeed/core/numba_cache.py).
 
     A fresh interpreter imports the staged copy with NUMBA_CACHE_DIR in it and runs
     the slave once per entry of _WARM_UP_RUNS; the FMU then starts without compiling.
     """
-    from twospeed.core._numba_cache import SHIPPED_DIRNAME, record_shipped_digest
+    from twospeed.core.numba_cache import SHIPPED_DIRNAME, record_shipped_digest
 
     shipped = stage / SHIPPED_DIRNAME
     env = {**os.environ, "NUMBA_CACHE_DIR": str(shipped)}

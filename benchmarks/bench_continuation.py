@@ -17,7 +17,7 @@ import sys
 import time
 
 from twospeed import Parameters
-from twospeed.analysis.continuation import continue_response
+from twospeed.analysis.frequency_response import continue_response
 
 
 def _union(intervals: list[tuple[float, float]]) -> list[tuple[float, float]]:

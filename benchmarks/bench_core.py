@@ -6,7 +6,7 @@
     .venv/bin/python benchmarks/bench_core.py --no-ivp --compile /tmp/base   # cold compile times, both checkouts
 
 Figures, in order:
-1. nanoseconds per RK4 step of ``twospeed.core._kernels.integrate_point``;
+1. nanoseconds per RK4 step of ``twospeed.core.kernels.integrate_point``;
 2. seconds per standard sweep point (100 + 50 mesh periods) at omega_h = 0.1, 1.0, 2.0;
 3. the full standard up sweep ``twospeed.analysis.sweep(Parameters(), "up")``;
 4. the seed study: 11 variants (module 2 .. 8 mm, clutch stiffness x 0.1 .. 10), up + down, 2 workers;
@@ -14,7 +14,7 @@ Figures, in order:
    right-hand side ``rhs_py`` + ``excitation_py``) on the same single points, both integrators running
    the same standard points (100 + 50 mesh periods from the static state), with the metric differences;
 6. the second-run start: a fresh interpreter importing twospeed and running one sweep point, warm cache;
-7. the FMU's variable-speed kernel (``twospeed.core._drive.communication_step`` called from Python at omega_h = 1.0)
+7. the FMU's variable-speed kernel (``twospeed.core.drive.communication_step`` called from Python at omega_h = 1.0)
    per RK4 step, called once per mesh period (as the FMU's doStep does) and once for all 150 periods (the
    kernel without its per-call cost), and the ratios to the sweep kernel's step, on the standard point and
    recording every step (the FMU accumulates the window statistics at every step);
@@ -22,7 +22,7 @@ Figures, in order:
    the FMU kernel, the shooting map with its Jacobian and a short continuation, timed in fresh interpreters
    alternating between DIR and this checkout (best of each), with the ratios this / DIR;
 9. with ``--compile [DIR ...]``: the cold compile of the sweep kernel (one sweep point after the imports) and
-   of the FMU kernel (``twospeed.core._drive.advance`` of 10 steps), each in a fresh interpreter with an empty
+   of the FMU kernel (``twospeed.core.drive.advance`` of 10 steps), each in a fresh interpreter with an empty
    ``NUMBA_CACHE_DIR``, for each DIR and this checkout in turn, with the load average and the ratios.
 
 All times are the best of a few repetitions (the minimum is the least disturbed by other load) unless
@@ -42,8 +42,10 @@ import time
 import numpy as np
 
 from twospeed import Parameters, study, sweep
-from twospeed.analysis.sweep import StepGrid, SweepSettings, clutch_stiffness_variants, module_variants
-from twospeed.core import _kernels as K
+from twospeed.analysis.point_runner import StepGrid
+from twospeed.analysis.protocol import SweepSettings
+from twospeed.analysis.sweep import clutch_stiffness_variants, module_variants
+from twospeed.core import kernels as K
 from twospeed.core.metrics import new_statistics, point_metrics
 from twospeed.model.equations import (
     P_A1,
@@ -189,15 +191,17 @@ def _module(name, before_layers):  # before_layers: the name in a checkout of th
     except ModuleNotFoundError:
         return importlib.import_module(before_layers)
 from twospeed import Parameters, SweepSettings
-D = _module("twospeed.core._drive", "twospeed._drive")
-K = _module("twospeed.core._kernels", "twospeed._kernels")
+D = _module("twospeed.core.drive", "twospeed._drive")
+K = _module("twospeed.core.kernels", "twospeed._kernels")
 cont = _module("twospeed.analysis.continuation", "twospeed.continuation")
-TransmissionProblem, continue_response = cont.TransmissionProblem, cont.continue_response
+TransmissionProblem = cont.TransmissionProblem
+continue_response = _module("twospeed.analysis.frequency_response", "twospeed.continuation").continue_response
 highest_frequency_rad_s = _module("twospeed.model.eigen", "twospeed.eigen").highest_frequency_rad_s
 eq = _module("twospeed.model.equations", "twospeed.equations")
 P_TD, P_TL, pack, static_state = eq.P_TD, eq.P_TL, eq.pack, eq.static_state
 new_statistics = _module("twospeed.core.metrics", "twospeed.metrics").new_statistics
 StepGrid = _module("twospeed.analysis.point_runner", "twospeed.point_runner").StepGrid
+step_size_s = _module("twospeed.core.step_rule", "twospeed._drive").step_size_s
 
 def best(fn, repeat):
     fn()
@@ -219,7 +223,7 @@ sweep_s = best(lambda: K.integrate_point(static_state(p), tab, 0, 2 * math.pi / 
                                          100 * n, 50 * n, v[P_TD], v[P_TL], v, new_statistics()), 5)
 omega_1 = om / p.teeth_1
 period = 2 * math.pi / om
-n_fmu = math.ceil(period / D.step_size_s(om, highest_frequency_rad_s(p)) * (1 - 1e-12))
+n_fmu = math.ceil(period / step_size_s(om, highest_frequency_rad_s(p)) * (1 - 1e-12))
 x0 = static_state(p)
 x0[6:] = D.rigid_speeds(v, omega_1)
 acc = np.zeros(getattr(D, "S_SIZE", getattr(D, "A_SIZE", 0)))
@@ -276,13 +280,14 @@ def compare_against(other: str, rounds: int = 3) -> None:
 
 def fmu_kernel_step(grid: StepGrid, sweep_ns: float) -> None:
     """Figure 7: the FMU's variable-speed kernel per RK4 step, and its ratio to the sweep kernel's step."""
-    from twospeed.core import _drive as D
+    from twospeed.core import drive as D
+    from twospeed.core.step_rule import step_size_s
     from twospeed.model.eigen import highest_frequency_rad_s
 
     p, v = grid.params, grid.vector
     om = grid.omega_n
     period = 2.0 * math.pi / om
-    n = math.ceil(period / D.step_size_s(om, highest_frequency_rad_s(p)) * (1.0 - 1e-12))
+    n = math.ceil(period / step_size_s(om, highest_frequency_rad_s(p)) * (1.0 - 1e-12))
     x0 = static_state(p)
     x0[6:] = D.rigid_speeds(v, om / p.teeth_1)
     acc, out, window = np.zeros(D.S_SIZE), np.zeros(D.O_SIZE), np.zeros(D.C_SIZE)
@@ -322,7 +327,7 @@ def _module(name, before_layers):  # before_layers: the name in a checkout of th
     except ModuleNotFoundError:
         return importlib.import_module(before_layers)
 from twospeed import Parameters, SweepSettings, sweep
-D = _module("twospeed.core._drive", "twospeed._drive")
+D = _module("twospeed.core.drive", "twospeed._drive")
 eq = _module("twospeed.model.equations", "twospeed.equations")
 pack, static_state = eq.pack, eq.static_state
 t1 = time.perf_counter()

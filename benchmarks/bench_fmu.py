@@ -194,7 +194,8 @@ def _kernel_step_ns(n_periods: int = 100) -> tuple[float, int]:
     import numpy as np
 
     from twospeed import Parameters
-    from twospeed.core import _drive as D
+    from twospeed.core import drive as D
+    from twospeed.core.step_rule import step_size_s
     from twospeed.model.eigen import highest_frequency_rad_s
     from twospeed.model.equations import pack, static_state
 
@@ -202,7 +203,7 @@ def _kernel_step_ns(n_periods: int = 100) -> tuple[float, int]:
     v0 = pack(p)
     omega_1 = OMEGA_H * p.derived.omega_n_rad_s / p.teeth_1
     period = 2.0 * math.pi / (p.teeth_1 * omega_1)
-    n = math.ceil(period / D.step_size_s(p.teeth_1 * omega_1, highest_frequency_rad_s(p)) * (1.0 - 1e-12))
+    n = math.ceil(period / step_size_s(p.teeth_1 * omega_1, highest_frequency_rad_s(p)) * (1.0 - 1e-12))
     x0 = static_state(p)
     x0[6:] = D.rigid_speeds(v0, omega_1)
     weights = D.mean_speed_weights(v0)

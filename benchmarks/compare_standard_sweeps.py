@@ -10,7 +10,7 @@ docs/model.md (or a reduced omega_h grid):
    point starts from the state its own build's previous point ended in;
 2. **the points from common start states**: every point is run by both builds
    from the state this checkout's sweep entered it with (the kernel
-   ``twospeed.core._kernels.integrate_point``, the point's transient and recorded
+   ``twospeed.core.kernels.integrate_point``, the point's transient and recorded
    mesh periods), so a difference there is the kernel's own, not one carried
    in from an earlier point;
 3. **the periodic orbits**: at every *periodic point* both builds solve the
@@ -66,8 +66,8 @@ sys.path.insert(0, str(REPO))
 
 from twospeed.analysis.continuation import TransmissionProblem, to_reduced  # noqa: E402
 from twospeed.analysis.point_runner import Carry, StepGrid, SweepPoint, sweep_loop  # noqa: E402
+from twospeed.analysis.protocol import SweepSettings  # noqa: E402
 from twospeed.analysis.settled import SETTLED_METHOD_CODE, SettledSettings, Settler  # noqa: E402
-from twospeed.analysis.sweep import SweepSettings  # noqa: E402
 from twospeed.model.parameters import Parameters  # noqa: E402
 
 #: Excitation-period multiples of the printed return mismatch (period-1 to period-8 responses).
@@ -105,7 +105,7 @@ def _module(name, before_layers):  # before_layers: the name in a checkout of th
     except ModuleNotFoundError:
         return importlib.import_module(before_layers)
 import twospeed
-K = _module("twospeed.core._kernels", "twospeed._kernels")
+K = _module("twospeed.core.kernels", "twospeed._kernels")
 eq = _module("twospeed.model.equations", "twospeed.equations")
 P_TD, P_TL, pack = eq.P_TD, eq.P_TL, eq.pack
 metrics = _module("twospeed.core.metrics", "twospeed.metrics")

@@ -89,7 +89,7 @@ _STATES: dict[tuple, pd.DataFrame] = {}
 def sweep_table(p: Parameters, direction: str, settings: SweepSettings | None = None) -> pd.DataFrame:
     """A sweep (exactly twospeed.analysis.sweep) with the periodicity of every end state: period_multiple 1, 2, 4
     or 0."""
-    from twospeed.analysis.continuation import sweep_states
+    from twospeed.analysis.frequency_response import sweep_states
 
     key = (id(p), direction, settings)
     if key not in _STATES:
@@ -134,7 +134,7 @@ def jumps(df: pd.DataFrame, factor: float = 3.0, min_rel: float = 0.005) -> list
 
 def section_checks() -> None:
     """The checks of docs/model.md with measured numbers (the same procedures as tests/test_physics.py)."""
-    from twospeed.core import _kernels as K
+    from twospeed.core import kernels as K
     from twospeed.model.equations import P_TD, P_TL, energy_py, pack, static_state
 
     log("checks of docs/model.md")
@@ -971,8 +971,8 @@ def section_nonlinear() -> None:
 
 
 def section_continuation() -> None:
-    from twospeed.analysis.continuation import continue_response
-    from twospeed.analysis.sweep import SweepSettings as SS
+    from twospeed.analysis.frequency_response import continue_response
+    from twospeed.analysis.protocol import SweepSettings as SS
     from twospeed.plotting import plot_multipliers, plot_response
 
     log("continuation 0.1 <= omega_h <= 2.5 (warm-up first, then timed)")

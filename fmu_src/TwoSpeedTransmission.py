@@ -2,7 +2,7 @@
 
 Thin: the parameters are the library's :class:`twospeed.Parameters` fields
 (validated by it), the integration and every output of a communication step
-come from one call of :func:`twospeed.core._drive.communication_step` (RK4 in
+come from one call of :func:`twospeed.core.drive.communication_step` (RK4 in
 absolute angles, mesh phases from the rotation angles, docs/model.md's step size for
 the current speed). Inputs are the driving torque on gear 1 and the load torque
 on gear 4 (N m). Every variable's description ends with its unit in brackets,
@@ -40,7 +40,8 @@ from twospeed_fmi_support import (
 
 load_numba_without_blas_probe()  # before the library's kernels: half a second of this FMU's start-up
 
-from twospeed.core import _drive as D  # noqa: E402
+from twospeed.core import drive as D  # noqa: E402
+from twospeed.core.step_rule import step_size_s  # noqa: E402
 from twospeed.model.dofs import N_STATES, W1  # noqa: E402
 from twospeed.model.equations import P_WINDUP_REF  # noqa: E402
 from twospeed.model.parameters import FIELD_NAMES, PARAMETER_INFO, Parameters  # noqa: E402
@@ -107,7 +108,7 @@ OUTPUTS: dict[str, tuple[str, type]] = {
 
 _STATE_KEYS = ("_clock", "_initialized", "torque_drive_Nm", "torque_load_Nm", *OUTPUTS)
 
-#: Real outputs in the layout of the kernel's window vector (twospeed.core._drive.C_*), which the kernel writes in
+#: Real outputs in the layout of the kernel's window vector (twospeed.core.drive.C_*), which the kernel writes in
 #: place.
 _REAL_OUTPUTS: tuple[str, ...] = tuple(name for name, _ in sorted({
     "mesh_force_12_N": D.C_F1, "mesh_force_34_N": D.C_F2, "dte_12_m": D.C_DTE1, "dte_34_m": D.C_DTE2,
@@ -262,7 +263,7 @@ class TwoSpeedTransmission(Fmi2Slave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         """Advance by step_size (s) in internal RK4 steps; False (fmi2Discard) on numerical blow-up.
 
-        One compiled call (:func:`twospeed.core._drive.communication_step`) integrates and writes every output.
+        One compiled call (:func:`twospeed.core.drive.communication_step`) integrates and writes every output.
         """
         if not self._initialized:
             raise RuntimeError("doStep before fmi2ExitInitializationMode")
@@ -410,7 +411,7 @@ class _Model:
         if h_override > 0.0:
             h_target = h_override
         else:
-            h_target = D.step_size_s(self.z1 * omega_rigid, self.w_max)
+            h_target = step_size_s(self.z1 * omega_rigid, self.w_max)
         ratio = step / h_target * (1.0 - 1e-12)
         n = max(1, math.ceil(ratio)) if math.isfinite(ratio) else STEP_BUDGET_LIMIT + 1
         return n, step / n

@@ -14,12 +14,11 @@ from twospeed.analysis.continuation import (
     ContinuationSettings,
     TransmissionProblem,
     continue_branch,
-    continue_response,
     solve_orbit,
-    sweep_states,
     to_absolute,
     to_reduced,
 )
+from twospeed.analysis.frequency_response import continue_response, sweep_states
 from twospeed.model.eigen import linear_matrices
 from twospeed.model.equations import pack
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from twospeed import Parameters
-from twospeed.core import _kernels as K
+from twospeed.core import kernels as K
 from twospeed.model.dofs import N_STATES
 from twospeed.model.equations import (
     P_A1,

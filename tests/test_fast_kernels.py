@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 
 from twospeed import Parameters
-from twospeed.core import _kernels as K
-from twospeed.core import _shooting as S
+from twospeed.core import kernels as K
+from twospeed.core import shooting as S
 from twospeed.core.metrics import new_statistics, point_metrics
 from twospeed.model.equations import (
     CLUTCH_LAW_CODE,
@@ -326,7 +326,7 @@ def test_shooting_map_is_the_oracle_and_its_tangent_the_finite_difference(name, 
 _UNCOMPILED = """
 import json, math, numpy as np
 from twospeed import Parameters
-from twospeed.core import _kernels as K
+from twospeed.core import kernels as K
 from twospeed.model.equations import P_TD, P_TL, pack, static_state
 from twospeed.core.metrics import new_statistics
 p = Parameters(torque_drive_Nm=100.0, ste_amplitude_1_m=40e-6, ste_amplitude_2_m=40e-6, clutch_law={law!r})
@@ -358,7 +358,7 @@ def test_same_code_runs_uncompiled(law):
 
 _FIRST_CALLS = {
     "sweep kernel first": "",
-    "coordinate kernels first": ("from twospeed.core import _shooting as S\n"
+    "coordinate kernels first": ("from twospeed.core import shooting as S\n"
                                  "S.absolute_state(S.reduced_state(x, v), v, 0.0, 0.0)\n"),
 }
 
@@ -369,7 +369,7 @@ def test_compiled_results_do_not_depend_on_which_kernel_compiled_first(tmp_path)
     the sweep kernel's state and statistics agree bit for bit.
 
     numba compiles a helper that states no fastmath flags with those of the first caller that needs it, and
-    caches that; the helpers the contracted loops call (:mod:`twospeed.core._kernels` docstring) state their own.
+    caches that; the helpers the contracted loops call (:mod:`twospeed.core.kernels` docstring) state their own.
     The same code on the same input gives the same bits, so the comparison is exact.
     """
     body = _UNCOMPILED.format(law="displacement", omega_h=OMEGA_H)

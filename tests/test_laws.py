@@ -21,8 +21,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from twospeed import Parameters
-from twospeed.core import _kernels as K
-from twospeed.core import _shooting as S
+from twospeed.core import kernels as K
+from twospeed.core import shooting as S
 from twospeed.model.dofs import N_STATES
 from twospeed.model.equations import P_TD, P_TL, excitation_py, pack
 from twospeed.model.laws import (

@@ -32,8 +32,8 @@ from twospeed.analysis.nonlinear import (
     poincare_section,
     time_history,
 )
-from twospeed.analysis.sweep import StepGrid
-from twospeed.core import _kernels as K
+from twospeed.analysis.point_runner import StepGrid
+from twospeed.core import kernels as K
 from twospeed.model.equations import P_TD, P_TL, static_state
 
 # ---- constructed sequences -------------------------------------------------------------------------

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from twospeed import Parameters, SweepSettings, modes, sweep
-from twospeed.core import _kernels as K
+from twospeed.core import kernels as K
 from twospeed.model.equations import P_TD, P_TL, energy_py, pack, static_state
 
 UNEXCITED = dict(ste_amplitude_1_m=0.0, ste_amplitude_2_m=0.0, stiffness_variation=0.0)

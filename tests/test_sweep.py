@@ -12,9 +12,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from twospeed import IntegrationError, Parameters, SweepSettings, study, sweep
-from twospeed.analysis.point_runner import STEP_RULE_ROUNDING, steps_per_mesh_period
 from twospeed.analysis.sweep import clutch_stiffness_variants, module_variants
 from twospeed.core.metrics import METRIC_COLUMNS
+from twospeed.core.step_rule import STEP_RULE_ROUNDING, steps_per_mesh_period
 from twospeed.model.dofs import ANGLE
 
 PUBLISHED = ["omega_h", "rms_dte1_um", "odte1_um", "kv1", "contact_loss1", "rms_dte2_um", "odte2_um", "kv2",

@@ -10,31 +10,24 @@ from __future__ import annotations
 
 from typing import Any
 
-from .core._numba_cache import use_package_cache
+from .core.numba_cache import use_package_cache
 
 use_package_cache()  # numba's cache keyed by the kernels' sources, wherever they sit (an FMU's copy included)
 
 # after the cache is set: these modules compile (or load) their numba kernels
 from .analysis.point_runner import IntegrationError  # noqa: E402
 from .analysis.protocol import SweepSettings  # noqa: E402
-from .analysis.results import StudyResult, SweepResult  # noqa: E402
+from .analysis.results import StudyResult, SweepResult, library_version  # noqa: E402
 from .analysis.sweep import study, sweep, sweep_both  # noqa: E402
 from .model.eigen import Modes, modes  # noqa: E402
 from .model.parameters import Derived, Parameters, load_toml, save_toml  # noqa: E402
 
 
 def __getattr__(name: str) -> Any:
-    """``__version__`` on first use: reading the installed metadata costs an FMU's start-up tens of ms."""
+    """``__version__`` on first use (:func:`twospeed.analysis.results.library_version`)."""
     if name != "__version__":
         raise AttributeError(f"module 'twospeed' has no attribute {name!r}")
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        value = version("twospeed")
-    except PackageNotFoundError:  # running from a source tree (e.g. the FMU's resources copy)
-        value = "0.1.0"
-    globals()["__version__"] = value
-    return value
+    return library_version()
 
 
 __all__ = [

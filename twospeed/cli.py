@@ -303,7 +303,8 @@ def _cmd_fmu_configure(args: argparse.Namespace) -> int:
 
 def _cmd_continue(args: argparse.Namespace) -> int:
     from . import plotting
-    from .analysis.continuation import ShootingError, continue_response
+    from .analysis.continuation import ShootingError
+    from .analysis.frequency_response import continue_response
     from .analysis.protocol import SweepSettings
     from .analysis.sweep import sweep
 

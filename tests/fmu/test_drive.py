@@ -1,4 +1,4 @@
-"""The torque-driven kernels of twospeed.core._drive against the plain-Python oracle (no FMU involved).
+"""The torque-driven kernels of twospeed.core.drive against the plain-Python oracle (no FMU involved).
 
 The oracle steps the equations of twospeed.model.equations (rhs_py, forces_py, the
 excitation from cos((i + 1) psi - phi_i)) with a straightforward RK4 in
@@ -16,9 +16,10 @@ import numpy as np
 import pytest
 
 from twospeed import Parameters
-from twospeed.core import _drive as D
-from twospeed.core import _kernels as K
+from twospeed.core import drive as D
+from twospeed.core import kernels as K
 from twospeed.core.metrics import rms_and_oscillating
+from twospeed.core.step_rule import step_size_s
 from twospeed.model.eigen import highest_frequency_rad_s
 from twospeed.model.equations import (
     CLUTCH_LAW_CODE,
@@ -171,10 +172,10 @@ def test_step_size_follows_model_md_and_is_capped_at_low_speed():
     for omega_h in (0.1, 0.5, 1.0, 2.5):
         om = omega_h * omega_n
         n = max(64, math.ceil(32 * w_max / om - 1e-9))
-        assert D.step_size_s(om, w_max) == pytest.approx(2 * math.pi / (n * om), rel=1e-15)
+        assert step_size_s(om, w_max) == pytest.approx(2 * math.pi / (n * om), rel=1e-15)
     cap = 2 * math.pi / (32 * w_max)
-    assert D.step_size_s(0.0, w_max) == cap and D.step_size_s(1e-3, w_max) <= cap
-    assert D.step_size_s(-500.0, w_max) == D.step_size_s(500.0, w_max)
+    assert step_size_s(0.0, w_max) == cap and step_size_s(1e-3, w_max) <= cap
+    assert step_size_s(-500.0, w_max) == step_size_s(500.0, w_max)
 
 
 def test_blow_up_returns_the_failing_step(model):
@@ -201,7 +202,7 @@ def test_advance_and_window_statistics_match_the_oracle(changes, torque_drive, l
     p = Parameters(**changes)
     v = pack(p)
     x0 = _start(p, v, omega_h)
-    h = D.step_size_s(p.teeth_1 * x0[6], highest_frequency_rad_s(p))
+    h = step_size_s(p.teeth_1 * x0[6], highest_frequency_rad_s(p))
     tl = load_fraction * p.derived.torque_load_Nm
     ref, v_ref, samples, failed = _run_py(x0, h, n, v, torque_drive, tl)
     assert failed is None
@@ -246,7 +247,7 @@ def test_power_loss_cases_reach_back_flank_contact_and_overrun():
     p = Parameters(clutch_law="sprag")
     v = pack(p)
     x0 = _start(p, v, 1.0)
-    h = D.step_size_s(p.teeth_1 * x0[6], highest_frequency_rad_s(p))
+    h = step_size_s(p.teeth_1 * x0[6], highest_frequency_rad_s(p))
     _, v_end, samples, _ = _run_py(x0, h, 300, v, -3000.0, 0.0)
     assert any(s["q1"] < -v[P_B1] or s["q2"] < -v[P_B2] for s in samples)  # back flank
     assert any(abs(s["q1"]) <= v[P_B1] for s in samples)  # contact loss

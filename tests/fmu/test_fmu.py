@@ -82,7 +82,7 @@ def test_model_description_units_descriptions_and_capabilities(fmu_build):
     for name in ("mesh_force_12_N", "dte_34_m", "clutch_engaged", "contact_lost_12", "mesh_force_12_max_N",
                  "dte_12_rms_m", "clutch_windup_rms_rad", "mesh_frequency_12_rad_s", "theta_4_rad"):
         assert causality[name] == "output"
-    assert "resources/twospeed/core/_drive.py" in names and "resources/twospeed/core/_kernels.py" in names
+    assert "resources/twospeed/core/drive.py" in names and "resources/twospeed/core/kernels.py" in names
 
 
 def test_build_counts_problems():

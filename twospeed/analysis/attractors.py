@@ -13,7 +13,7 @@ box of +-``amplitude`` times the continuation's state scale (static deflection
 or backlash, and that times omega_n for the rates) about the static state; the share of those samples
 landing on an orbit is its basin fraction *for that box*.
 
-:func:`attractor_seeds` is what :func:`twospeed.analysis.continuation.continue_response`
+:func:`attractor_seeds` is what :func:`twospeed.analysis.frequency_response.continue_response`
 calls to start branches the sweeps do not visit. Model and step grid:
 ``docs/model.md``.
 """

@@ -3,7 +3,7 @@
 A *point* is one dimensionless mesh frequency omega_h = omega_m1 / omega_n run
 on the step grid of the sweep procedure: an integer number n of RK4 steps per
 pair-12 mesh period (:func:`steps_per_mesh_period`) and the excitation table of
-:func:`twospeed.core._kernels.excitation_table`, which repeats after the *common
+:func:`twospeed.core.kernels.excitation_table`, which repeats after the *common
 period* of both meshes (q pair-12 periods, z_3/z_2 = p/q in lowest terms).
 A :class:`Carry` holds what one point hands the next: the absolute state and
 the pair-12 periods elapsed modulo q, so the mesh phases run on.
@@ -28,13 +28,13 @@ from typing import TypeVar
 
 import numpy as np
 
-from ..core import _kernels as K
-from ..core import _shooting as S
+from ..core import kernels as K
+from ..core import shooting as S
 from ..core.metrics import new_statistics, point_metrics
+from ..core.step_rule import steps_per_mesh_period
 from ..model.dofs import N_STATES, STATE_NAMES
 from ..model.eigen import highest_frequency_rad_s
 from ..model.equations import P_TD, P_TL, pack, static_state
-from ..core.step_rule import steps_per_mesh_period
 from ..model.parameters import Parameters
 from .protocol import SweepSettings
 

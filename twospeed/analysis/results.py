@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import json
 import math
 import platform
@@ -22,14 +23,24 @@ from .protocol import SweepSettings
 if TYPE_CHECKING:
     import pandas as pd
 
+SOURCE_VERSION = "0.1.0"
+"""This source tree's version (pyproject.toml's), reported where no installed metadata is found."""
+
 __all__ = ["SweepResult", "StudyResult", "library_version", "write_table", "file_stem"]
 
 
+@functools.cache
 def library_version() -> str:
-    """The installed twospeed version (or the source tree's)."""
-    from .. import __version__
+    """The installed twospeed version, or the source tree's (an FMU's resources copy is not installed).
 
-    return __version__
+    Read on first use: the installed metadata costs an FMU's start-up tens of ms.
+    """
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("twospeed")
+    except PackageNotFoundError:
+        return SOURCE_VERSION
 
 
 def file_stem(label: str) -> str:

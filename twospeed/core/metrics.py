@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from ..model.parameters import Parameters
-from . import _kernels as K
+from . import kernels as K
 
 __all__ = ["METRIC_COLUMNS", "new_statistics", "point_metrics", "rms_and_oscillating"]
 
@@ -31,7 +31,7 @@ METRIC_COLUMNS: tuple[str, ...] = (
 
 
 def new_statistics() -> np.ndarray:
-    """An empty statistics accumulator for :func:`twospeed.core._kernels.integrate_point`."""
+    """An empty statistics accumulator for :func:`twospeed.core.kernels.integrate_point`."""
     return np.zeros(K.S_SIZE)
 
 

@@ -32,8 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from ..core._drive import effective_inertia_kgm2, step_size_s
+from ..core.drive import effective_inertia_kgm2
 from ..core.metrics import METRIC_COLUMNS
+from ..core.step_rule import step_size_s
 from ..model.equations import pack
 from ..model.parameters import Parameters
 from .fmu import FmuInstance, RealReader, RealWriter, steps_covering

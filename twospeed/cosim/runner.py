@@ -24,7 +24,7 @@ import threading
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +32,7 @@ import numpy as np
 
 from ..analysis.results import file_stem
 from ..model.parameters import Parameters
+from .report import RunReport
 from .scenario import Scenario, load_scenario, with_transmission_fmu
 
 __all__ = ["VariantJob", "run_variant", "run_scenario", "RunReport"]
@@ -57,18 +58,6 @@ class VariantJob:
         """The job's name: the variant, and its sweep direction when the variant's sweeps are split."""
         directions = self.settings.get("directions", [])
         return f"{self.label} {directions[0]}" if self.kind == "sweep" and len(directions) == 1 else self.label
-
-
-@dataclass
-class RunReport:
-    """What a run produced: per-variant tables and failures, wall time."""
-
-    scenario: Scenario
-    out: Path
-    tables: dict[str, Path] = field(default_factory=dict)
-    failures: dict[str, str] = field(default_factory=dict)
-    figures: list[Path] = field(default_factory=list)
-    wall_time_s: float = 0.0
 
 
 def _sweep_points(settings: dict[str, Any], direction: str) -> np.ndarray:

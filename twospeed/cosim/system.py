@@ -16,10 +16,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .fmu import FmuCallError, FmuInstance, steps_covering, steps_within
+from .report import RunReport
 from .scenario import FmuRef, ScenarioError
 
 if TYPE_CHECKING:
-    from .runner import RunReport
     from .scenario import Scenario
 
 __all__ = ["Connection", "SystemRun", "run_system", "simulate_system"]

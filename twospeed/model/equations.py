@@ -19,7 +19,7 @@ Symbols (SI units)::
     I_3  th3''  = T_s2       - R_b3 F_34
     I_4  th4''  = R_b4 F_34  - T_L
 
-The compiled kernels (:mod:`twospeed.core._kernels`) read the model from one float64
+The compiled kernels (:mod:`twospeed.core.kernels`) read the model from one float64
 vector whose layout is declared here (``P_*`` indices) and built by
 :func:`pack`. The ``*_py`` functions are the plain-Python twins that tests
 compare the kernels against; they are written independently of the kernels.

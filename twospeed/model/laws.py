@@ -6,7 +6,7 @@ the time-stepping loops use the force, the shooting tangent (the Jacobian of
 the RK4 map) uses the slopes. The equations and symbols are those of
 docs/model.md ("Equations of motion", "Excitation").
 
-Conventions of the compiled kernels (see :mod:`twospeed.core._kernels`): float64
+Conventions of the compiled kernels (see :mod:`twospeed.core.kernels`): float64
 scalars and tuples of scalars only, every law ``inline="always"`` (an array
 argument to an inlined helper costs reference counting on every call), no
 Python objects; the same code runs uncompiled under ``NUMBA_DISABLE_JIT=1``.
@@ -64,7 +64,7 @@ def mesh_excitation(psi, m):
 
     k = k_tp (eps + sum_i A_i cos(i psi - phi_i)), e = e_a cos(psi + phi_e);
     m holds them as polynomials in cos psi (see :func:`mesh_excitation_cs` and
-    :func:`twospeed.core._kernels.mesh_constants`).
+    :func:`twospeed.core.kernels.mesh_constants`).
     """
     return mesh_excitation_cs(math.cos(psi), math.sin(psi), m)
 

@@ -5,14 +5,14 @@ response is a fixed point y = P(y; lam) of that map over one excitation period
 - the common period of both meshes, ``q`` pair-12 mesh periods with
 z_3/z_2 = p/q in lowest terms (16 for the standard set) - or over ``k`` such
 periods for subharmonics. The orbit is solved in the 10 reduced coordinates of
-:mod:`twospeed.core._shooting` (element deflections and rates): the rigid-body
+:mod:`twospeed.core.shooting` (element deflections and rates): the rigid-body
 angle and rate carry two multipliers exactly 1 that are no property of the
 orbit, and leaving them out keeps Newton's matrix regular.
 
 - **Shooting**: multiple shooting - the orbit is cut into segments (one per
   pair-12 mesh period by default) with unknown start states y_k, and Newton
   solves P_k(y_k) = y_{k+1} (cyclic) with the exact Jacobians of the discrete
-  map (:func:`twospeed.core._shooting.chain_segments` propagates the 10 x 10
+  map (:func:`twospeed.core.shooting.chain_segments` propagates the 10 x 10
   sensitivity through every RK4 stage). A single segment is single shooting,
   G(y) = P(y) - y; it fails on strongly unstable orbits (multipliers of 1e8 and
   more on the middle branches of the standard set), where the map over a whole
@@ -43,13 +43,13 @@ can be continued; :class:`TransmissionProblem` is the six-body model and
 
 Modules: :mod:`.problem` (the contract), :mod:`.transmission` and :mod:`.oscillator` (the models),
 :mod:`.settings`, :mod:`.results` (orbits, branches, tables), :mod:`.shooting` (Newton),
-:mod:`.branches` (branch following, bifurcations), :mod:`.response` (the frequency response, sweep seeds).
+:mod:`.branches` (branch following, bifurcations). The whole-range frequency response of the transmission
+(sweep and attractor seeds) is :mod:`twospeed.analysis.frequency_response`.
 """
 
 from .branches import continue_branch
 from .oscillator import BacklashOscillator
 from .problem import PeriodicProblem, ShootingError
-from .response import SweepState, continue_response, sweep_states
 from .results import BIFURCATION_KINDS, Bifurcation, BifurcationKind, Branch, ContinuationResult, OrbitPoint
 from .settings import ContinuationSettings
 from .shooting import DENSE_SOLVE_MAX, floquet_multipliers, solve_orbit
@@ -69,12 +69,9 @@ __all__ = [
     "ContinuationResult",
     "solve_orbit",
     "continue_branch",
-    "continue_response",
     "floquet_multipliers",
     "to_reduced",
     "to_absolute",
-    "SweepState",
-    "sweep_states",
     "REDUCED_NAMES",
     "DENSE_SOLVE_MAX",
 ]

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from ...core import _shooting as S
+from ...core import shooting as S
 from .problem import ShootingError
 
 __all__ = ["BacklashOscillator"]
@@ -45,7 +45,7 @@ class BacklashOscillator:
         return self.steps_per_period
 
     def _period(self, y: np.ndarray, lam: float, key: int, sens: np.ndarray, samples: np.ndarray) -> None:
-        """One forcing period of the compiled RK4 map, in place (:func:`twospeed.core._shooting.oscillator_period`)."""
+        """One forcing period of the compiled RK4 map, in place (:func:`twospeed.core.shooting.oscillator_period`)."""
         code = S.oscillator_period(y, int(key), float(lam), self.zeta, self.backlash_half, self.force_mean,
                                    self.force_amplitude, sens, sens.shape[1], samples)
         if code < 0:

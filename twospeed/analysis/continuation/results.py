@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from ...core.metrics import METRIC_COLUMNS
+from ..results import library_version
 from .settings import ContinuationSettings
 from .transmission import TransmissionProblem
 
@@ -175,8 +176,6 @@ class ContinuationResult:
         return pd.DataFrame([b.row(self.parameter) for b in self.bifurcations])
 
     def metadata(self) -> dict[str, Any]:
-        from ..results import library_version
-
         meta: dict[str, Any] = {
             "library": "twospeed",
             "version": library_version(),

@@ -1,6 +1,6 @@
 """The six-body transmission as a periodic problem: reduced coordinates and the RK4 period map of docs/model.md.
 
-The orbit is solved in the 10 reduced coordinates of :mod:`twospeed.core._shooting` (element deflections and
+The orbit is solved in the 10 reduced coordinates of :mod:`twospeed.core.shooting` (element deflections and
 rates); :func:`to_reduced` and :func:`to_absolute` convert from and to the absolute 12-state.
 """
 
@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ...core import _shooting as S
+from ...core import shooting as S
 from ...model.dofs import ELEMENT_STATE_NAMES
 from ...model.equations import static_state
 from ...model.parameters import FIELD_NAMES, Parameters

@@ -15,11 +15,10 @@ from ..protocol import SweepSettings
 from ..results import library_version, write_table
 from .elastic import ELASTIC_NAMES
 from .maps import KINDS, Kind, LyapunovEstimate
+from .settings import SectionSettings
 
 if TYPE_CHECKING:
     import pandas as pd
-
-    from .transmission import SectionSettings
 
 __all__ = ["Section", "TimeHistory", "PoincareSection", "Classification", "BifurcationResult"]
 

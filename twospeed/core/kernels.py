@@ -3,7 +3,7 @@
 Every integrator of the project steps the same compiled equations: the
 element laws of :mod:`twospeed.model.laws`, the chain of :mod:`twospeed.model.dofs`, the
 RK4 step of this module (:func:`_rk4_step`, with its tangent
-:func:`_rk4_tangent` for the shooting method of :mod:`twospeed.core._shooting`) and
+:func:`_rk4_tangent` for the shooting method of :mod:`twospeed.core.shooting`) and
 one time-stepping loop (:func:`_integrate`). Its two users differ only in how
 the mesh phases of a stage are produced:
 
@@ -12,7 +12,7 @@ the mesh phases of a stage are produced:
   step grid. With ``n`` RK4 steps per pair-12 mesh period and z_3/z_2 = p/q in
   lowest terms, both excitations repeat after q pair-12 periods, so a table of
   ``2 q n`` half-step samples holds every RK4 stage;
-- variable speed (torque-driven runs, the FMU, :mod:`twospeed.core._drive`): the
+- variable speed (torque-driven runs, the FMU, :mod:`twospeed.core.drive`): the
   phases are the rotation angles of the stage, psi_1 = z_1 theta_1 and
   psi_2 = z_3 theta_3 (rad), with mesh frequencies z_1 omega_1 and z_3 omega_3
   (rad/s) in the STE rate; the sprag law's ratchet moves the clutch spring's

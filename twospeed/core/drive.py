@@ -1,15 +1,15 @@
-"""Torque-driven runs (the FMU): the variable-speed use of the one compiled loop of :mod:`twospeed.core._kernels`.
+"""Torque-driven runs (the FMU): the variable-speed use of the one compiled loop of :mod:`twospeed.core.kernels`.
 
 The angles are absolute (rad): the rigid-body rotation is free, the speed
 follows the torques, and the mesh phases come from the rotation angles at
-every RK4 stage (see :mod:`twospeed.core._kernels`: the constant-speed sweeps and
+every RK4 stage (see :mod:`twospeed.core.kernels`: the constant-speed sweeps and
 these runs differ only in how the excitation phases are produced). Under the
 sprag clutch law the loop ratchets the clutch spring's zero v[P_WINDUP_REF]
 after every step that ends overrunning.
 
 :func:`advance` takes a fixed number of RK4 steps, accumulates window
 statistics of every step's end (the sweep metrics of docs/model.md over one
-communication step, in the layout S_* of :mod:`twospeed.core._kernels`) and writes
+communication step, in the layout S_* of :mod:`twospeed.core.kernels`) and writes
 the instantaneous outputs after the last step; :func:`communication_step`
 does the same and computes every output of the FMU's communication step in
 the same compiled call, into the array the FMU's getReal reads, after backing
@@ -29,7 +29,7 @@ from numba import njit
 from ..model.dofs import E_CLUTCH, E_MESH12, E_MESH34, N_BODIES, N_STATES, TH1, TH4, W1, W4
 from ..model.equations import P_B1, P_B2, P_C12, P_C34, P_I1, P_I4, P_RB1, P_RB2, P_RB3, P_RB4, P_WINDUP_REF, P_Z1
 from ..model.laws import mesh_force
-from ._kernels import (
+from .kernels import (
     S_COUNT,
     S_LOSS1,
     S_LOSS2,
@@ -93,7 +93,7 @@ __all__ = [
 def drive_outputs(x, v, mesh, out):
     """Write mesh forces (N), DTEs (m), windup (rad), clutch torque (N m) and flags (1.0/0.0) of x into out.
 
-    mesh is :func:`twospeed.core._kernels.mesh_array` of v.
+    mesh is :func:`twospeed.core.kernels.mesh_array` of v.
     """
     c = model_constants(v, 0.0, 0.0)
     wref = v[P_WINDUP_REF]

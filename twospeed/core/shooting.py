@@ -1,19 +1,19 @@
 """Compiled kernels of the shooting method: the RK4 map over whole excitation periods and its exact Jacobian.
 
-Conventions (as :mod:`twospeed.core._kernels`): float64 arrays and scalars only, no
+Conventions (as :mod:`twospeed.core.kernels`): float64 arrays and scalars only, no
 Python objects; the model is the packed vector ``v`` of
 :func:`twospeed.model.equations.pack`, the excitation comes from
-:func:`twospeed.core._kernels.excitation_table` (half-step rows, STE rates per
+:func:`twospeed.core.kernels.excitation_table` (half-step rows, STE rates per
 radian of mesh phase).
 
 Reduced coordinates. No force depends on the rigid-body angle, so the periodic
 orbit lives in the 10 element coordinates ``y = (p, w)``: the deflections
 ``p = G theta`` of the chain's incidence matrix (:mod:`twospeed.model.dofs`, in the
 order of its ELEMENTS: u12, s1, d, s2, u34; m and rad) and their rates ``w``
-(m/s, rad/s). The map is the one RK4 step of :mod:`twospeed.core._kernels`
-(:func:`~twospeed.core._kernels._rk4_step`, constant-speed excitation), so it
+(m/s, rad/s). The map is the one RK4 step of :mod:`twospeed.core.kernels`
+(:func:`~twospeed.core.kernels._rk4_step`, constant-speed excitation), so it
 equals the sweep kernels' map; its derivative comes from the same step's
-force slopes through :func:`~twospeed.core._kernels._rk4_tangent`: the exact
+force slopes through :func:`~twospeed.core.kernels._rk4_tangent`: the exact
 derivative of the discrete map, away from steps whose stage points lie
 exactly on a switching surface. The rigid-body angle and rate (their
 multipliers are exactly 1) are left out, and the sprag law's ratchet (a
@@ -33,7 +33,7 @@ from numba import njit
 from ..model.dofs import N_ELEMENTS, N_STATES
 from ..model.equations import P_TD, P_TL
 from ..model.laws import mesh_force
-from ._kernels import (
+from .kernels import (
     _blown_up,
     _rk4_step,
     _rk4_tangent,

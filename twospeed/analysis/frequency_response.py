@@ -8,22 +8,19 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ...model.parameters import Parameters
-from ..point_runner import Carry, StepGrid, SweepPoint, sweep_loop
-from ..protocol import SweepSettings
-from .branches import BranchFollower, follow_doublings, on_known_branch
-from .problem import PeriodicProblem, ShootingError
-from .results import Branch, ContinuationResult
-from .settings import ContinuationSettings
-from .shooting import solve_orbit
-from .transmission import TransmissionProblem, to_reduced
-
-if TYPE_CHECKING:
-    from ..attractors import AttractorSettings
+from ..model.parameters import Parameters
+from .attractors import AttractorSettings, attractor_seeds, default_seed_grid
+from .continuation.branches import BranchFollower, follow_doublings, on_known_branch
+from .continuation.problem import PeriodicProblem, ShootingError
+from .continuation.results import Branch, ContinuationResult
+from .continuation.settings import ContinuationSettings
+from .continuation.shooting import solve_orbit
+from .continuation.transmission import TransmissionProblem, to_reduced
+from .point_runner import Carry, StepGrid, SweepPoint, sweep_loop
+from .protocol import SweepSettings
 
 __all__ = ["SweepState", "sweep_states", "continue_response"]
 
@@ -184,8 +181,6 @@ def _start_orbit(problem: TransmissionProblem, lam: float, settings: Continuatio
 def _seed_from_attractors(runner: BranchFollower, problem: TransmissionProblem, lam_range: tuple[float, float],
                           omega_hs: Sequence[float] | None, settings: AttractorSettings | None) -> None:
     """A branch, continued both ways, through every attractor found that lies on no branch so far."""
-    from ..attractors import attractor_seeds, default_seed_grid
-
     grid = default_seed_grid(*lam_range) if omega_hs is None else list(omega_hs)
     sigma = problem.scale()
 
