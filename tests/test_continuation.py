@@ -446,3 +446,59 @@ def test_unstable_middle_branch_of_the_main_resonance_joins_both_folds(standard)
 def test_settings_reject_nonsense_naming_field_value_and_range(field, value, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
         ContinuationSettings(**{field: value})
+
+
+# ---- event signatures along an orbit -------------------------------------------------------------
+
+
+def test_intervals_of_a_periodic_sequence_join_across_the_period_end():
+    """A run through the last step and the first is one interval; counts, lengths and fractions follow."""
+    from twospeed.analysis.continuation.events import SwitchingSamples, event_signature
+
+    g = np.array([1.0, 1.0, -1.0, -1.0, 2.0, -1.0, -1.0, 0.5])  # active at 7, 0, 1 (one run) and at 4
+    sig = event_signature(SwitchingSamples(steps=8, step_s=0.1, values={("mesh", "contact_loss"): g},
+                                           units={("mesh", "contact_loss"): "m"}))
+    runs = sorted((iv.start, iv.length) for iv in sig.of("mesh", "contact_loss"))
+    assert runs == [(4, 1), (7, 3)]
+    assert sig.count("mesh", "contact_loss") == 2
+    assert sig.fraction("mesh", "contact_loss") == pytest.approx(4 / 8)
+
+
+@pytest.mark.parametrize("law, omega_h", [("displacement", 0.95), ("displacement", 1.5), ("velocity", 1.5)])
+def test_event_signature_fractions_are_the_kernel_metrics(standard, law, omega_h):
+    """The signature's step-end regimes are those the sweep kernel counts: its fractions equal the metrics
+    contact_loss1/2, back_contact1/2 and overrun of the same orbit (same steps, same comparisons)."""
+    from twospeed.analysis.continuation.events import event_signature
+
+    pb = TransmissionProblem(standard.replace(clutch_law=law))
+    y = pb.initial_state(omega_h, transient_periods=30)
+    sig = event_signature(pb.switching(y, omega_h))
+    row = pb.metrics(y, omega_h, pb.grid_key(omega_h))
+    assert sig.steps == pb.steps_per_orbit(pb.grid_key(omega_h))
+    pairs = {("mesh12", "contact_loss"): "contact_loss1", ("mesh34", "contact_loss"): "contact_loss2",
+             ("mesh12", "back_contact"): "back_contact1", ("mesh34", "back_contact"): "back_contact2",
+             ("clutch", "overrun"): "overrun"}
+    for key, column in pairs.items():
+        assert sig.fraction(*key) == pytest.approx(row[column], abs=1.0 / sig.steps), (key, column)
+    assert sig.count("mesh12", "contact_loss") > 0  # the comparison is not between zeros only
+
+
+def test_transitions_name_the_extremum_that_crossed_the_switching_surface():
+    """Between two oscillator orbits, one in contact throughout and one that loses it once per period, the one
+    transition is the contact-loss onset at the orbit's lowest point, with the refined minimum depths."""
+    from twospeed.analysis.continuation.events import event_signature, transitions
+
+    pb = BacklashOscillator(force_mean=0.1, force_amplitude=0.02)
+    orbits = []
+    for omega in (0.85, 0.95):
+        y = np.array([1.1, 0.0])
+        for _ in range(100):
+            y, _ = pb.evaluate(y, omega, pb.grid_key(omega), False)
+        orbits.append(event_signature(pb.switching(y, omega)))
+    before, after = orbits
+    assert before.count("mesh", "contact_loss") == 0 and after.count("mesh", "contact_loss") == 1
+    (t,) = transitions(before, after)
+    assert (t.kind, t.element, t.regime, t.change) == ("grazing", "mesh", "contact_loss", "onset")
+    assert t.value_before < 0.0 <= t.value_after
+    assert t.value_after == pytest.approx(after.margins[("mesh", "contact_loss")])
+    assert transitions(after, before)[0].change == "end"

@@ -41,13 +41,19 @@ The machinery is generic: any object with the :class:`PeriodicProblem` methods
 can be continued; :class:`TransmissionProblem` is the six-body model and
 :class:`BacklashOscillator` a single-degree-of-freedom check.
 
-Modules: :mod:`.problem` (the contract), :mod:`.transmission` and :mod:`.oscillator` (the models),
+- **Events**: the event signature of an orbit (:mod:`.events`): along its RK4 steps, the intervals of contact
+  loss and back-flank contact at each mesh and of clutch overrun, from the problems' ``switching`` samples;
+  :func:`transitions` names the switching events that appear or vanish between two orbits (grazing of the
+  backlash or the back flank, clutch switching).
+
+Modules: :mod:`.problem` (the contract), :mod:`.transmission` and :mod:`.oscillator` (the models), :mod:`.events`,
 :mod:`.settings`, :mod:`.results` (orbits, branches, tables), :mod:`.shooting` (Newton),
 :mod:`.branches` (branch following, bifurcations). The whole-range frequency response of the transmission
 (sweep and attractor seeds) is :mod:`twospeed.analysis.frequency_response`.
 """
 
 from .branches import continue_branch
+from .events import EventSignature, SwitchingSamples, Transition, event_signature, transitions
 from .oscillator import BacklashOscillator
 from .problem import PeriodicProblem, ShootingError
 from .results import BIFURCATION_KINDS, Bifurcation, BifurcationKind, Branch, ContinuationResult, OrbitPoint
@@ -70,6 +76,11 @@ __all__ = [
     "solve_orbit",
     "continue_branch",
     "floquet_multipliers",
+    "SwitchingSamples",
+    "EventSignature",
+    "Transition",
+    "event_signature",
+    "transitions",
     "to_reduced",
     "to_absolute",
     "REDUCED_NAMES",

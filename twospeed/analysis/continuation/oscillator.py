@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from ...core import shooting as S
+from .events import SwitchingSamples
 from .problem import ShootingError
 
 __all__ = ["BacklashOscillator"]
@@ -79,6 +80,16 @@ class BacklashOscillator:
         for k in range(self.multiple):
             self._period(cur, lam, key, _NO_SENSITIVITY, xs[k])
         return xs.ravel()
+
+    def switching(self, y: np.ndarray, lam: float, key: int | None = None) -> SwitchingSamples:
+        """Switching functions at the RK4 step ends (see :mod:`.events`): b - |x| (contact loss), -b - x (back
+        contact), in units of x; the step in units of tau."""
+        key = self.grid_key(lam) if key is None else key
+        xs = self.samples(y, lam, key)
+        b = self.backlash_half
+        return SwitchingSamples(steps=xs.size, step_s=2.0 * math.pi / (lam * int(key)),
+                                values={("mesh", "contact_loss"): b - np.abs(xs), ("mesh", "back_contact"): -b - xs},
+                                units={("mesh", "contact_loss"): "1", ("mesh", "back_contact"): "1"})
 
     def metrics(self, y, lam, key):
         xs = self.samples(y, lam, key)

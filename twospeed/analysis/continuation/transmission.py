@@ -12,18 +12,24 @@ from typing import Any
 
 import numpy as np
 
+from ...core import kernels as K
 from ...core import shooting as S
-from ...model.dofs import ELEMENT_STATE_NAMES
+from ...model.dofs import E_CLUTCH, E_MESH12, E_MESH34, ELEMENT_STATE_NAMES, ELEMENTS, N_BODIES, incidence_matrix
 from ...model.equations import static_state
 from ...model.parameters import FIELD_NAMES, Parameters
 from ..point_runner import Carry, ConstantSpeed, IntegrationError, StepGrid
 from ..protocol import SweepSettings
+from .events import SwitchingSamples
 from .problem import ShootingError
 
 __all__ = ["REDUCED_NAMES", "to_reduced", "to_absolute", "TransmissionProblem"]
 
 #: Reduced state names (element deflections, then rates).
 REDUCED_NAMES: tuple[str, ...] = ELEMENT_STATE_NAMES
+
+#: The clutch law's switching coordinate (:func:`twospeed.model.laws.clutch_engaged`): engaged while it is
+#: positive; (False: the windup d in rad, True: its rate d' in rad/s). The locked clutch never switches.
+CLUTCH_SWITCHING_ON_RATE: dict[str, bool] = {"displacement": False, "velocity": True}
 
 
 def to_reduced(x: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -193,6 +199,36 @@ class TransmissionProblem:
         except IntegrationError as exc:
             raise ShootingError(f"integration blew up in the time history ({self.parameter} = {lam:.6g})",
                                 parameter=float(lam), iterations=0, residual=math.inf) from exc
+
+    def switching(self, y: np.ndarray, lam: float, key: Hashable | None = None) -> SwitchingSamples:
+        """The switching functions of the orbit through y at its RK4 step ends (see :mod:`.events`).
+
+        The states are the sweep kernel's (:meth:`history`), the mesh deflections q = DTE - e with the STE e of
+        the excitation table row each step ended on, the backlash and the clutch law those of the parameters.
+        """
+        key = self.grid_key(lam) if key is None else key
+        hist = self.history(y, lam, key)
+        grid = self._grid_at(lam)
+        p = grid.params
+        g = incidence_matrix(p.derived.base_radius_m)
+        deflection = hist[:, :N_BODIES] @ g.T
+        rate = hist[:, N_BODIES:] @ g.T
+        table = grid.table(int(key))
+        rows = (2 * np.arange(1, hist.shape[0] + 1)) % table.shape[0]
+        values: dict[tuple[str, str], np.ndarray] = {}
+        units: dict[tuple[str, str], str] = {}
+        for e, column, b in ((E_MESH12, K.X_E1, p.backlash_half_1_m), (E_MESH34, K.X_E2, p.backlash_half_2_m)):
+            element = ELEMENTS[e]
+            q = deflection[:, e] - table[rows, column]
+            values[(element, "contact_loss")] = b - np.abs(q)
+            values[(element, "back_contact")] = -b - q
+            units[(element, "contact_loss")] = units[(element, "back_contact")] = "m"
+        on_rate = CLUTCH_SWITCHING_ON_RATE.get(p.clutch_law)
+        if on_rate is not None:
+            clutch = ELEMENTS[E_CLUTCH]
+            values[(clutch, "overrun")] = -(rate if on_rate else deflection)[:, E_CLUTCH]
+            units[(clutch, "overrun")] = "rad/s" if on_rate else "rad"
+        return SwitchingSamples(steps=hist.shape[0], step_s=self._speed(lam, key).h, values=values, units=units)
 
     def initial_state(self, lam: float, transient_periods: int = 0) -> np.ndarray:
         """The reduced static state at lam, optionally after a transient of whole excitation periods."""
