@@ -745,6 +745,8 @@ def _integrate(x, v, mesh, torque_drive, torque_load, h, n_skip, n_record, stats
             j = 0
     _to_absolute(p, w, wref, c, x)
     if ratchet:
+        if p[E_CLUTCH] == 0.0:  # ratcheted: the zero as the next call reads the windup back from x, exactly 0
+            wref = _to_relative(x, 0.0, c)[0][E_CLUTCH]  # (not the round-off of the angles, +-1e-14 rad: engaged)
         v[P_WINDUP_REF] = wref
     if keep_stats:
         stats[S_COUNT] = count
