@@ -1,52 +1,254 @@
-"""Coexisting attractors: the search finds the large period-1 response above resonance that no sweep
-from 0.1 visits, and `twospeed continue` follows it by default (an isola between folds near 1.10 and 2.04)."""
+"""The attractor atlas: a system with a known answer, a symmetric one, the transmission's coexisting responses,
+families and the danger band, the CLI (same seed same CSV, bad input, resume)."""
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from twospeed.analysis.attractors import AttractorSettings, attractor_survey, default_seed_grid, search_attractors
-from twospeed.analysis.continuation import ContinuationSettings, TransmissionProblem, continue_branch
-from twospeed.analysis.continuation.branches import CLOSED_LOOP
+from twospeed.analysis.atlas import CHECKPOINT_FILE, attractor_atlas
+from twospeed.analysis.attractors import (
+    AtlasResult,
+    AttractorSettings,
+    OscillatorAtlas,
+    TransmissionAtlas,
+    atlas_point,
+    danger_bands,
+    default_seed_grid,
+    design_chart,
+    match_families,
+    read_danger_band,
+)
+from twospeed.analysis.continuation import BacklashOscillator, ContinuationSettings, continue_branch
 
-# The large branch at omega_h 1.30 and 1.70 (ODTE1 um, Kv1), as a second route found it: `twospeed sweep
-# --fresh` lands on it at 2.0 and `continue_branch` from there follows it down. "About" in that report is
-# two to three digits, so 2 % is the tolerance.
-LARGE_BRANCH = {1.30: (24.0, 4.66), 1.70: (13.5, 3.97)}
+ENV = {**os.environ, "MPLBACKEND": "Agg", "OPENBLAS_NUM_THREADS": "1"}
+
+
+# ---- a system with a known answer: the backlash oscillator between its two folds ----------------------
+
+def test_oscillator_atlas_finds_the_two_stable_orbits_the_continuation_knows_and_none_extra():
+    pb = BacklashOscillator()
+    res = continue_branch(pb, np.array([1.1, 0.0]), 0.6, 1.3, settings=ContinuationSettings(), transient_periods=50)
+    low, high = sorted(b.lam for b in res.bifurcations if b.kind == "fold")
+    omega = 0.5 * (low + high)
+    # the stable orbits at omega: Newton from the branch's stable points that bracket it
+    branch = res.branches[0]
+    known = []
+    for a, b in zip(branch.points[:-1], branch.points[1:]):
+        if (a.lam - omega) * (b.lam - omega) <= 0 and a.stable and b.stable:
+            known.append(np.interp(omega, sorted([a.lam, b.lam]),
+                                   [p.metrics["osc_x"] for p in sorted([a, b], key=lambda p: p.lam)]))
+    assert len(known) == 2
+    found = atlas_point(OscillatorAtlas(pb), omega, settings=AttractorSettings(states=64))
+    assert [a.kind for a in found.attractors] == ["periodic", "periodic"]
+    osc = sorted(a.metrics["osc_x"] for a in found.attractors)
+    np.testing.assert_allclose(osc, sorted(known), rtol=0.02)
+    assert all(a.period_multiple == 1 and a.max_multiplier < 1 for a in found.attractors)
+    assert sum(a.box_count for a in found.attractors) == 64  # every start decided
+    fractions = [found.basin(a) for a in found.attractors]
+    assert all(lo <= f <= hi for f, lo, hi in fractions)
+
+
+# ---- a symmetric case: a parametrically forced double well, symmetric under x -> -x ------------------
+
+class DoubleWell:
+    """x'' + delta x' - x + x^3 = gamma x cos(omega t): odd in x at every phase, so P(-y) = -P(y).
+
+    RK4 with its exact tangent (the variational equation stepped with the same stages)."""
+
+    parameter = "omega"
+    parameter_scale = 1.0
+    dim = 2
+
+    def __init__(self, *, delta: float = 0.25, gamma: float = 0.3, steps: int = 64, multiple: int = 1):
+        self.delta, self.gamma, self.steps, self.multiple = delta, gamma, steps, multiple
+        self.segments = multiple
+
+    def scale(self):
+        return np.ones(2)
+
+    def grid_key(self, lam):
+        return self.steps
+
+    def _rhs(self, t, y, omega):
+        x, v = y
+        a = -self.delta * v + x - x**3 + self.gamma * x * math.cos(omega * t)
+        jac = np.array([[0.0, 1.0], [1.0 - 3.0 * x * x + self.gamma * math.cos(omega * t), -self.delta]])
+        return np.array([v, a]), jac
+
+    def _period(self, y, omega, sens):
+        h = 2.0 * math.pi / omega / self.steps
+        t = 0.0
+        for _ in range(self.steps):
+            k1, j1 = self._rhs(t, y, omega)
+            s1 = j1 @ sens
+            k2, j2 = self._rhs(t + h / 2, y + h / 2 * k1, omega)
+            s2 = j2 @ (sens + h / 2 * s1)
+            k3, j3 = self._rhs(t + h / 2, y + h / 2 * k2, omega)
+            s3 = j3 @ (sens + h / 2 * s2)
+            k4, j4 = self._rhs(t + h, y + h * k3, omega)
+            s4 = j4 @ (sens + h * s3)
+            y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            sens = sens + h / 6 * (s1 + 2 * s2 + 2 * s3 + s4)
+            t += h
+        return y, sens
+
+    def evaluate(self, y, lam, key, jacobian):
+        y, sens = np.array(y, dtype=float), np.eye(2)
+        for _ in range(self.multiple):
+            y, sens = self._period(y, lam, sens)
+            if not np.isfinite(y).all():
+                from twospeed.analysis.continuation import ShootingError
+
+                raise ShootingError("blew up", parameter=lam, iterations=0, residual=math.inf)
+        return y, (sens if jacobian else None)
+
+    def evaluate_segments(self, ys, lam, key, jacobian):
+        one = self.with_multiple(1)
+        ends = [one.evaluate(y, lam, key, True) for y in ys]
+        return np.array([e[0] for e in ends]), (np.array([e[1] for e in ends]) if jacobian else None)
+
+    def segment_starts(self, y, lam, key):
+        out, cur = np.empty((self.multiple, 2)), np.array(y, dtype=float)
+        for k in range(self.multiple):
+            out[k] = cur
+            cur, _ = self.with_multiple(1).evaluate(cur, lam, key, False)
+        return out
+
+    def metrics(self, y, lam, key):
+        return {"omega": float(lam), "x_mean": float(self.segment_starts(y, lam, key)[:, 0].mean())}
+
+    def with_multiple(self, multiple):
+        return DoubleWell(delta=self.delta, gamma=self.gamma, steps=self.steps, multiple=multiple)
+
+
+class DoubleWellAtlas(OscillatorAtlas):
+    """The double well in the atlas: the box |x|, |x'| <= amplitude about the origin (symmetric)."""
+
+    state_names = ("x", "v")
+
+    def __init__(self):
+        self.oscillator = DoubleWell()
+        self._problems = {1: self.oscillator}
+
+    def lyapunov_tol(self):
+        return 0.5 * 0.5 * self.oscillator.delta
+
+    def describe(self):
+        return {"model": "double well"}
+
+
+@pytest.mark.slow
+def test_basin_fractions_of_a_symmetric_case_match_its_symmetry():
+    found = atlas_point(DoubleWellAtlas(), 1.7, settings=AttractorSettings(states=200, amplitude=1.5, max_periods=200))
+    assert [a.kind for a in found.attractors] == ["periodic", "periodic"]
+    left, right = sorted(found.attractors, key=lambda a: a.metrics["x_mean"])
+    assert left.metrics["x_mean"] == pytest.approx(-right.metrics["x_mean"], rel=1e-6)  # mirror images
+    assert left.box_count + right.box_count == 200
+    f_left, lo_left, hi_left = found.basin(left)
+    f_right, lo_right, hi_right = found.basin(right)
+    assert lo_left <= 0.5 <= hi_left and lo_right <= 0.5 <= hi_right
+    # mirrored starts land on mirrored attractors: the same start set mirrored gives the counts swapped
+    model = DoubleWellAtlas()
+    from twospeed.analysis.attractors.settle import Settling
+
+    starts = np.random.default_rng(7).uniform(-1.5, 1.5, size=(40, 2))
+    s = AttractorSettings(max_periods=200)
+    plus = Settling(model, 1.7, s)
+    labels_plus = plus.run(starts)
+    minus = Settling(model, 1.7, s)
+    labels_minus = minus.run(-starts)
+    side_plus = [np.sign(plus.orbits[i].phases[0, 0]) for i in labels_plus]
+    side_minus = [np.sign(minus.orbits[i].phases[0, 0]) for i in labels_minus]
+    assert side_plus == [-x for x in side_minus]
+
+
+# ---- the transmission ------------------------------------------------------------------------------
+
 SMALL_ODTE1_MAX_UM = 6.0
-"""The branch the sweeps follow has ODTE1 below this at 1.3-1.7 (4.4 and 2.2 um)."""
 
 
-def test_search_at_1_3_finds_the_small_and_the_large_orbit(standard):
-    found = search_attractors(standard, 1.3, problem=TransmissionProblem(standard))
-    odte1 = sorted(a.metrics["odte1_um"] for a in found.attractors)
-    assert odte1[0] < SMALL_ODTE1_MAX_UM
-    assert odte1[-1] == pytest.approx(LARGE_BRANCH[1.30][0], rel=0.02)
-    rest = [a for a in found.attractors if a.from_rest]
+def test_transmission_at_1_5_small_and_large_responses_coexist(standard):
+    found = atlas_point(TransmissionAtlas(standard), 1.5, settings=AttractorSettings(states=8))
+    periodic = [a for a in found.attractors if a.kind == "periodic"]
+    assert len(periodic) == len(found.attractors)
+    odte1 = sorted(a.metrics["odte1_um"] for a in periodic)
+    assert odte1[0] < SMALL_ODTE1_MAX_UM < 2 * SMALL_ODTE1_MAX_UM < odte1[-1]
+    rest = [a for a in periodic if "rest" in a.reached_from]
     assert len(rest) == 1 and rest[0].metrics["odte1_um"] < SMALL_ODTE1_MAX_UM  # rest lands on the small one
-    assert all(a.point.stable for a in found.attractors)
-    assert sum(a.basin_count for a in found.attractors) + found.unresolved + found.known <= found.samples + 1
-    # deduplicated: no two orbits share a Poincare point
-    sigma = TransmissionProblem(standard).scale()
-    ys = [a.point.y / sigma for a in found.attractors if a.multiple == 1]
-    for i in range(len(ys)):
+    assert all(a.max_multiplier < 1 for a in periodic)
+    assert sum(a.box_count for a in found.attractors) == 8
+    ys = [a.orbit.phases[0] for a in periodic]
+    for i in range(len(ys)):  # deduplicated
         for j in range(i):
-            assert np.linalg.norm(ys[i] - ys[j]) > 1e-3 * np.linalg.norm(ys[i])
+            assert np.max(np.abs(ys[i] - ys[j])) > 1e-3
 
 
-def test_survey_table_and_deterministic_samples(standard):
-    settings = AttractorSettings(samples=2)
-    a = attractor_survey(standard, [2.1], settings=settings).to_dataframe()
-    b = attractor_survey(standard, [2.1], settings=settings).to_dataframe()
-    pd.testing.assert_frame_equal(a, b)
-    assert {"omega_h", "period_multiple", "basin_fraction", "from_rest", "odte1_um", "kv1"} <= set(a.columns)
-    assert ((a.basin_fraction >= 0) & (a.basin_fraction <= 1)).all()
+@pytest.mark.slow
+def test_transmission_at_1_9_is_chaotic_with_the_settled_kv1(standard):
+    """The large response at 1.90 is chaotic (Kv1 about 3.76, ODTE1 about 10.5 um, as measured from outside)."""
+    found = atlas_point(TransmissionAtlas(standard), 1.9, settings=AttractorSettings(states=6))
+    chaotic = [a for a in found.attractors if a.kind == "chaotic"]
+    assert chaotic and all(a.lyapunov > 50.0 for a in chaotic)
+    assert max(a.metrics["kv1"] for a in chaotic) == pytest.approx(3.76, abs=0.05)
+    assert max(a.metrics["odte1_um"] for a in chaotic) == pytest.approx(10.5, abs=0.3)
+
+
+# ---- families and the danger band on a constructed table -------------------------------------------
+
+def _row(w, i, kind, k, frac, kv1, c, *, reached="", mu_plus=math.nan, mu_minus=math.nan):
+    return {"omega_h": w, "attractor": i, "kind": kind, "period_multiple": k, "basin_fraction": frac,
+            "basin_fraction_low": 0.0, "basin_fraction_high": 1.0, "kv1": kv1, "kv2": 2.0, "odte1_um": 3 * kv1,
+            "odte2_um": 1.0, "osc_windup_mrad": 0.1, "reached_from": reached, "mu_plus": mu_plus,
+            "mu_minus": mu_minus, "centroid_x": c, "centroid_v": 0.0}
+
+
+def test_families_match_by_centroid_and_name_their_transitions():
+    rows = []
+    for j, w in enumerate([1.0, 1.01, 1.02, 1.03]):
+        rows.append(_row(w, 0, "periodic", 1, 0.5, 2.0, 0.01 * j, reached="sweep_up"))
+        if j <= 1:  # a large orbit that folds away after 1.01
+            rows.append(_row(w, 1, "periodic", 1, 0.5, 4.0, 2.0 + 0.01 * j, mu_plus=0.97 if j == 1 else 0.5))
+        if j == 2:  # doubles at 1.02 ...
+            rows.append(_row(w, 1, "periodic", 2, 0.5, 4.2, 2.02))
+        if j == 3:  # ... and turns chaotic
+            rows.append(_row(w, 1, "chaotic", math.nan, 0.5, 4.4, 2.03))
+    table = pd.DataFrame(rows)
+    labels, families = match_families(table)
+    main = families[labels[0]]
+    assert (main.start, main.stop, main.birth, main.death) == (1.0, 1.03, "range_end", "range_end")
+    large = families[labels[1]]
+    assert (large.stop, large.death) == (1.01, "period_doubling")  # the period-2 orbit beside it takes over
+    doubled = next(f for f in families if f.period_multiple == 2)
+    assert (doubled.birth, doubled.death) == ("period_doubling", "crisis")
+    # without the period-2 orbit, the end is named from its multiplier: a fold
+    labels, families = match_families(table[table.period_multiple != 2].reset_index(drop=True))
+    assert families[labels[1]].death == "fold"
+
+
+def test_danger_band_edges_and_worst_values():
+    rows = []
+    for j, w in enumerate(np.round(np.arange(1.0, 1.1, 0.01), 2)):
+        rows.append(_row(w, 0, "periodic", 1, 0.9, 2.0, 0.0, reached="sweep_up;rest"))
+        if 3 <= j <= 6:
+            rows.append(_row(w, 1, "chaotic", math.nan, 0.1, 3.0 + j / 10, 2.0))
+        if j == 8:  # clearly higher but below the basin threshold and reached by no sweep: not attainable
+            rows.append(_row(w, 1, "periodic", 1, 0.005, 5.0, 2.0))
+    chart = design_chart(pd.DataFrame(rows), threshold=0.01)
+    bands = danger_bands(chart)
+    assert len(bands) == 1
+    band = bands[0]
+    assert (band.omega_h_low, band.omega_h_high, band.points) == (1.03, 1.06, 4)
+    assert band.worst_kv1 == pytest.approx(3.6) and band.worst_kv1_at == pytest.approx(1.06)
+    assert band.main_kv1_there == pytest.approx(2.0)
+    assert chart.loc[chart.omega_h == 1.08, "worst_kv1"].item() == pytest.approx(2.0)
 
 
 def test_default_seed_grid_is_every_tenth_inside_the_range():
@@ -55,19 +257,85 @@ def test_default_seed_grid_is_every_tenth_inside_the_range():
 
 
 def test_bad_settings_name_the_field():
-    with pytest.raises(ValueError, match="samples"):
-        AttractorSettings(samples=-1)
+    with pytest.raises(ValueError, match="states"):
+        AttractorSettings(states=0)
     with pytest.raises(ValueError, match="amplitude"):
         AttractorSettings(amplitude=float("nan"))
+    with pytest.raises(ValueError, match="multiples"):
+        AttractorSettings(multiples=(2, 1))
+
+
+# ---- runs over omega_h: checkpoint and resume, the CLI ---------------------------------------------
+
+QUICK = AttractorSettings(states=4, max_periods=128)
+
+
+def test_an_interrupted_atlas_resumes_from_its_checkpoint(standard, tmp_path):
+    first = attractor_atlas(standard, [1.5, 1.52], settings=QUICK, checkpoint=tmp_path, continuation=False)
+    lines = (tmp_path / CHECKPOINT_FILE).read_text().splitlines()
+    assert len(lines) == 3  # header and two points
+    (tmp_path / CHECKPOINT_FILE).write_text("\n".join(lines[:2]) + "\n" + lines[2][:40])  # killed mid-write
+    again = attractor_atlas(standard, [1.5, 1.52], settings=QUICK, checkpoint=tmp_path, continuation=False)
+    assert again.metadata["points_resumed"] == 1
+    pd.testing.assert_frame_equal(first.table, again.table)
+    with pytest.raises(ValueError, match="other settings"):
+        attractor_atlas(standard, [1.5, 1.52], settings=AttractorSettings(states=5, max_periods=128),
+                        checkpoint=tmp_path, continuation=False)
+
+
+def _cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "twospeed", "attractors", *args], capture_output=True, text=True,
+                          timeout=timeout, env=ENV)
 
 
 @pytest.mark.slow
-def test_continue_finds_the_large_branch_by_default(tmp_path):
+def test_cli_same_seed_same_csv_and_the_files(tmp_path):
+    common = ["--omega-h", "1.48", "1.5", "0.02", "--states", "6", "--seed", "11", "--no-continuation", "--quiet"]
+    a = _cli(*common, "--out", str(tmp_path / "a"))
+    assert a.returncode == 0, a.stderr
+    b = _cli(*common, "--out", str(tmp_path / "b"), "--no-plots")
+    assert b.returncode == 0, b.stderr
+    assert (tmp_path / "a" / "attractors.csv").read_bytes() == (tmp_path / "b" / "attractors.csv").read_bytes()
+    table = pd.read_csv(tmp_path / "a" / "attractors.csv")
+    assert list(table.columns[:8]) == ["omega_h", "attractor", "family", "kind", "period_multiple", "basin_fraction",
+                                       "basin_fraction_low", "basin_fraction_high"]
+    assert {"odte1_um", "kv1", "kv2", "osc_windup_mrad", "contact_loss1"} <= set(table.columns)
+    assert set(table.kind) <= {"periodic", "quasi_periodic", "chaotic", "unresolved"}
+    for name in ("attractors.json", "families.csv", "design_chart.csv", "danger_band.csv", "attractors_kv1.png",
+                 "design_chart.png"):
+        assert (tmp_path / "a" / name).exists(), name
+    bands = read_danger_band(tmp_path / "a" / "danger_band.json")
+    assert bands and bands[0].worst_kv1 > 1.15 * bands[0].main_kv1_there  # the large response above resonance
+    result = AtlasResult(table=table.drop(columns="family"))
+    assert len(result.families) == table.family.nunique()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--omega-h", "2.0", "1.0", "0.01"], "--omega-h 2 1 0.01: omega_h range 2-1 is empty"),
+    (["--states", "0"], "--states = 0 is out of range"),
+    (["--set", "stiffnes_factor=1"], "unknown parameter 'stiffnes_factor'"),
+])
+def test_cli_bad_input_is_one_line_naming_it_exit_2(args, message, tmp_path):
+    r = _cli(*args, "--out", str(tmp_path), timeout=120)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], r.stderr
+    assert not (Path(tmp_path) / "attractors.csv").exists()
+
+
+# ---- the continuation seeded from the atlas --------------------------------------------------------
+
+LARGE_BRANCH = {1.30: (24.0, 4.66), 1.70: (13.5, 3.97)}
+"""The large branch at omega_h 1.30 and 1.70 (ODTE1 um, Kv1), as a second route found it (`twospeed sweep
+--fresh` lands on it at 2.0 and a continuation from there follows it down); 2 % tolerance."""
+
+
+@pytest.mark.slow
+def test_continue_finds_the_large_branch_from_the_atlas_seeds(tmp_path):
     out = tmp_path / "cont"
-    env = {**os.environ, "MPLBACKEND": "Agg"}
     r = subprocess.run([sys.executable, "-m", "twospeed", "continue", "--omega-h", "1.25", "1.75", "0.01",
-                        "--no-seeds", "--no-plots", "--out", str(out)], capture_output=True, text=True,
-                       timeout=900, env=env)
+                        "--no-seeds", "--no-plots", "--quiet", "--out", str(out)], capture_output=True, text=True,
+                       timeout=900, env=ENV)
     assert r.returncode == 0, r.stderr
     df = pd.read_csv(out / "continuation.csv")
     stable = df[df.stable]
@@ -78,20 +346,3 @@ def test_continue_finds_the_large_branch_by_default(tmp_path):
         best = large.iloc[(large.omega_h - omega_h).abs().argsort()].iloc[0]
         assert best.odte1_um == pytest.approx(odte1, rel=0.02) and best.kv1 == pytest.approx(kv1, rel=0.02)
         assert (near.odte1_um < SMALL_ODTE1_MAX_UM).any()  # it coexists with the small one
-    # without the attractor search only the branch from the start is found
-    r = subprocess.run([sys.executable, "-m", "twospeed", "continue", "--omega-h", "1.25", "1.75", "0.01",
-                        "--no-seeds", "--no-attractors", "--no-plots", "--out", str(out)], capture_output=True,
-                       text=True, timeout=900, env=env)
-    assert r.returncode == 0, r.stderr
-    assert pd.read_csv(out / "continuation.csv").odte1_um.max() < SMALL_ODTE1_MAX_UM
-
-
-@pytest.mark.slow
-def test_the_large_branch_is_an_isola(standard):
-    problem = TransmissionProblem(standard)
-    large = max(search_attractors(standard, 1.7, problem=problem).attractors, key=lambda a: a.metrics["odte1_um"])
-    once_round = ContinuationSettings(follow_period_doubling=False)  # the isola itself, not its offshoots
-    res = continue_branch(problem, large.point, 1.0, 2.3, settings=once_round)  # range around the orbit at 1.7
-    branch = res.branches[0]
-    assert branch.stop_reason.startswith(CLOSED_LOOP)
-    assert branch.lam.min() == pytest.approx(1.103, abs=0.005) and branch.lam.max() == pytest.approx(2.044, abs=0.005)

@@ -1,7 +1,7 @@
 """The twospeed command: a helicopter two-speed transmission model, one subcommand per task.
 
 The subcommands are thin adapters over the library: params, eigen, sweep, study,
-run and continue ('twospeed COMMAND --help' describes each). Bad input exits
+run, continue and attractors ('twospeed COMMAND --help' describes each). Bad input exits
 with code 2 and a one-line message naming the option or parameter, its value
 and what is allowed.
 """
@@ -347,6 +347,48 @@ def _cmd_continue(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_attractors(args: argparse.Namespace) -> int:
+    from . import plotting
+    from .analysis.atlas import attractor_atlas, omega_h_grid
+    from .analysis.attractors import AttractorSettings
+    from .analysis.protocol import SweepSettings
+
+    p = _parameters(args)
+    start, stop, step = args.omega_h if args.omega_h else (0.1, 2.5, 0.01)
+    try:
+        points = omega_h_grid(start, stop, step)
+    except ValueError as exc:
+        raise CliError(f"--omega-h {start:g} {stop:g} {step:g}: {exc}") from None
+    if args.states < 1:
+        raise CliError(f"--states = {args.states} is out of range; allowed: >= 1")
+    if not 0.0 <= args.threshold < 1.0:
+        raise CliError(f"--threshold = {args.threshold:g} is out of range; allowed: 0 <= T < 1")
+    chosen = {"seed": args.seed} if args.seed is not None else {}
+    settings = AttractorSettings(states=args.states, basin_threshold=args.threshold, **chosen)
+    grid = SweepSettings(step_refinement=args.step_refinement)
+    out = Path(args.out)
+    result = attractor_atlas(p, points, settings=settings, grid=grid, workers=args.workers or 1,
+                             scheduler=args.scheduler, checkpoint=out, sweeps=not args.no_sweeps,
+                             continuation=not args.no_continuation, progress=not args.quiet)
+    paths = result.write(out)
+    kinds = ", ".join(f"{n} {k}" for k, n in result.table["kind"].value_counts().items())
+    print(f"{len(points)} points, {len(result.table)} attractor rows ({kinds}), {len(result.families)} families "
+          f"in {result.metadata['wall_time_s']:.1f} s -> {paths['attractors']}")
+    for band in result.bands:
+        print(f"  danger band omega_h {band.omega_h_low:.3g}-{band.omega_h_high:.3g}: worst Kv1 {band.worst_kv1:.3f} "
+              f"at {band.worst_kv1_at:.3g} (main branch {band.main_kv1_there:.3f}), worst Kv2 {band.worst_kv2:.3f}")
+    if not result.bands:
+        print("  no danger band: no attainable attractor clearly above the main branch")
+    if not args.no_plots:
+        heading = f"Attractor atlas, {plotting.parameter_set_text([p])}, {settings.states} box states per point"
+        for metric in ("kv1", "kv2", "odte1_um", "odte2_um", "osc_windup_mrad"):
+            title = f"{heading}\n{plotting.METRIC_LABELS[metric]}; marker area: basin fraction"
+            plotting.save(plotting.plot_atlas(result, metric, title=title), out / f"attractors_{metric}.png")
+        plotting.save(plotting.plot_design_chart(result), out / "design_chart.png")
+        print(f"figures in {out}/")
+    return 0
+
+
 _EPILOG = """examples (from the README):
   twospeed sweep --module 4 --out results/sweep
   twospeed study module --workers 2
@@ -424,6 +466,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     _add_out_option(p, "results/continuation", "the tables and figures")
     p.set_defaults(func=_cmd_continue)
+
+    p = sub.add_parser("attractors", help="every attractor per omega_h: basins, families, design chart, danger band",
+                       description="At each omega_h, settle an ensemble (rest, the sweeps' states, continued "
+                                   "unstable orbits perturbed, N states sampled in the box) and classify each start "
+                                   "-> DIR/attractors.csv, families.csv, design_chart.csv, danger_band.csv/json, "
+                                   "JSON sidecar, PNG. Finished points are kept in DIR; rerun to resume.")
+    _add_model_options(p)
+    p.add_argument("--omega-h", type=float, nargs=3, metavar=("START", "STOP", "STEP"),
+                   help="omega_h grid (default 0.1 2.5 0.01)")
+    p.add_argument("--states", type=int, default=64, metavar="N",
+                   help="starts sampled per omega_h in the box: mesh deflections within +-3 x 50 um of the static "
+                        "state, rates within that x omega_n (default 64)")
+    p.add_argument("--seed", type=int, default=None, metavar="S",
+                   help="seed of the sampled states (default: the library's fixed seed; the same seed gives the "
+                        "same CSV)")
+    p.add_argument("--threshold", type=float, default=0.01, metavar="T",
+                   help="design chart: smallest basin fraction that counts (default 0.01)")
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="worker processes (default 1)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="run the points on this Dask scheduler")
+    p.add_argument("--step-refinement", type=int, default=1, metavar="K",
+                   help="multiply the RK4 steps per mesh period by K (convergence checks)")
+    p.add_argument("--no-sweeps", action="store_true", help="no starts from the up and down sweeps")
+    p.add_argument("--no-continuation", action="store_true",
+                   help="no starts beside the continuation's unstable orbits (and no continuation run)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_out_option(p, "results/attractors", "the tables, figures and the resume file")
+    p.set_defaults(func=_cmd_attractors)
 
     fmu = sub.add_parser("fmu", help="tools for a built FMU").add_subparsers(
         dest="fmu_command", required=True, help="what to do with the FMU")

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 
 from twospeed import plotting, sweep
-from twospeed.analysis.attractors import AttractorSettings, attractor_survey, default_seed_grid
+from twospeed.analysis.attractors import AttractorSettings, TransmissionAtlas, atlas_point, default_seed_grid
 from twospeed.analysis.continuation import ContinuationResult
 
 from .common import DATA, P, log, note, savefig, write_block
@@ -50,17 +50,19 @@ def _match_branch(res, omega_h: float, row, rel_tol: float = 0.01) -> int | None
 def attractors_and_landing(res: ContinuationResult) -> None:
     """The attractor search over omega_h, the fresh-start sweep's landing branches, every stable branch's table."""
     grid = default_seed_grid(0.1, 2.5)
-    settings = AttractorSettings()
-    log(f"attractor search at {len(grid)} omega_h: rest + {settings.samples} sampled mesh states each")
-    survey = attractor_survey(P, grid, settings=settings, progress=True)
-    table = survey.to_dataframe()
+    settings = AttractorSettings(states=16)
+    log(f"attractor atlas at {len(grid)} omega_h: rest + {settings.states} box states each")
+    model = TransmissionAtlas(P)
+    table = pd.DataFrame([row for w in grid for row in atlas_point(model, w, settings=settings).rows()])
+    unresolved = table[table.kind == "unresolved"].groupby("omega_h").basin_fraction.sum()
+    table = table[table.kind == "periodic"].reset_index(drop=True)
+    table["from_rest"] = table.reached_from.fillna("").str.split(";").apply(lambda o: "rest" in o)
     table["branch"] = [_match_branch(res, r.omega_h, r._asdict()) for r in table.itertuples()]
     table.to_csv(DATA / "attractors.csv", index=False, float_format="%.6g")
     note("attractors_per_omega_h", {float(w): int(n) for w, n in table.groupby("omega_h").size().items()})
     multi = table.groupby("omega_h").size()
     note("attractors_coexisting_omega_h", [float(w) for w in multi[multi > 1].index])
-    note("attractors_unresolved_fraction", {float(s.omega_h): round(s.unresolved / (s.samples + 1), 2)
-                                            for s in survey.sets if s.unresolved})
+    note("attractors_unresolved_fraction", {float(w): round(float(f), 2) for w, f in unresolved.items() if f > 0})
     log("fresh-start sweep: which branch a start from rest lands on")
     fresh = sweep(P, "up", fresh=True)
     landed = [_match_branch(res, r["omega_h"], r) for r in fresh.rows]

@@ -209,7 +209,7 @@ def continue_response(p: Parameters | None = None, *, omega_h_start: float = 0.1
     sweeps over the same range (docs/model.md section 7, ``grid``'s step) are run too; each of their points that
     is periodic (period 1, 2 or 4 excitation periods) but lies on no branch found so far seeds a new branch,
     continued both ways (at most ``max_seeds``). Period doublings start doubled-period branches.
-    With ``seed_from_attractors``, every stable orbit that :func:`twospeed.analysis.attractors.search_attractors`
+    With ``seed_from_attractors``, every stable orbit that :func:`twospeed.analysis.attractors.atlas_point`
     finds at ``attractor_omega_h`` (default: every 0.1 inside the range) and that lies on no branch found so
     far seeds a branch too: the coexisting orbits that neither sweep's history leads to.
     ``segments_per_period``: shooting segments per excitation period (default: one per mesh period).

@@ -1,0 +1,234 @@
+"""The attractor atlas of the transmission over omega_h: every point's attractors, their families, the danger band.
+
+At each omega_h of the grid :func:`twospeed.analysis.attractors.atlas_point` settles an ensemble: the
+start from rest, the states the standard up and down sweeps reach there (run over 0.1-2.5, or the grid
+when it reaches further, on the grid's step), the continuation's unstable orbits there perturbed both ways
+along their most unstable direction (:func:`twospeed.analysis.frequency_response.continue_response` over
+the grid's range), and ``states`` starts sampled in the box. Points run in worker processes or on a Dask
+cluster. Each finished point is appended to ``attractors.points.jsonl`` in the checkpoint folder at once,
+so an interrupted run loses no finished point, and the same call resumes from it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import multiprocessing
+import os
+import time
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..model.parameters import Parameters
+from .attractors import AtlasResult, AttractorSettings, TransmissionAtlas, atlas_point
+from .frequency_response import continue_response, sweep_states
+from .protocol import SweepSettings
+
+__all__ = ["attractor_atlas", "atlas_starts", "omega_h_grid", "CHECKPOINT_FILE", "SWEEP_RANGE",
+           "UNSTABLE_PERTURBATION"]
+
+CHECKPOINT_FILE = "attractors.points.jsonl"
+SWEEP_RANGE = (0.1, 2.5)
+"""The standard sweeps' range (docs/model.md section 7): their states at the grid's points are starts."""
+UNSTABLE_PERTURBATION = 0.01
+"""Scaled distance of the starts placed on either side of an unstable continued orbit."""
+
+Starts = dict[float, list[tuple[str, np.ndarray]]]
+
+
+def omega_h_grid(start: float, stop: float, step: float) -> list[float]:
+    """The grid start, start + step, ..., stop (from integer counts); errors name the bad value."""
+    for name, value in (("start", start), ("stop", stop), ("step", step)):
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"omega_h {name} = {value} is out of range; allowed: finite and > 0")
+    if stop < start:
+        raise ValueError(f"omega_h range {start:g}-{stop:g} is empty; allowed: STOP >= START")
+    count = int(math.floor((stop - start) / step + 1e-9)) + 1
+    return [round(start + i * step, 10) for i in range(count)]
+
+
+def _key(omega_h: float) -> float:
+    return round(float(omega_h), 9)
+
+
+def _sweep_starts(p: Parameters, points: Sequence[float], step: float, grid: SweepSettings, out: Starts) -> None:
+    lo = points[0] - step * math.floor((points[0] - SWEEP_RANGE[0]) / step + 1e-9)
+    hi = points[-1] + step * math.floor((SWEEP_RANGE[1] - points[-1]) / step + 1e-9)
+    settings = dataclasses.replace(grid, omega_h_start=min(lo, points[0]), omega_h_stop=max(hi, points[-1]),
+                                   omega_h_step=step)
+    for direction in ("up", "down"):
+        for st in sweep_states(p, direction, settings=settings):
+            if _key(st.omega_h) in out:
+                out[_key(st.omega_h)].append((f"sweep_{direction}", st.y))
+
+
+def _continuation_starts(p: Parameters, points: Sequence[float], step: float, grid: SweepSettings,
+                         out: Starts) -> list[dict]:
+    """Starts beside the continuation's unstable orbits; returns its bifurcations (rows) for the families."""
+    result = continue_response(p, omega_h_start=points[0], omega_h_stop=points[-1], grid=grid,
+                               seed_from_attractors=False)
+    sigma = result.problem.scale()
+    for branch in result.branches:
+        lam = branch.lam
+        for w in points:
+            near = np.flatnonzero(np.abs(lam - w) <= 0.5 * step)
+            if not near.size:
+                continue
+            pt = branch.points[int(near[np.argmin(np.abs(lam[near] - w))])]
+            if pt.stable or pt.monodromy is None:
+                continue
+            mu, vectors = np.linalg.eig(pt.monodromy)
+            v = np.real(vectors[:, int(np.argmax(np.abs(mu)))])
+            v = v / max(float(np.max(np.abs(v / sigma))), 1e-300)
+            for sign, name in ((1.0, "unstable+"), (-1.0, "unstable-")):
+                out[_key(w)].append((f"continuation_{branch.index}{name}",
+                                     pt.y + sign * UNSTABLE_PERTURBATION * v))
+    return [b.row("omega_h") for b in result.bifurcations]
+
+
+def atlas_starts(p: Parameters, points: Sequence[float], step: float, grid: SweepSettings, *,
+                 sweeps: bool = True, continuation: bool = True) -> tuple[Starts, list[dict] | None]:
+    """The extra starts of every grid point ({omega_h: [(origin, state)]}) and the continuation's bifurcations."""
+    out: Starts = {_key(w): [] for w in points}
+    if sweeps:
+        _sweep_starts(p, points, step, grid, out)
+    bifurcations = _continuation_starts(p, points, step, grid, out) if continuation else None
+    return out, bifurcations
+
+
+_MODELS: dict[tuple[Parameters, SweepSettings], TransmissionAtlas] = {}
+
+
+def _point_job(p: Parameters, grid: SweepSettings, settings: AttractorSettings, omega_h: float,
+               extra: list[tuple[str, np.ndarray]]) -> dict[str, Any]:
+    """One grid point (run in a worker): its rows and cost. The model is built once per process."""
+    if (p, grid) not in _MODELS:
+        _MODELS[(p, grid)] = TransmissionAtlas(p, grid=grid)
+    t0 = time.perf_counter()
+    pt = atlas_point(_MODELS[(p, grid)], omega_h, settings=settings, extra_starts=extra)
+    return {"omega_h": omega_h, "rows": pt.rows(), "newton_calls": pt.newton_calls,
+            "wall_time_s": time.perf_counter() - t0}
+
+
+class _Checkpoint:
+    """Finished points as JSON lines after a header that names the run; resumes only the same run."""
+
+    def __init__(self, folder: Path | None, header: dict[str, Any]):
+        self.path = None if folder is None else Path(folder) / CHECKPOINT_FILE
+        self.header = json.loads(json.dumps(header, default=float))
+        self.done: dict[float, dict[str, Any]] = {}
+        if self.path is None:
+            return
+        if self.path.exists():
+            lines = self.path.read_text().splitlines()
+            if lines and json.loads(lines[0]) != self.header:
+                raise ValueError(f"checkpoint {self.path} was written by a run with other settings; allowed: the "
+                                 f"same command to resume, or another --out folder")
+            for line in lines[1:]:
+                try:
+                    rec = json.loads(line)
+                except json.JSONDecodeError:  # a line cut by the interruption
+                    continue
+                self.done[_key(rec["omega_h"])] = rec
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        with self.path.open("w") as fh:
+            fh.write(json.dumps(self.header) + "\n")
+            for rec in self.done.values():
+                fh.write(json.dumps(rec, default=float) + "\n")
+
+    def add(self, rec: dict[str, Any]) -> None:
+        self.done[_key(rec["omega_h"])] = rec
+        if self.path is not None:
+            with self.path.open("a") as fh:
+                fh.write(json.dumps(rec, default=float) + "\n")
+
+
+def _run_local(jobs: list[tuple], workers: int, on_done: Callable[[dict], None]) -> None:
+    if workers <= 1:
+        for job in jobs:
+            on_done(_point_job(*job))
+        return
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"  # the spawned workers' small dense solves (see bench_continuation)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(_point_job, *job) for job in jobs]
+        for fut in as_completed(futures):
+            on_done(fut.result())
+
+
+def _run_dask(jobs: list[tuple], address: str, on_done: Callable[[dict], None]) -> None:
+    from distributed import Client
+    from distributed import as_completed as dask_completed
+
+    with Client(address) as client:
+        for fut in dask_completed([client.submit(_point_job, *job, pure=False) for job in jobs]):
+            on_done(fut.result())
+
+
+def attractor_atlas(
+    p: Parameters | None,
+    omega_hs: Iterable[float],
+    *,
+    settings: AttractorSettings | None = None,
+    grid: SweepSettings | None = None,
+    workers: int = 1,
+    scheduler: str | None = None,
+    checkpoint: str | Path | None = None,
+    sweeps: bool = True,
+    continuation: bool = True,
+    progress: bool = False,
+) -> AtlasResult:
+    """The atlas at every omega_h (an evenly spaced grid), with families, design chart and danger band.
+
+    ``grid``: the step rule (its omega_h range is not used). ``checkpoint``: folder of the resume file.
+    """
+    from tqdm import tqdm
+
+    p = Parameters() if p is None else p
+    s = AttractorSettings() if settings is None else settings
+    grid = SweepSettings() if grid is None else grid
+    points = sorted(_key(w) for w in omega_hs)
+    if not points:
+        raise ValueError("omega_h grid is empty; allowed: at least one point")
+    step = float(np.min(np.diff(points))) if len(points) > 1 else grid.omega_h_step
+    if workers < 1:
+        raise ValueError(f"workers = {workers} is out of range; allowed: >= 1")
+    t0 = time.perf_counter()
+    header = {"parameters": p.to_dict(), "settings": dataclasses.asdict(s), "grid": dataclasses.asdict(grid),
+              "omega_h": points, "sweeps": sweeps, "continuation": continuation}
+    store = _Checkpoint(None if checkpoint is None else Path(checkpoint), header)
+    todo = [w for w in points if w not in store.done]
+    bar = tqdm(total=len(points), initial=len(points) - len(todo), desc="attractor atlas", unit=" points",
+               disable=not progress, leave=False)
+    bar.set_postfix_str("starts from the sweeps and the continuation" if todo else "")
+    starts, bifurcations = atlas_starts(p, points, step, grid, sweeps=sweeps, continuation=continuation)
+    starts_s = time.perf_counter() - t0
+    jobs = [(p, grid, s, w, starts[w]) for w in todo]
+
+    def done(rec: dict[str, Any]) -> None:
+        store.add(rec)
+        bar.set_postfix_str(f"omega_h {rec['omega_h']:.4g}: {len(rec['rows'])} attractors")
+        bar.update(1)
+
+    try:
+        if scheduler:
+            _run_dask(jobs, scheduler, done)
+        else:
+            _run_local(jobs, min(workers, max(len(jobs), 1)), done)
+    finally:
+        bar.close()
+    import pandas as pd
+
+    rows = [row for w in points if w in store.done for row in store.done[w]["rows"]]
+    meta = {**header, "seed": s.seed, "workers": workers, "scheduler": scheduler,
+            "wall_time_s": time.perf_counter() - t0, "starts_wall_time_s": starts_s,
+            "points_resumed": len(points) - len(todo),
+            "point_wall_time_s": {str(w): store.done[w]["wall_time_s"] for w in points if w in store.done},
+            "newton_calls": int(sum(store.done[w]["newton_calls"] for w in points if w in store.done)),
+            "extra_starts_per_point": {str(w): len(starts[w]) for w in points}}
+    return AtlasResult(table=pd.DataFrame(rows), metadata=meta, bifurcations=bifurcations,
+                       threshold=s.basin_threshold)

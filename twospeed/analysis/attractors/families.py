@@ -1,0 +1,161 @@
+"""Attractor families: the atlas's attractors matched across the parameter, with how each is born and dies.
+
+Between two neighbouring parameter values the attractors of the same class (periodic with the same period
+multiple, or non-periodic: chaotic and quasi-periodic together) are paired by the distance of their
+Poincare centroids (scaled max-norm; an optimal assignment, :func:`scipy.optimize.linear_sum_assignment`),
+pairs farther apart than ``match_tol`` left unpaired (Attractors.jl's matching by state-space distance).
+A chain of pairs is a family. Where a family ends inside the range, the transition is named from, in turn:
+
+1. a bifurcation of the continuation (``bifurcations``: kind, parameter, metrics) between the two values
+   whose orbit's metrics match the family's end within ``metric_tol``: its kind (fold, period_doubling,
+   neimark_sacker, and the non-smooth transitions the continuation detects, e.g. grazing);
+2. an attractor of another class at the neighbouring value within ``match_tol``: ``period_doubling`` when
+   the period multiple doubles or halves, else ``crisis`` (a periodic window opening or closing in chaos);
+3. the family's own end: periodic with a real multiplier near +1 (``fold``) or -1 (``period_doubling``),
+   non-periodic with nothing near (``boundary_crisis``), otherwise ``unknown``.
+
+A family reaching an end of the range is ``range_end`` there.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+__all__ = ["Family", "match_families", "TRANSITIONS", "CRITICAL_MULTIPLIER_TOL"]
+
+TRANSITIONS: tuple[str, ...] = ("fold", "period_doubling", "neimark_sacker", "grazing", "clutch_switching",
+                                "boundary_crisis", "crisis", "range_end", "unknown")
+CRITICAL_MULTIPLIER_TOL = 0.15
+"""A real multiplier within this of +1 or -1 at a family's last point names its end a fold / period doubling."""
+
+
+@dataclass
+class Family:
+    """One attractor followed across the parameter."""
+
+    family: int
+    kind: str
+    period_multiple: int | None
+    start: float
+    stop: float
+    points: int
+    birth: str
+    death: str
+    birth_at: float
+    """Where the birth lies: the continuation's bifurcation, else midway to the neighbouring value."""
+    death_at: float
+    max_basin_fraction: float
+    max_kv1: float
+    max_kv2: float
+
+    def row(self) -> dict[str, object]:
+        return asdict(self)
+
+
+def _class(row) -> str:
+    return f"periodic-{int(row['period_multiple'])}" if row["kind"] == "periodic" else "nonperiodic"
+
+
+def _centroid_columns(columns: Sequence[str]) -> list[str]:
+    return [c for c in columns if c.startswith("centroid_")]
+
+
+def _end_transition(row, neighbours, parameter: str, lam_next: float, centroid: list[str], match_tol: float,
+                    bifurcations, metric_tol: float) -> tuple[str, float]:
+    """How the family whose end is ``row`` stops before ``lam_next`` (neighbours: the rows there)."""
+    lam = float(row[parameter])
+    lo, hi = min(lam, lam_next), max(lam, lam_next)
+    for bif in bifurcations or ():
+        if lo <= bif[parameter] <= hi and all(
+                abs(bif[m] - row[m]) <= metric_tol * max(abs(row[m]), 1e-12) for m in ("kv1", "odte1_um")
+                if m in bif and m in row and np.isfinite(row[m])):
+            return str(bif["kind"]), float(bif[parameter])
+    midway = 0.5 * (lam + lam_next)
+    here = np.array([row[c] for c in centroid], dtype=float)
+    for _, other in neighbours.iterrows():
+        if other["kind"] == "unresolved" or _class(other) == _class(row):
+            continue
+        if np.max(np.abs(np.array([other[c] for c in centroid], dtype=float) - here)) <= match_tol:
+            k_here = row["period_multiple"] if row["kind"] == "periodic" else math.nan
+            k_other = other["period_multiple"] if other["kind"] == "periodic" else math.nan
+            doubled = math.isfinite(k_here) and math.isfinite(k_other) and k_other in (2 * k_here, k_here / 2)
+            return ("period_doubling" if doubled else "crisis"), midway
+    if row["kind"] == "periodic":
+        if row.get("mu_plus", math.nan) >= 1.0 - CRITICAL_MULTIPLIER_TOL:
+            return "fold", midway
+        if row.get("mu_minus", math.nan) <= -1.0 + CRITICAL_MULTIPLIER_TOL:
+            return "period_doubling", midway
+        return "unknown", midway
+    return "boundary_crisis", midway
+
+
+def match_families(table, *, parameter: str = "omega_h", match_tol: float = 0.5, metric_tol: float = 0.05,
+                   bifurcations: Sequence[dict] | None = None) -> tuple[list[int], list[Family]]:
+    """Family index of every row of the atlas table (-1: unresolved) and the families, in order of birth.
+
+    ``table``: the atlas's rows (pandas DataFrame: parameter, kind, period_multiple, centroid_*, metrics).
+    ``bifurcations``: the continuation's bifurcations as dicts with kind, the parameter and metrics.
+    """
+    centroid = _centroid_columns(table.columns)
+    values = sorted(set(float(v) for v in table[parameter]))
+    by_value = {v: table[(table[parameter] == v) & (table["kind"] != "unresolved")] for v in values}
+    family_of: dict[int, int] = {}
+    members: list[list[int]] = []
+    for i, v in enumerate(values):
+        rows = by_value[v]
+        if i == 0 or by_value[values[i - 1]].empty or rows.empty:
+            paired: dict[int, int] = {}
+        else:
+            prev = by_value[values[i - 1]]
+            a = prev[centroid].to_numpy(float)
+            b = rows[centroid].to_numpy(float)
+            cost = np.max(np.abs(a[:, None, :] - b[None, :, :]), axis=2)
+            classes_a = [_class(r) for _, r in prev.iterrows()]
+            classes_b = [_class(r) for _, r in rows.iterrows()]
+            big = 1e6
+            cost = np.where(np.array(classes_a)[:, None] == np.array(classes_b)[None, :], cost, big)
+            cost = np.where(np.isfinite(cost), cost, big)
+            ra, rb = linear_sum_assignment(cost)
+            paired = {int(rows.index[j]): family_of[int(prev.index[k])] for k, j in zip(ra, rb)
+                      if cost[k, j] <= match_tol}
+        for idx in rows.index:
+            fam = paired.get(int(idx))
+            if fam is None:
+                members.append([])
+                fam = len(members) - 1
+            family_of[int(idx)] = fam
+            members[fam].append(int(idx))
+    families = []
+    lo_all, hi_all = values[0], values[-1]
+    for fam, idxs in enumerate(members):
+        rows = table.loc[idxs].sort_values(parameter)
+        first, last = rows.iloc[0], rows.iloc[-1]
+        start, stop = float(first[parameter]), float(last[parameter])
+        k = values.index(start)
+        if start <= lo_all:
+            birth, birth_at = "range_end", start
+        else:
+            before = values[k - 1]
+            birth, birth_at = _end_transition(first, table[table[parameter] == before], parameter, before, centroid,
+                                              match_tol, bifurcations, metric_tol)
+        k = values.index(stop)
+        if stop >= hi_all:
+            death, death_at = "range_end", stop
+        else:
+            after = values[k + 1]
+            death, death_at = _end_transition(last, table[table[parameter] == after], parameter, after, centroid,
+                                              match_tol, bifurcations, metric_tol)
+        families.append(Family(
+            family=fam, kind=str(first["kind"]) if first["kind"] == "periodic" else "/".join(sorted(set(rows.kind))),
+            period_multiple=int(first["period_multiple"]) if first["kind"] == "periodic" else None,
+            start=start, stop=stop, points=len(rows), birth=birth, death=death, birth_at=birth_at, death_at=death_at,
+            max_basin_fraction=float(rows["basin_fraction"].max()),
+            max_kv1=float(rows["kv1"].max()) if "kv1" in rows else math.nan,
+            max_kv2=float(rows["kv2"].max()) if "kv2" in rows else math.nan))
+    labels = [family_of.get(int(i), -1) for i in table.index]
+    return labels, families

@@ -1,0 +1,135 @@
+"""What the atlas needs from a model beyond the continuation's periodic problem: the box, time, metrics.
+
+An :class:`AtlasModel` wraps a :class:`~twospeed.analysis.continuation.PeriodicProblem` of one excitation
+period. :class:`TransmissionAtlas` is the six-body model (the box about its static state);
+:class:`OscillatorAtlas` the single backlash oscillator, a system whose attractors the continuation knows.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Hashable
+from typing import Protocol
+
+import numpy as np
+
+from ...model.dofs import E_MESH12, E_MESH34, N_ELEMENTS
+from ...model.parameters import Parameters
+from ..continuation import BacklashOscillator, PeriodicProblem, TransmissionProblem
+from ..continuation.transmission import REDUCED_NAMES
+from ..nonlinear import least_damped_decay_rate_per_s
+from ..protocol import SweepSettings
+
+__all__ = ["AtlasModel", "TransmissionAtlas", "OscillatorAtlas", "MESH_COORDINATES"]
+
+MESH_COORDINATES: tuple[int, ...] = (E_MESH12, E_MESH34, N_ELEMENTS + E_MESH12, N_ELEMENTS + E_MESH34)
+"""Reduced coordinates the box samples: the two mesh deflections and their rates. Shafts and clutch start
+static: a sampled windup would only set every settling time (the drive-line mode decays over about a
+second) without changing which mesh response is reached."""
+
+
+class AtlasModel(Protocol):
+    """A periodically forced model as the atlas sees it."""
+
+    state_names: tuple[str, ...]
+    """Names of the problem's state coordinates (CSV columns of the attractors' centroids)."""
+
+    def problem(self, multiple: int) -> PeriodicProblem:
+        """The periodic problem over ``multiple`` excitation periods (cached: building one may be costly)."""
+
+    def period(self, lam: float) -> float:
+        """Duration of one excitation period at lam, in the model's time unit (s for the transmission)."""
+
+    def center(self, lam: float) -> np.ndarray:
+        """Centre of the sampling box at lam (the static state)."""
+
+    def half_widths(self, amplitude: float) -> np.ndarray:
+        """Half-widths of the box per coordinate (0: that coordinate starts at the centre)."""
+
+    def lyapunov_tol(self) -> float:
+        """|largest Lyapunov exponent| at or below this (per model time unit) counts as zero."""
+
+    def window_metrics(self, y: np.ndarray, lam: float, key: Hashable, periods: int) -> dict[str, float]:
+        """Response metrics recorded over ``periods`` excitation periods from y."""
+
+    def describe(self) -> dict[str, object]:
+        """A JSON-able description (the sidecar's)."""
+
+
+class _CachedProblems:
+    """problem(k) built once per multiple from the one-period problem."""
+
+    def __init__(self, base: PeriodicProblem):
+        self._problems: dict[int, PeriodicProblem] = {1: base}
+
+    def problem(self, multiple: int) -> PeriodicProblem:
+        if multiple not in self._problems:
+            self._problems[multiple] = self._problems[1].with_multiple(multiple)
+        return self._problems[multiple]
+
+
+class TransmissionAtlas(_CachedProblems):
+    """The six-body transmission at constant omega_h: the box about the static state in the mesh coordinates.
+
+    Time is in seconds; zero exponent means |lambda| <= half the least damped linear decay rate (0.45 1/s
+    for the standard set, as :mod:`twospeed.analysis.nonlinear`)."""
+
+    state_names = REDUCED_NAMES
+
+    def __init__(self, params: Parameters | None = None, *, grid: SweepSettings | None = None):
+        self.params = Parameters() if params is None else params
+        self.grid = SweepSettings() if grid is None else grid
+        self.base = TransmissionProblem(self.params, settings=self.grid)
+        super().__init__(self.base)
+        self._lyapunov_tol = 0.5 * least_damped_decay_rate_per_s(self.params)
+
+    def period(self, lam: float) -> float:
+        return self.base.common_periods * 2.0 * math.pi / (float(lam) * self.params.derived.omega_n_rad_s)
+
+    def center(self, lam: float) -> np.ndarray:
+        return self.base.initial_state(lam)
+
+    def half_widths(self, amplitude: float) -> np.ndarray:
+        out = np.zeros(self.base.dim)
+        idx = list(MESH_COORDINATES)
+        out[idx] = amplitude * self.base.scale()[idx]
+        return out
+
+    def lyapunov_tol(self) -> float:
+        return self._lyapunov_tol
+
+    def window_metrics(self, y: np.ndarray, lam: float, key: Hashable, periods: int) -> dict[str, float]:
+        return self.problem(periods).metrics(y, lam, key)
+
+    def describe(self) -> dict[str, object]:
+        return {**self.base.describe(), "parameters": self.params.to_dict(),
+                "box": f"mesh deflections and rates: static state +- amplitude x state scale "
+                       f"({', '.join(REDUCED_NAMES[i] for i in MESH_COORDINATES)}); shafts and clutch static"}
+
+
+class OscillatorAtlas(_CachedProblems):
+    """The single backlash oscillator (dimensionless time tau = omega_n t): the box about x = 0, x' = 0."""
+
+    state_names = ("x", "v")
+
+    def __init__(self, oscillator: BacklashOscillator | None = None):
+        self.oscillator = BacklashOscillator() if oscillator is None else oscillator
+        super().__init__(self.oscillator)
+
+    def period(self, lam: float) -> float:
+        return 2.0 * math.pi / float(lam)
+
+    def center(self, lam: float) -> np.ndarray:
+        return np.zeros(2)
+
+    def half_widths(self, amplitude: float) -> np.ndarray:
+        return np.full(2, float(amplitude))
+
+    def lyapunov_tol(self) -> float:
+        return 0.5 * self.oscillator.zeta
+
+    def window_metrics(self, y: np.ndarray, lam: float, key: Hashable, periods: int) -> dict[str, float]:
+        return self.problem(periods).metrics(y, lam, key)
+
+    def describe(self) -> dict[str, object]:
+        return {**self.oscillator.describe(), "box": "x and x' within +- amplitude of 0"}

@@ -1,0 +1,170 @@
+"""The attractors at one parameter value: the ensemble of starts, where each settles, basins and metrics.
+
+The ensemble is the start from rest (the static state), the extra starts the caller passes (the states the
+sweeps reach, continued orbits perturbed along their unstable directions), and ``states`` starts drawn
+uniformly in the box of :meth:`AtlasModel.half_widths` about :meth:`AtlasModel.center`. Basin fractions
+count the box starts only; their interval is Clopper-Pearson's (exact binomial) at
+:data:`~.settings.CONFIDENCE_LEVEL`. The samples come from a generator seeded by (seed, round(1e6 lam),
+*seed_key), so each point is reproducible on its own, in any order and on any worker.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.stats import binomtest
+
+from ..continuation import ContinuationSettings
+from .models import AtlasModel
+from .settings import CONFIDENCE_LEVEL, AttractorSettings
+from .settle import BLEW_UP, NEWTON, CloudGroup, PeriodicOrbit, Settling
+
+__all__ = ["Attractor", "AtlasPoint", "atlas_point", "ATTRACTOR_KINDS", "box_starts", "BOX", "REST"]
+
+ATTRACTOR_KINDS: tuple[str, ...] = ("periodic", "quasi_periodic", "chaotic", "unresolved")
+BOX = "box"
+REST = "rest"
+
+
+@dataclass
+class Attractor:
+    """One attractor at the parameter value (or one group of unresolved starts), with its basin and metrics."""
+
+    kind: str
+    period_multiple: int | None
+    """Excitation periods per orbit (periodic only)."""
+    box_count: int
+    """Box starts that settled here."""
+    reached_from: tuple[str, ...]
+    """Origins of the other starts that settled here (rest, sweep_up, ...)."""
+    metrics: dict[str, float]
+    centroid: np.ndarray
+    """Mean of its scaled Poincare points (phase-independent: the families are matched by it)."""
+    spread: float
+    """RMS distance of those points from the centroid (scaled)."""
+    max_multiplier: float = math.nan
+    mu_plus: float = math.nan
+    """Largest real positive multiplier (a fold is near where it reaches +1)."""
+    mu_minus: float = math.nan
+    """Most negative real multiplier (a period doubling is near where it reaches -1)."""
+    lyapunov: float = math.nan
+    """Largest Lyapunov exponent per model time unit (1/s) of a non-periodic attractor."""
+    reason: str = ""
+    orbit: PeriodicOrbit | None = field(default=None, repr=False)
+
+
+@dataclass
+class AtlasPoint:
+    """Every attractor found at one parameter value."""
+
+    parameter: str
+    lam: float
+    states: int
+    """Box starts (the denominator of the basin fractions)."""
+    attractors: list[Attractor]
+    newton_calls: int = 0
+    state_names: tuple[str, ...] = ()
+
+    def basin(self, attractor: Attractor) -> tuple[float, float, float]:
+        """(fraction, low, high) of the box starts that settled on the attractor."""
+        if self.states == 0:
+            return math.nan, math.nan, math.nan
+        ci = binomtest(attractor.box_count, self.states).proportion_ci(confidence_level=CONFIDENCE_LEVEL,
+                                                                       method="exact")
+        return attractor.box_count / self.states, float(ci.low), float(ci.high)
+
+    def rows(self) -> list[dict[str, object]]:
+        """One row per attractor: parameter, index, kind, period, basin with interval, metrics, the rest."""
+        out = []
+        for i, a in enumerate(self.attractors):
+            fraction, low, high = self.basin(a)
+            row: dict[str, object] = {self.parameter: self.lam, "attractor": i, "kind": a.kind,
+                                      "period_multiple": a.period_multiple if a.period_multiple else math.nan,
+                                      "basin_fraction": fraction, "basin_fraction_low": low,
+                                      "basin_fraction_high": high}
+            row.update({k: v for k, v in a.metrics.items() if k != self.parameter})
+            row.update({"box_count": a.box_count, "states": self.states, "reached_from": ";".join(a.reached_from),
+                        "max_multiplier": a.max_multiplier, "mu_plus": a.mu_plus, "mu_minus": a.mu_minus,
+                        "lyapunov_per_s": a.lyapunov, "reason": a.reason,
+                        "spread": a.spread})
+            row.update({f"centroid_{n}": float(c) for n, c in zip(self.state_names, a.centroid)})
+            out.append(row)
+        return out
+
+
+def box_starts(model: AtlasModel, lam: float, settings: AttractorSettings, seed_key: Sequence[int] = ()) -> np.ndarray:
+    """The ``states`` box samples at lam (rows)."""
+    rng = np.random.default_rng([settings.seed, int(round(float(lam) * 1e6)), *map(int, seed_key)])
+    center = model.center(lam)
+    half = model.half_widths(settings.amplitude)
+    return center + rng.uniform(-1.0, 1.0, size=(settings.states, center.size)) * half
+
+
+def _real_multipliers(mu: np.ndarray) -> np.ndarray:
+    return mu.real[np.abs(mu.imag) <= 1e-9 * np.maximum(np.abs(mu), 1e-300)]
+
+
+def _orbit_attractor(model: AtlasModel, settling: Settling, orbit: PeriodicOrbit) -> Attractor:
+    pt = orbit.point
+    problem = model.problem(orbit.multiple)
+    pt.metrics = problem.metrics(pt.y, settling.lam, pt.key)
+    real = _real_multipliers(pt.multipliers)
+    return Attractor(kind="periodic", period_multiple=orbit.multiple, box_count=0, reached_from=(),
+                     metrics=pt.metrics, centroid=orbit.phases.mean(axis=0),
+                     spread=float(np.sqrt(np.mean(np.sum((orbit.phases - orbit.phases.mean(axis=0)) ** 2, axis=1)))),
+                     max_multiplier=pt.max_multiplier, orbit=orbit,
+                     mu_plus=float(real[real > 0].max()) if (real > 0).any() else math.nan,
+                     mu_minus=float(real[real < 0].min()) if (real < 0).any() else math.nan)
+
+
+def _cloud_attractor(model: AtlasModel, settling: Settling, group: CloudGroup, periods: int) -> Attractor:
+    metrics: dict[str, float] = {}
+    if group.reason != BLEW_UP:
+        metrics = model.window_metrics(group.state, settling.lam, settling.key, periods)
+    cloud = group.cloud
+    return Attractor(kind=group.kind, period_multiple=None, box_count=0, reached_from=(), metrics=metrics,
+                     centroid=cloud.mean(axis=0),
+                     spread=float(np.sqrt(np.mean(np.sum((cloud - cloud.mean(axis=0)) ** 2, axis=1)))),
+                     lyapunov=group.lyapunov, reason=group.reason)
+
+
+def atlas_point(model: AtlasModel, lam: float, *, settings: AttractorSettings | None = None,
+                extra_starts: Sequence[tuple[str, np.ndarray]] = (), seed_key: Sequence[int] = (),
+                newton: ContinuationSettings | None = None) -> AtlasPoint:
+    """Every attractor the ensemble reaches at lam, with basin fractions for the box and metrics.
+
+    ``extra_starts``: (origin, state) pairs tried besides rest and the box (not counted in the fractions).
+    ``newton``: Newton settings of the orbit solves (default :data:`.settle.NEWTON`).
+    """
+    s = AttractorSettings() if settings is None else settings
+    lam = float(lam)
+    if not (math.isfinite(lam) and lam > 0):
+        raise ValueError(f"{model.problem(1).parameter} = {lam} is out of range; allowed: finite and > 0")
+    origins = [REST] + [o for o, _ in extra_starts] + [BOX] * s.states
+    starts = np.vstack([model.center(lam)[None]] + [np.asarray(y, dtype=float)[None] for _, y in extra_starts]
+                       + [box_starts(model, lam, s, seed_key)])
+    settling = Settling(model, lam, s, NEWTON if newton is None else newton)
+    labels = settling.run(starts)
+    found: dict[object, Attractor] = {}
+    for origin, label in zip(origins, labels):
+        if label not in found:
+            if label == BLEW_UP:
+                found[label] = Attractor(kind="unresolved", period_multiple=None, box_count=0, reached_from=(),
+                                         metrics={}, centroid=np.full(len(model.state_names), math.nan),
+                                         spread=math.nan, reason=BLEW_UP)
+            elif isinstance(label, int) and label >= 0:
+                found[label] = _orbit_attractor(model, settling, settling.orbits[label])
+            else:
+                found[label] = _cloud_attractor(model, settling, settling.groups[-1 - int(label)], s.metric_periods)
+        a = found[label]
+        if origin == BOX:
+            a.box_count += 1
+        elif origin not in a.reached_from:
+            a.reached_from += (origin,)
+    order = sorted(found.values(), key=lambda a: (ATTRACTOR_KINDS.index(a.kind), a.period_multiple or 0,
+                                                  -a.box_count, a.reason))
+    return AtlasPoint(parameter=model.problem(1).parameter, lam=lam, states=s.states, attractors=order,
+                      newton_calls=settling.newton_calls, state_names=tuple(model.state_names))

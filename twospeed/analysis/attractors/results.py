@@ -1,0 +1,88 @@
+"""The atlas as tables: attractors (one row per omega_h and attractor), families, design chart, danger band.
+
+Files written by :meth:`AtlasResult.write` into one folder: ``attractors.csv`` with its sidecar
+``attractors.json`` (settings, seed, versions, wall time, families, danger band), ``families.csv``,
+``design_chart.csv``, ``danger_band.csv`` and ``danger_band.json`` (what ``continue`` and the report read).
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from ..results import library_version, write_table
+from .design import DangerBand, danger_bands, design_chart
+from .families import Family, match_families
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = ["AtlasResult", "LEADING_COLUMNS", "read_danger_band", "DANGER_BAND_FILE"]
+
+LEADING_COLUMNS: tuple[str, ...] = ("omega_h", "attractor", "family", "kind", "period_multiple", "basin_fraction",
+                                    "basin_fraction_low", "basin_fraction_high")
+DANGER_BAND_FILE = "danger_band.json"
+
+
+@dataclass
+class AtlasResult:
+    """The atlas over omega_h: its table and what is derived from it."""
+
+    table: pd.DataFrame
+    """One row per omega_h and attractor, sorted; columns LEADING_COLUMNS, then the metrics and the rest."""
+    metadata: dict[str, Any] = field(default_factory=dict)
+    bifurcations: list[dict] | None = None
+    """The continuation's bifurcations (kind, omega_h, metrics) that name the families' transitions."""
+    threshold: float = 0.01
+    families: list[Family] = field(init=False)
+    chart: pd.DataFrame = field(init=False)
+    bands: list[DangerBand] = field(init=False)
+
+    def __post_init__(self) -> None:
+        table = self.table.sort_values(["omega_h", "attractor"], kind="stable").reset_index(drop=True)
+        labels, self.families = match_families(table, bifurcations=self.bifurcations)
+        table["family"] = labels
+        lead = [c for c in LEADING_COLUMNS if c in table.columns]
+        self.table = table[lead + [c for c in table.columns if c not in lead]]
+        self.chart = design_chart(self.table, threshold=self.threshold)
+        self.bands = danger_bands(self.chart)
+
+    def families_frame(self) -> pd.DataFrame:
+        import pandas as pd
+
+        return pd.DataFrame([f.row() for f in self.families])
+
+    def bands_frame(self) -> pd.DataFrame:
+        import pandas as pd
+
+        columns = list(DangerBand.__dataclass_fields__)
+        return pd.DataFrame([b.row() for b in self.bands], columns=columns)
+
+    def sidecar(self) -> dict[str, Any]:
+        return {"library": "twospeed", "version": library_version(), "python": platform.python_version(),
+                **self.metadata, "threshold": self.threshold,
+                "families": [f.row() for f in self.families], "danger_band": [b.row() for b in self.bands]}
+
+    def write(self, out: str | Path) -> dict[str, Path]:
+        """Write every table and the sidecars into ``out``; returns {name: path}."""
+        out = Path(out)
+        paths = {"attractors": write_table(self.table, out / "attractors.csv"),
+                 "families": write_table(self.families_frame(), out / "families.csv"),
+                 "design_chart": write_table(self.chart, out / "design_chart.csv"),
+                 "danger_band": write_table(self.bands_frame(), out / "danger_band.csv")}
+        paths["sidecar"] = out / "attractors.json"
+        paths["sidecar"].write_text(json.dumps(self.sidecar(), indent=2, default=float))
+        paths["danger_band_json"] = out / DANGER_BAND_FILE
+        paths["danger_band_json"].write_text(json.dumps(
+            {"threshold": self.threshold, "bands": [b.row() for b in self.bands],
+             "parameters": self.metadata.get("parameters")}, indent=2, default=float))
+        return paths
+
+
+def read_danger_band(path: str | Path) -> list[DangerBand]:
+    """The bands of a ``danger_band.json`` written by :meth:`AtlasResult.write`."""
+    data = json.loads(Path(path).read_text())
+    return [DangerBand(**b) for b in data["bands"]]

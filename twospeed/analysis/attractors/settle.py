@@ -1,0 +1,270 @@
+"""Where each start of an ensemble settles at one parameter value: a stable periodic orbit, or a cloud.
+
+The starts are integrated together by whole excitation periods (:mod:`.integrate`). At test points
+(after ``transient_periods``, then 4x, 16x, ... up to ``max_periods``) each start is tried against every
+stable periodic orbit known so far by the *capture test*: with e_0 its scaled deviation from the orbit
+(in the orbit's nearest phase) and M the orbit's monodromy matrix, the deviation m periods later must
+equal M^(m/k) e_0 to ``prediction_tol`` |e_0|. The linearisation then holds along the whole test
+horizon, which spans several periods of the slowest (drive-line) mode, and all multipliers lie inside the
+unit circle, so the start converges to the orbit: it is decided without waiting the thousands of mesh
+periods that mode needs to decay. At the first ``newton_checkpoints`` test points, starts not captured
+get Newton on the k-period map (:func:`twospeed.analysis.continuation.solve_orbit`, exact Jacobians,
+k in ``multiples``); a stable orbit found is added to the known ones and tried at once.
+
+A start still free after ``max_periods`` is non-periodic: its next ``window_periods`` Poincare points are
+its cloud. Clouds are grouped into attractors by their set distance, and each group is decided from its
+first member: Newton once more (a periodic orbit whose transient outlasted the schedule); else the largest
+Lyapunov exponent (:func:`twospeed.analysis.nonlinear.largest_lyapunov_map`, on the period map) gives
+``chaotic`` (above the tolerance), ``quasi_periodic`` (zero within it, and the cloud's second half spread as
+wide as its first: a torus, not a slow spiral) or ``unresolved`` with the reason.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..continuation import ContinuationSettings, OrbitPoint, ShootingError, solve_orbit
+from ..nonlinear import largest_lyapunov_map
+from .integrate import advance, trajectories
+from .models import AtlasModel
+from .settings import AttractorSettings
+
+__all__ = ["PeriodicOrbit", "CloudGroup", "Settling", "BLEW_UP", "LYAPUNOV_ALIGN_PERIODS", "NEWTON"]
+
+BLEW_UP = "the integration blew up"
+LYAPUNOV_ALIGN_PERIODS = 32
+"""Periods the separation vector aligns with the most unstable direction before the exponent is averaged."""
+LYAPUNOV_SEPARATION = 1e-7
+"""Separation of the two trajectories of the exponent (scaled state norm)."""
+NEWTON = ContinuationSettings(max_newton=10)
+"""Newton of the attractor search: the continuation's tolerances, fewer iterations (a start far from any
+orbit should fail fast)."""
+SAME_PERIOD_TOL = 1e-6
+"""An orbit of k periods is one of d | k periods when it repeats after d to this (scaled; Newton: 1e-9)."""
+
+
+@dataclass
+class PeriodicOrbit:
+    """A stable periodic orbit at the parameter value, with what the capture test needs."""
+
+    multiple: int
+    point: OrbitPoint
+    phases: np.ndarray
+    """Scaled Poincare points at the starts of its excitation periods (multiple, dim); row 0 = point.y."""
+    horizon: int
+    """Periods of the capture test: test_periods rounded up to a multiple of ``multiple``."""
+    propagator: np.ndarray
+    """Scaled monodromy matrix to the power horizon / multiple."""
+
+
+@dataclass
+class CloudGroup:
+    """Starts whose clouds lie on one non-periodic set, and how it was decided."""
+
+    members: list[int]
+    cloud: np.ndarray
+    """Scaled Poincare points of the first member (window_periods + 1, dim)."""
+    state: np.ndarray
+    """The first member's state at the end of its cloud."""
+    kind: str = "unresolved"
+    reason: str = ""
+    lyapunov: float = math.nan
+    """Largest Lyapunov exponent (per model time unit; 1/s for the transmission)."""
+    lyapunov_stderr: float = math.nan
+
+
+def _max_abs(a: np.ndarray) -> np.ndarray:
+    return np.max(np.abs(a), axis=-1)
+
+
+def _spacing(cloud: np.ndarray) -> float:
+    """Median distance from the cloud's second half to its first: how finely the cloud samples its set."""
+    half = len(cloud) // 2
+    return float(np.median(cKDTree(cloud[:half]).query(cloud[half:])[0]))
+
+
+def _cloud_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Symmetric median nearest-neighbour distance between two point clouds."""
+    return max(float(np.median(cKDTree(b).query(a)[0])), float(np.median(cKDTree(a).query(b)[0])))
+
+
+def _spread(points: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.sum((points - points.mean(axis=0)) ** 2, axis=1))))
+
+
+class Settling:
+    """The starts of one parameter value and where they settle (``labels``), with the orbits and clouds found.
+
+    labels[i] >= 0: orbit index in ``orbits``; -1 - g: cloud group g in ``groups``; BLEW_UP in ``failed``.
+    """
+
+    def __init__(self, model: AtlasModel, lam: float, settings: AttractorSettings,
+                 newton: ContinuationSettings = NEWTON):
+        self.model = model
+        self.lam = float(lam)
+        self.s = settings
+        self.newton = newton
+        self.one = model.problem(1)
+        self.key = self.one.grid_key(self.lam)
+        self.sigma = np.asarray(self.one.scale(), dtype=float)
+        self.orbits: list[PeriodicOrbit] = []
+        self.groups: list[CloudGroup] = []
+        self.newton_calls = 0
+
+    # -- periodic orbits
+    def _shortest_period(self, pt: OrbitPoint, multiple: int) -> tuple[OrbitPoint, int]:
+        """The orbit on its own period: Newton over k periods also converges to orbits of a divisor of k."""
+        for d in range(1, multiple):
+            if multiple % d:
+                continue
+            y, _ = self.model.problem(d).evaluate(pt.y, self.lam, self.key, False)
+            if float(np.max(np.abs(y - pt.y) / self.sigma)) < SAME_PERIOD_TOL:
+                return solve_orbit(self.model.problem(d), pt.y, self.lam, settings=self.newton, metrics=False), d
+        return pt, multiple
+
+    def _orbit_index(self, pt: OrbitPoint, multiple: int) -> int:
+        """Index of the orbit among the known ones (added when new)."""
+        u = pt.y / self.sigma
+        for i, orbit in enumerate(self.orbits):
+            if orbit.multiple == multiple and np.min(_max_abs(orbit.phases - u)) <= self.s.duplicate_tol:
+                return i
+        problem = self.model.problem(multiple)
+        starts = pt.states if pt.states is not None else problem.segment_starts(pt.y, self.lam, self.key)
+        per_period = starts.shape[0] // multiple
+        phases = starts[::per_period][:multiple] / self.sigma
+        horizon = multiple * math.ceil(self.s.test_periods / multiple)
+        mono = pt.monodromy / self.sigma[:, None] * self.sigma[None, :]
+        self.orbits.append(PeriodicOrbit(multiple=multiple, point=pt, phases=phases, horizon=horizon,
+                                         propagator=np.linalg.matrix_power(mono, horizon // multiple)))
+        return len(self.orbits) - 1
+
+    def _newton(self, y: np.ndarray) -> int | None:
+        """Index of the stable orbit Newton finds from y (shortest multiple first), or None."""
+        for k in self.s.multiples:
+            self.newton_calls += 1
+            try:
+                pt = solve_orbit(self.model.problem(k), y, self.lam, settings=self.newton, metrics=False)
+                if not pt.stable:
+                    continue
+                pt, k_own = self._shortest_period(pt, k)
+            except ShootingError:
+                continue
+            return self._orbit_index(pt, k_own)
+        return None
+
+    def captured(self, orbit: PeriodicOrbit, path: np.ndarray) -> bool:
+        """The capture test on a start's scaled states at consecutive periods (rows of path)."""
+        k = orbit.multiple
+        if len(path) < k + orbit.horizon:
+            return False
+        d = _max_abs(path[:k] - orbit.phases[0])
+        j = int(np.argmin(d))
+        if not d[j] <= self.s.capture_radius:
+            return False
+        e0 = path[j] - orbit.phases[0]
+        err = np.max(np.abs(path[j + orbit.horizon] - orbit.phases[0] - orbit.propagator @ e0))
+        return bool(err <= self.s.prediction_tol * d[j] + 1e-9)
+
+    def _capture(self, path: np.ndarray) -> int | None:
+        for i, orbit in enumerate(self.orbits):
+            if self.captured(orbit, path):
+                return i
+        return None
+
+    # -- the run
+    def _test_points(self) -> list[int]:
+        s = self.s
+        points, t = [], s.transient_periods
+        while t < s.max_periods:
+            points.append(t)
+            t *= 4
+        return points + [s.max_periods]
+
+    def run(self, starts: np.ndarray) -> list[int | str]:
+        """Settle every start (rows, unscaled states); returns their labels."""
+        s = self.s
+        states = np.array(starts, dtype=float)
+        m = states.shape[0]
+        alive = np.isfinite(states).all(axis=1)
+        labels: list[int | str | None] = [None] * m
+        path_periods = s.test_periods + 2 * max(s.multiples)
+        done = 0
+        for n_test, t in enumerate(self._test_points()):
+            free = np.array([labels[i] is None for i in range(m)]) & alive
+            if t > done:
+                advance(self.model.problem(t - done), states, self.lam, self.key, free)
+            paths = trajectories(self.one, states, self.lam, self.key, free, path_periods) / self.sigma
+            alive &= free | np.array([labels[i] is not None for i in range(m)])
+            done = t + path_periods
+            newton_left = s.newton_per_checkpoint if n_test < s.newton_checkpoints else 0
+            for i in np.flatnonzero(free):
+                labels[i] = self._capture(paths[:, i])
+                if labels[i] is None and newton_left > 0:
+                    newton_left -= 1
+                    index = self._newton(paths[0, i] * self.sigma)
+                    if index is not None and self.captured(self.orbits[index], paths[:, i]):
+                        labels[i] = index
+        self._settle_clouds(states, alive, labels)
+        return [BLEW_UP if lab is None else lab for lab in labels]
+
+    # -- non-periodic starts
+    def _settle_clouds(self, states: np.ndarray, alive: np.ndarray, labels: list) -> None:
+        free = np.array([lab is None for lab in labels]) & alive
+        if not free.any():
+            return
+        clouds = trajectories(self.one, states, self.lam, self.key, free, self.s.window_periods) / self.sigma
+        for i in np.flatnonzero(free):
+            cloud = clouds[:, i]
+            group = next((g for g, grp in enumerate(self.groups) if self._same_set(cloud, grp.cloud)), None)
+            if group is None:
+                self.groups.append(CloudGroup(members=[], cloud=cloud, state=states[i].copy()))
+                group = len(self.groups) - 1
+            self.groups[group].members.append(i)
+            labels[i] = -1 - group
+        path_periods = self.s.test_periods + 2 * max(self.s.multiples)
+        for g, grp in enumerate(self.groups):
+            index = self._newton(grp.state)
+            if index is not None:
+                for i in grp.members:
+                    if self.captured(self.orbits[index], clouds[-path_periods - 1:, i]):
+                        labels[i] = index
+                grp.members = [i for i in grp.members if labels[i] == -1 - g]
+            if grp.members:
+                self._decide(grp)
+
+    def _same_set(self, a: np.ndarray, b: np.ndarray) -> bool:
+        spacing = max(_spacing(a), _spacing(b), 1e-6)
+        return _cloud_distance(a, b) <= self.s.cloud_tol * spacing
+
+    def _decide(self, grp: CloudGroup) -> None:
+        """Kind of a cloud group from its first member's largest Lyapunov exponent and its spread."""
+        sigma = self.sigma
+
+        def period_map(y: np.ndarray) -> np.ndarray:
+            return self.one.evaluate(y, self.lam, self.key, False)[0]
+
+        try:
+            est = largest_lyapunov_map(period_map, grp.state, self.s.lyapunov_periods,
+                                       separation=LYAPUNOV_SEPARATION, align=LYAPUNOV_ALIGN_PERIODS,
+                                       dt=self.model.period(self.lam),
+                                       norm=lambda d: float(np.linalg.norm(d / sigma)))
+        except (ShootingError, FloatingPointError):
+            grp.kind, grp.reason = "unresolved", BLEW_UP
+            return
+        grp.lyapunov, grp.lyapunov_stderr = est.exponent_per_s, est.stderr_per_s
+        tol = self.model.lyapunov_tol()
+        half = len(grp.cloud) // 2
+        contracting = _spread(grp.cloud[half:]) < 0.5 * _spread(grp.cloud[:half])
+        if est.exponent_per_s > tol:
+            grp.kind = "chaotic"
+        elif est.exponent_per_s >= -tol and not contracting:
+            grp.kind = "quasi_periodic"
+        else:
+            grp.kind = "unresolved"
+            grp.reason = (f"still contracting after {self.s.max_periods + self.s.window_periods} periods "
+                          f"(largest Lyapunov exponent {est.exponent_per_s:.3g}, zero within {tol:.3g}); no "
+                          f"stable orbit of {', '.join(map(str, self.s.multiples))} periods found by Newton")
