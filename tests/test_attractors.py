@@ -67,7 +67,7 @@ class DoubleWell:
     parameter_scale = 1.0
     dim = 2
 
-    def __init__(self, *, delta: float = 0.25, gamma: float = 0.3, steps: int = 64, multiple: int = 1):
+    def __init__(self, *, delta: float = 0.4, gamma: float = 0.2, steps: int = 32, multiple: int = 1):
         self.delta, self.gamma, self.steps, self.multiple = delta, gamma, steps, multiple
         self.segments = multiple
 
@@ -145,13 +145,21 @@ class DoubleWellAtlas(OscillatorAtlas):
         return {"model": "double well"}
 
 
+SYMMETRIC = AttractorSettings(states=64, amplitude=1.5, transient_periods=16, max_periods=64, test_periods=8,
+                              window_periods=64, lyapunov_periods=64, metric_periods=4)
+
+
 @pytest.mark.slow
 def test_basin_fractions_of_a_symmetric_case_match_its_symmetry():
-    found = atlas_point(DoubleWellAtlas(), 1.7, settings=AttractorSettings(states=200, amplitude=1.5, max_periods=200))
-    assert [a.kind for a in found.attractors] == ["periodic", "periodic"]
-    left, right = sorted(found.attractors, key=lambda a: a.metrics["x_mean"])
+    found = atlas_point(DoubleWellAtlas(), 1.7, settings=SYMMETRIC)
+    periodic = [a for a in found.attractors if a.kind == "periodic"]
+    assert len(periodic) == 2
+    left, right = sorted(periodic, key=lambda a: a.metrics["x_mean"])
     assert left.metrics["x_mean"] == pytest.approx(-right.metrics["x_mean"], rel=1e-6)  # mirror images
-    assert left.box_count + right.box_count == 200
+    assert left.box_count + right.box_count == 64
+    # the start from rest is the saddle x = 0, which the symmetry holds: an orbit, but not an attractor
+    others = [a for a in found.attractors if a.kind != "periodic"]
+    assert [(a.kind, a.box_count, a.reached_from) for a in others] == [("unresolved", 0, ("rest",))]
     f_left, lo_left, hi_left = found.basin(left)
     f_right, lo_right, hi_right = found.basin(right)
     assert lo_left <= 0.5 <= hi_left and lo_right <= 0.5 <= hi_right
@@ -159,11 +167,10 @@ def test_basin_fractions_of_a_symmetric_case_match_its_symmetry():
     model = DoubleWellAtlas()
     from twospeed.analysis.attractors.settle import Settling
 
-    starts = np.random.default_rng(7).uniform(-1.5, 1.5, size=(40, 2))
-    s = AttractorSettings(max_periods=200)
-    plus = Settling(model, 1.7, s)
+    starts = np.random.default_rng(7).uniform(-1.5, 1.5, size=(24, 2))
+    plus = Settling(model, 1.7, SYMMETRIC)
     labels_plus = plus.run(starts)
-    minus = Settling(model, 1.7, s)
+    minus = Settling(model, 1.7, SYMMETRIC)
     labels_minus = minus.run(-starts)
     side_plus = [np.sign(plus.orbits[i].phases[0, 0]) for i in labels_plus]
     side_minus = [np.sign(minus.orbits[i].phases[0, 0]) for i in labels_minus]

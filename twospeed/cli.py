@@ -398,9 +398,21 @@ _EPILOG = """examples (from the README):
 'twospeed COMMAND --help' describes the options of each command."""
 
 
+class _CommandListFormatter(argparse.RawDescriptionHelpFormatter):
+    """argparse measures subcommand names at their parent's indent, so a name longer than the option column
+    ('attractors') would have its help wrapped onto the next line; this measures them at their own."""
+
+    def add_argument(self, action: argparse.Action) -> None:
+        super().add_argument(action)
+        if isinstance(action, argparse._SubParsersAction):
+            names = [len(name) for name in action.choices]
+            self._action_max_length = max(self._action_max_length,
+                                          max(names, default=0) + self._current_indent + 2 * self._indent_increment)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="twospeed", description=__doc__.split("\n\n")[0], epilog=_EPILOG,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+                                     formatter_class=_CommandListFormatter)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("params", help="print the primary inputs and every derived value",

@@ -28,7 +28,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..continuation import ContinuationSettings, OrbitPoint, ShootingError, solve_orbit
-from ..nonlinear import largest_lyapunov_map
+from ..nonlinear import find_period, largest_lyapunov_map
 from .integrate import advance, trajectories
 from .models import AtlasModel
 from .settings import AttractorSettings
@@ -241,8 +241,17 @@ class Settling:
         return _cloud_distance(a, b) <= self.s.cloud_tol * spacing
 
     def _decide(self, grp: CloudGroup) -> None:
-        """Kind of a cloud group from its first member's largest Lyapunov exponent and its spread."""
+        """Kind of a cloud group from its first member's largest Lyapunov exponent and its spread.
+
+        A cloud that repeats exactly is an orbit that is not an attractor (an unstable one the start was
+        placed on, e.g. a state held by a symmetry, or one Newton could not converge): ``unresolved``."""
         sigma = self.sigma
+        period, _, _ = find_period(grp.cloud, max(self.s.multiples), self.s.duplicate_tol)
+        if period is not None:
+            grp.kind = "unresolved"
+            grp.reason = (f"stays on an orbit of {period} periods that is no stable orbit Newton finds (unstable, "
+                          f"or a corner of the map)")
+            return
 
         def period_map(y: np.ndarray) -> np.ndarray:
             return self.one.evaluate(y, self.lam, self.key, False)[0]
