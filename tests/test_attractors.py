@@ -353,3 +353,37 @@ def test_continue_finds_the_large_branch_from_the_atlas_seeds(tmp_path):
         best = large.iloc[(large.omega_h - omega_h).abs().argsort()].iloc[0]
         assert best.odte1_um == pytest.approx(odte1, rel=0.02) and best.kv1 == pytest.approx(kv1, rel=0.02)
         assert (near.odte1_um < SMALL_ODTE1_MAX_UM).any()  # it coexists with the small one
+
+
+@pytest.mark.slow
+def test_families_of_the_oscillator_name_its_fold_and_its_grazing_point():
+    """Between its folds the backlash oscillator's small orbit, in contact throughout, grazes the backlash
+    edge where the linear response amplitude F_a / |1 - Omega^2 + 2 i zeta Omega| reaches x_static - b = 0.1:
+    Omega^2 = (1.99 - sqrt(0.1201)) / 2 (F_a = 0.02, zeta = 0.05), 0.90655; it folds 0.003 above."""
+    from twospeed.analysis.continuation.events import event_signature
+
+    pb = BacklashOscillator()
+    model = OscillatorAtlas(pb)
+    grid = np.round(np.arange(0.78, 0.9301, 0.005), 4)
+    table = pd.DataFrame([r for w in grid for r in atlas_point(model, w, settings=AttractorSettings(states=48)).rows()])
+
+    def signature(row):
+        y = np.array([row["poincare_x"], row["poincare_v"]])
+        return event_signature(model.problem(int(row["period_multiple"])).switching(y, float(row["omega"])))
+
+    grazing = math.sqrt((1.99 - math.sqrt(0.1201)) / 2)
+    labels, families = match_families(table, parameter="omega", signature=signature)
+    assert len(families) == 2
+    small = next(f for f in families if f.start == 0.78)
+    assert (small.stop, small.death) == (0.905, "grazing")
+    assert small.death_at == pytest.approx(grazing, abs=1e-3)
+    # with the continuation's bifurcations the death is its fold, the grazing named on the way
+    res = continue_branch(pb, np.array([1.1, 0.0]), 0.6, 1.3, settings=ContinuationSettings(), transient_periods=50)
+    folds = sorted(b.lam for b in res.bifurcations if b.kind == "fold")
+    _, families = match_families(table, parameter="omega", signature=signature,
+                                 bifurcations=[b.row("omega") for b in res.bifurcations])
+    small = next(f for f in families if f.start == 0.78)
+    large = next(f for f in families if f.start != 0.78)
+    assert (small.death, small.death_at) == ("fold", pytest.approx(folds[1]))
+    assert small.death_events.startswith("grazing (mesh) at 0.906")
+    assert (large.start, large.birth, large.birth_at) == (0.8, "fold", pytest.approx(folds[0]))

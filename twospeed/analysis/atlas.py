@@ -26,6 +26,7 @@ import numpy as np
 
 from ..model.parameters import Parameters
 from .attractors import AtlasResult, AttractorSettings, TransmissionAtlas, atlas_point
+from .continuation.events import EventSignature, event_signature
 from .frequency_response import continue_response, sweep_states
 from .protocol import SweepSettings
 
@@ -102,6 +103,19 @@ def atlas_starts(p: Parameters, points: Sequence[float], step: float, grid: Swee
 
 
 _MODELS: dict[tuple[Parameters, SweepSettings], TransmissionAtlas] = {}
+
+
+def _signatures(model: TransmissionAtlas) -> Callable[[Any], EventSignature | None]:
+    """signature(row): the event signature of a periodic atlas row's orbit (from its phase-0 state)."""
+    names = [f"poincare_{n}" for n in model.state_names]
+
+    def signature(row: Any) -> EventSignature | None:
+        if row["kind"] != "periodic":
+            return None
+        y = np.array([row[n] for n in names], dtype=float)
+        return event_signature(model.problem(int(row["period_multiple"])).switching(y, float(row["omega_h"])))
+
+    return signature
 
 
 def _point_job(p: Parameters, grid: SweepSettings, settings: AttractorSettings, omega_h: float,
@@ -231,4 +245,4 @@ def attractor_atlas(
             "newton_calls": int(sum(store.done[w]["newton_calls"] for w in points if w in store.done)),
             "extra_starts_per_point": {str(w): len(starts[w]) for w in points}}
     return AtlasResult(table=pd.DataFrame(rows), metadata=meta, bifurcations=bifurcations,
-                       threshold=s.basin_threshold)
+                       threshold=s.basin_threshold, signature=_signatures(TransmissionAtlas(p, grid=grid)))

@@ -11,7 +11,11 @@ A chain of pairs is a family. Where a family ends inside the range, the transiti
    neimark_sacker, and the non-smooth transitions the continuation detects, e.g. grazing);
 2. an attractor of another class at the neighbouring value within ``match_tol``: ``period_doubling`` when
    the period multiple doubles or halves, else ``crisis`` (a periodic window opening or closing in chaos);
-3. the family's own end: periodic with a real multiplier near +1 (``fold``) or -1 (``period_doubling``),
+3. for a periodic family, its event signature (:mod:`twospeed.analysis.continuation.events`, through
+   ``signature``) at its last two orbits: an extremum of a switching function extrapolated linearly to 0
+   before the neighbouring value names a non-smooth transition there (``grazing``: contact loss at a mesh
+   begins or ends; ``back_flank_grazing``; ``clutch_switching``);
+4. the family's own end: periodic with a real multiplier near +1 (``fold``) or -1 (``period_doubling``),
    non-periodic with nothing near (``boundary_crisis``), otherwise ``unknown``.
 
 A family reaching an end of the range is ``range_end`` there.
@@ -20,16 +24,20 @@ A family reaching an end of the range is ``range_end`` there.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-__all__ = ["Family", "match_families", "TRANSITIONS", "CRITICAL_MULTIPLIER_TOL"]
+from ..continuation.events import REGIMES, TRANSITION_KINDS, EventSignature, match_window
 
-TRANSITIONS: tuple[str, ...] = ("fold", "period_doubling", "neimark_sacker", "grazing", "clutch_switching",
+__all__ = ["Family", "match_families", "TRANSITIONS", "CRITICAL_MULTIPLIER_TOL", "Signature"]
+
+TRANSITIONS: tuple[str, ...] = ("fold", "period_doubling", "neimark_sacker", *TRANSITION_KINDS,
                                 "boundary_crisis", "crisis", "range_end", "unknown")
+Signature = Callable[[object], "EventSignature | None"]
+"""signature(row): the event signature of the periodic orbit of an atlas row (None when it has none)."""
 CRITICAL_MULTIPLIER_TOL = 0.15
 """A real multiplier within this of +1 or -1 at a family's last point names its end a fold / period doubling."""
 
@@ -49,6 +57,9 @@ class Family:
     birth_at: float
     """Where the birth lies: the continuation's bifurcation, else midway to the neighbouring value."""
     death_at: float
+    birth_events: str
+    """Switching events (grazing, clutch switching) extrapolated to lie between the birth and the first orbit."""
+    death_events: str
     max_basin_fraction: float
     max_kv1: float
     max_kv2: float
@@ -65,9 +76,44 @@ def _centroid_columns(columns: Sequence[str]) -> list[str]:
     return [c for c in columns if c.startswith("centroid_")]
 
 
-def _end_transition(row, neighbours, parameter: str, lam_next: float, centroid: list[str], match_tol: float,
-                    bifurcations, metric_tol: float) -> tuple[str, float]:
-    """How the family whose end is ``row`` stops before ``lam_next`` (neighbours: the rows there)."""
+def _event_crossings(inner, row, parameter: str, lam_next: float,
+                     signature: Signature) -> list[tuple[str, str, float]]:
+    """The switching events whose extrema, extrapolated linearly from the family's orbits ``inner`` -> ``row``,
+    cross 0 between row and lam_next: (kind, element, where), the nearest to row first."""
+    a, b = signature(inner), signature(row)
+    if a is None or b is None:
+        return []
+    lam_a, lam_b = float(inner[parameter]), float(row[parameter])
+    window = match_window(b.steps)
+    found = []
+    for key, ext in b.extrema.items():
+        if key not in a.extrema:
+            continue
+        for pos, is_max, vb in zip(ext.positions, ext.is_max, ext.values):
+            va = a.extrema[key].near(pos, bool(is_max), a.steps, window)
+            if va is None or va == vb:
+                continue
+            at = lam_b - vb * (lam_b - lam_a) / (vb - va)
+            if min(lam_b, lam_next) < at <= max(lam_b, lam_next):
+                found.append((TRANSITION_KINDS[REGIMES.index(key[1])], key[0], float(at)))
+    return sorted(set(found), key=lambda c: abs(c[2] - lam_b))
+
+
+def _end_transition(row, inner, neighbours, parameter: str, lam_next: float, centroid: list[str],
+                    match_tol: float, bifurcations, metric_tol: float,
+                    signature: Signature | None) -> tuple[str, float, str]:
+    """How the family whose end is ``row`` (its next orbit inward: ``inner``, or None) stops before ``lam_next``
+    (neighbours: the rows there): (kind, where, the switching events on the way as text)."""
+    crossings = (_event_crossings(inner, row, parameter, lam_next, signature)
+                 if row["kind"] == "periodic" and inner is not None and signature is not None else [])
+    events = "; ".join(f"{kind} ({element}) at {at:.5g}" for kind, element, at in crossings)
+    kind, at = _named_end(row, neighbours, parameter, lam_next, centroid, match_tol, bifurcations, metric_tol,
+                          crossings)
+    return kind, at, events
+
+
+def _named_end(row, neighbours, parameter: str, lam_next: float, centroid: list[str], match_tol: float,
+               bifurcations, metric_tol: float, crossings: list[tuple[str, str, float]]) -> tuple[str, float]:
     lam = float(row[parameter])
     lo, hi = min(lam, lam_next), max(lam, lam_next)
     for bif in bifurcations or ():
@@ -85,6 +131,8 @@ def _end_transition(row, neighbours, parameter: str, lam_next: float, centroid: 
             k_other = other["period_multiple"] if other["kind"] == "periodic" else math.nan
             doubled = math.isfinite(k_here) and math.isfinite(k_other) and k_other in (2 * k_here, k_here / 2)
             return ("period_doubling" if doubled else "crisis"), midway
+    if crossings:
+        return crossings[0][0], crossings[0][2]
     if row["kind"] == "periodic":
         if row.get("mu_plus", math.nan) >= 1.0 - CRITICAL_MULTIPLIER_TOL:
             return "fold", midway
@@ -95,11 +143,13 @@ def _end_transition(row, neighbours, parameter: str, lam_next: float, centroid: 
 
 
 def match_families(table, *, parameter: str = "omega_h", match_tol: float = 0.5, metric_tol: float = 0.05,
-                   bifurcations: Sequence[dict] | None = None) -> tuple[list[int], list[Family]]:
+                   bifurcations: Sequence[dict] | None = None,
+                   signature: Signature | None = None) -> tuple[list[int], list[Family]]:
     """Family index of every row of the atlas table (-1: unresolved) and the families, in order of birth.
 
     ``table``: the atlas's rows (pandas DataFrame: parameter, kind, period_multiple, centroid_*, metrics).
     ``bifurcations``: the continuation's bifurcations as dicts with kind, the parameter and metrics.
+    ``signature``: the event signature of a row's periodic orbit (non-smooth transitions at the ends).
     """
     centroid = _centroid_columns(table.columns)
     values = sorted(set(float(v) for v in table[parameter]))
@@ -137,23 +187,28 @@ def match_families(table, *, parameter: str = "omega_h", match_tol: float = 0.5,
         first, last = rows.iloc[0], rows.iloc[-1]
         start, stop = float(first[parameter]), float(last[parameter])
         k = values.index(start)
+        second = rows.iloc[1] if len(rows) > 1 else None
+        penultimate = rows.iloc[-2] if len(rows) > 1 else None
+        common = (centroid, match_tol, bifurcations, metric_tol, signature)
+        birth_events = death_events = ""
         if start <= lo_all:
             birth, birth_at = "range_end", start
         else:
             before = values[k - 1]
-            birth, birth_at = _end_transition(first, table[table[parameter] == before], parameter, before, centroid,
-                                              match_tol, bifurcations, metric_tol)
+            birth, birth_at, birth_events = _end_transition(first, second, table[table[parameter] == before],
+                                                            parameter, before, *common)
         k = values.index(stop)
         if stop >= hi_all:
             death, death_at = "range_end", stop
         else:
             after = values[k + 1]
-            death, death_at = _end_transition(last, table[table[parameter] == after], parameter, after, centroid,
-                                              match_tol, bifurcations, metric_tol)
+            death, death_at, death_events = _end_transition(last, penultimate, table[table[parameter] == after],
+                                                            parameter, after, *common)
         families.append(Family(
             family=fam, kind=str(first["kind"]) if first["kind"] == "periodic" else "/".join(sorted(set(rows.kind))),
             period_multiple=int(first["period_multiple"]) if first["kind"] == "periodic" else None,
             start=start, stop=stop, points=len(rows), birth=birth, death=death, birth_at=birth_at, death_at=death_at,
+            birth_events=birth_events, death_events=death_events,
             max_basin_fraction=float(rows["basin_fraction"].max()),
             max_kv1=float(rows["kv1"].max()) if "kv1" in rows else math.nan,
             max_kv2=float(rows["kv2"].max()) if "kv2" in rows else math.nan))

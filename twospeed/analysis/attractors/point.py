@@ -77,7 +77,8 @@ class AtlasPoint:
         return attractor.box_count / self.states, float(ci.low), float(ci.high)
 
     def rows(self) -> list[dict[str, object]]:
-        """One row per attractor: parameter, index, kind, period, basin with interval, metrics, the rest."""
+        """One row per attractor: parameter, index, kind, period, basin with interval, metrics, the rest (the
+        Poincare centroid, scaled, and a periodic orbit's state at excitation phase 0, poincare_*, unscaled)."""
         out = []
         for i, a in enumerate(self.attractors):
             fraction, low, high = self.basin(a)
@@ -91,6 +92,8 @@ class AtlasPoint:
                         "lyapunov_per_s": a.lyapunov, "reason": a.reason,
                         "spread": a.spread})
             row.update({f"centroid_{n}": float(c) for n, c in zip(self.state_names, a.centroid)})
+            y = a.orbit.point.y if a.orbit is not None else np.full(len(self.state_names), math.nan)
+            row.update({f"poincare_{n}": float(c) for n, c in zip(self.state_names, y)})
             out.append(row)
         return out
 

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..results import library_version, write_table
 from .design import DangerBand, danger_bands, design_chart
-from .families import Family, match_families
+from .families import Family, Signature, match_families
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -37,13 +37,15 @@ class AtlasResult:
     bifurcations: list[dict] | None = None
     """The continuation's bifurcations (kind, omega_h, metrics) that name the families' transitions."""
     threshold: float = 0.01
+    signature: Signature | None = field(default=None, repr=False)
+    """The event signature of a row's periodic orbit, for the families' non-smooth transitions."""
     families: list[Family] = field(init=False)
     chart: pd.DataFrame = field(init=False)
     bands: list[DangerBand] = field(init=False)
 
     def __post_init__(self) -> None:
         table = self.table.sort_values(["omega_h", "attractor"], kind="stable").reset_index(drop=True)
-        labels, self.families = match_families(table, bifurcations=self.bifurcations)
+        labels, self.families = match_families(table, bifurcations=self.bifurcations, signature=self.signature)
         table["family"] = labels
         lead = [c for c in LEADING_COLUMNS if c in table.columns]
         self.table = table[lead + [c for c in table.columns if c not in lead]]

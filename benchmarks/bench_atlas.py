@@ -1,0 +1,90 @@
+"""Benchmark: the attractor atlas of the standard set over omega_h 1.10-2.06, step 0.01, 64 box states per point
+(goal: at most 3 minutes on 2 cores).
+
+Prints the load average it started with, the wall time of the starts (sweeps and continuation) and of the
+whole atlas, the sum of the points' own times and its ratio to the wall time (how well the workers share
+the points), the slowest points, and, measured in the same run, what brute force would cost: one start
+integrated 25,600 mesh periods (the settling the drive-line mode needs, issue 19) at 1.5, times the
+starts, over the workers, and its ratio to the atlas. Then the findings: attractors per kind, families with
+births and deaths, the danger band. The tables go to OUT (default results/bench_atlas).
+Run: ``python benchmarks/bench_atlas.py [--workers N] [--states N] [--no-continuation] [--out DIR]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from twospeed import Parameters  # noqa: E402
+from twospeed.analysis.atlas import attractor_atlas, omega_h_grid  # noqa: E402
+from twospeed.analysis.attractors import AttractorSettings, TransmissionAtlas  # noqa: E402
+from twospeed.analysis.attractors.integrate import advance  # noqa: E402
+
+BRUTE_FORCE_MESH_PERIODS = 25_600
+
+
+def brute_force_s_per_start(model: TransmissionAtlas, omega_h: float = 1.5) -> float:
+    """Wall time of one start integrated BRUTE_FORCE_MESH_PERIODS mesh periods (through the atlas's integrator)."""
+    periods = BRUTE_FORCE_MESH_PERIODS // model.base.common_periods
+    states = model.center(omega_h)[None].copy()
+    key = model.base.grid_key(omega_h)
+    advance(model.problem(periods), states.copy(), omega_h, key, np.ones(1, bool))  # warm-up
+    t0 = time.perf_counter()
+    advance(model.problem(periods), states, omega_h, key, np.ones(1, bool))
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--states", type=int, default=64)
+    ap.add_argument("--no-continuation", action="store_true")
+    ap.add_argument("--out", default="results/bench_atlas")
+    args = ap.parse_args()
+    print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; "
+          f"OPENBLAS_NUM_THREADS = {os.environ['OPENBLAS_NUM_THREADS']}")
+    p = Parameters()
+    points = omega_h_grid(1.10, 2.06, 0.01)
+    settings = AttractorSettings(states=args.states)
+    t0 = time.perf_counter()
+    result = attractor_atlas(p, points, settings=settings, workers=args.workers,
+                             continuation=not args.no_continuation, progress=True)
+    wall = time.perf_counter() - t0
+    result.write(args.out)
+    meta = result.metadata
+    own = meta["point_wall_time_s"]
+    total_own = sum(own.values())
+    print(f"atlas: {len(points)} points x ({args.states} box + rest + sweeps + continuation) starts, "
+          f"{args.workers} workers: {wall:.1f} s wall ({wall / 180:.2f} of the 3-minute goal); starts "
+          f"(sweeps, continuation) {meta['starts_wall_time_s']:.1f} s; points {total_own:.1f} s of work, "
+          f"{total_own / max(wall - meta['starts_wall_time_s'], 1e-9):.2f}x parallel; {meta['newton_calls']} Newton "
+          f"solves")
+    slow = sorted(own.items(), key=lambda kv: -kv[1])[:5]
+    print("slowest points: " + ", ".join(f"{w} ({t:.1f} s)" for w, t in slow))
+    starts = sum(args.states + 1 + n for n in meta["extra_starts_per_point"].values())
+    brute = brute_force_s_per_start(TransmissionAtlas(p))
+    print(f"brute force ({BRUTE_FORCE_MESH_PERIODS} mesh periods per start, {brute * 1e3:.1f} ms at 1.5): "
+          f"{starts} starts / {args.workers} workers = {starts * brute / args.workers:.1f} s; atlas / brute force "
+          f"= {wall / (starts * brute / args.workers):.2f}")
+    table = result.table
+    print("attractor rows per kind: " + ", ".join(f"{k} {n}" for k, n in table.kind.value_counts().items()))
+    for f in result.families:
+        if f.points >= 2 or f.max_basin_fraction > 0.05:
+            print(f"  family {f.family:>3} {f.kind:<15} k={f.period_multiple or '-'} {f.start:.2f}-{f.stop:.2f} "
+                  f"born {f.birth} ({f.birth_at:.3f}), dies {f.death} ({f.death_at:.3f}); max basin "
+                  f"{f.max_basin_fraction:.2f}, max Kv1 {f.max_kv1:.3f}, max Kv2 {f.max_kv2:.3f}")
+    for b in result.bands:
+        print(f"danger band {b.omega_h_low:.2f}-{b.omega_h_high:.2f} ({b.points} points): worst Kv1 {b.worst_kv1:.3f} "
+              f"at {b.worst_kv1_at:.2f} (main {b.main_kv1_there:.3f}), worst Kv2 {b.worst_kv2:.3f} at "
+              f"{b.worst_kv2_at:.2f}, ODTE1 {b.worst_odte1_um:.2f} um, ODTE2 {b.worst_odte2_um:.2f} um, osc windup "
+              f"{b.worst_osc_windup_mrad:.3f} mrad")
+    print(f"tables in {args.out}/")
+
+
+if __name__ == "__main__":
+    main()
