@@ -138,8 +138,8 @@ class DoubleWellAtlas(OscillatorAtlas):
         self.oscillator = DoubleWell()
         self._problems = {1: self.oscillator}
 
-    def lyapunov_tol(self):
-        return 0.5 * 0.5 * self.oscillator.delta
+    def decay_rate(self):
+        return 0.5 * self.oscillator.delta
 
     def describe(self):
         return {"model": "double well"}

@@ -12,8 +12,9 @@ clutch static). Each start ends
   unit circle) and whose monodromy predicts the start's deviation over the test horizon (:mod:`.settle`):
   decided after about 50 excitation periods instead of the 10,000-25,000 mesh periods the drive-line mode
   needs to decay;
-- **chaotic**: not captured within ``max_periods``, largest Lyapunov exponent of its cloud above the
-  tolerance (half the least damped linear decay rate: 0.45 1/s for the standard set);
+- **chaotic**: not captured within the budget (6 decay times of the least damped linear mode: 6.6 s
+  simulated for the standard set), largest Lyapunov exponent of its cloud above the tolerance (half
+  that mode's decay rate: 0.45 1/s);
 - **quasi_periodic**: exponent zero within that tolerance and a cloud that does not contract;
 - **unresolved**, with the reason (blew up, or still contracting without a periodic orbit Newton finds).
 

@@ -46,8 +46,9 @@ class AtlasModel(Protocol):
     def half_widths(self, amplitude: float) -> np.ndarray:
         """Half-widths of the box per coordinate (0: that coordinate starts at the centre)."""
 
-    def lyapunov_tol(self) -> float:
-        """|largest Lyapunov exponent| at or below this (per model time unit) counts as zero."""
+    def decay_rate(self) -> float:
+        """Decay rate of the least damped linear mode (per model time unit): it sets the settling budget, and
+        half of it is the tolerance on a zero Lyapunov exponent."""
 
     def window_metrics(self, y: np.ndarray, lam: float, key: Hashable, periods: int) -> dict[str, float]:
         """Response metrics recorded over ``periods`` excitation periods from y."""
@@ -71,8 +72,8 @@ class _CachedProblems:
 class TransmissionAtlas(_CachedProblems):
     """The six-body transmission at constant omega_h: the box about the static state in the mesh coordinates.
 
-    Time is in seconds; zero exponent means |lambda| <= half the least damped linear decay rate (0.45 1/s
-    for the standard set, as :mod:`twospeed.analysis.nonlinear`)."""
+    Time is in seconds; the least damped linear mode is the drive-line (clutch) mode, 0.91 1/s for the
+    standard set (:mod:`twospeed.analysis.nonlinear` uses half of it as its zero exponent too)."""
 
     state_names = REDUCED_NAMES
 
@@ -81,7 +82,7 @@ class TransmissionAtlas(_CachedProblems):
         self.grid = SweepSettings() if grid is None else grid
         self.base = TransmissionProblem(self.params, settings=self.grid)
         super().__init__(self.base)
-        self._lyapunov_tol = 0.5 * least_damped_decay_rate_per_s(self.params)
+        self._decay_rate = least_damped_decay_rate_per_s(self.params)
 
     def period(self, lam: float) -> float:
         return self.base.common_periods * 2.0 * math.pi / (float(lam) * self.params.derived.omega_n_rad_s)
@@ -95,8 +96,8 @@ class TransmissionAtlas(_CachedProblems):
         out[idx] = amplitude * self.base.scale()[idx]
         return out
 
-    def lyapunov_tol(self) -> float:
-        return self._lyapunov_tol
+    def decay_rate(self) -> float:
+        return self._decay_rate
 
     def window_metrics(self, y: np.ndarray, lam: float, key: Hashable, periods: int) -> dict[str, float]:
         return self.problem(periods).metrics(y, lam, key)
@@ -125,8 +126,8 @@ class OscillatorAtlas(_CachedProblems):
     def half_widths(self, amplitude: float) -> np.ndarray:
         return np.full(2, float(amplitude))
 
-    def lyapunov_tol(self) -> float:
-        return 0.5 * self.oscillator.zeta
+    def decay_rate(self) -> float:
+        return self.oscillator.zeta
 
     def window_metrics(self, y: np.ndarray, lam: float, key: Hashable, periods: int) -> dict[str, float]:
         return self.problem(periods).metrics(y, lam, key)

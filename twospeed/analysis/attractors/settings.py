@@ -30,9 +30,12 @@ class AttractorSettings:
     transient_periods: int = 32
     """Periods integrated before the first capture test: the fast modes (decay >= 150 1/s) settle, the
     drive-line mode (0.91 1/s on the standard set) does not and need not (the capture test predicts it)."""
-    max_periods: int = 1600
-    """Budget: a start not captured by a stable periodic orbit after this many periods is non-periodic
-    (25,600 mesh periods for the standard set, 7-13 s simulated over omega_h 1.1-2.06)."""
+    settle_decays: float = 6.0
+    """Budget: a start not captured by a stable periodic orbit after this many decay times of the model's
+    least damped linear mode is non-periodic (6.6 s simulated for the standard set's drive-line mode,
+    1/0.91 s: 12,000 mesh periods at omega_h 1.1, 22,000 at 2.06; its transient is down to e^-6 then)."""
+    max_periods: int = 4000
+    """The budget in periods is at most this."""
     test_periods: int = 16
     """Horizon of the capture test: several periods of the drive-line mode (15 ms) at every omega_h."""
     capture_radius: float = 2.0
@@ -42,7 +45,7 @@ class AttractorSettings:
     the initial deviation."""
     newton_checkpoints: int = 3
     """Newton is tried at the first this-many test points (after transient_periods, then 4x, 16x)."""
-    newton_per_checkpoint: int = 8
+    newton_per_checkpoint: int = 6
     """At most this many uncaptured starts get Newton at one test point; the others wait to be captured
     by the orbits those find (most starts land on a few attractors)."""
     multiples: tuple[int, ...] = (1, 2, 3, 4)
@@ -72,7 +75,7 @@ class AttractorSettings:
         if self.max_periods < self.transient_periods:
             raise ValueError(f"max_periods = {self.max_periods} is out of range; allowed: >= transient_periods "
                              f"= {self.transient_periods}")
-        for name in ("amplitude", "capture_radius", "prediction_tol", "duplicate_tol", "cloud_tol"):
+        for name in ("amplitude", "capture_radius", "prediction_tol", "duplicate_tol", "cloud_tol", "settle_decays"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} = {value} is out of range; allowed: finite and > 0")

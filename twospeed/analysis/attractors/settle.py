@@ -1,7 +1,8 @@
 """Where each start of an ensemble settles at one parameter value: a stable periodic orbit, or a cloud.
 
 The starts are integrated together by whole excitation periods (:mod:`.integrate`). At test points
-(after ``transient_periods``, then 4x, 16x, ... up to ``max_periods``) each start is tried against every
+(after ``transient_periods``, then 4x, 16x, ... up to the budget of ``settle_decays`` decay times of the
+least damped linear mode) each start is tried against every
 stable periodic orbit known so far by the *capture test*: with e_0 its scaled deviation from the orbit
 (in the orbit's nearest phase) and M the orbit's monodromy matrix, the deviation m periods later must
 equal M^(m/k) e_0 to ``prediction_tol`` |e_0|. The linearisation then holds along the whole test
@@ -11,12 +12,13 @@ periods that mode needs to decay. At the first ``newton_checkpoints`` test point
 get Newton on the k-period map (:func:`twospeed.analysis.continuation.solve_orbit`, exact Jacobians,
 k in ``multiples``); a stable orbit found is added to the known ones and tried at once.
 
-A start still free after ``max_periods`` is non-periodic: its next ``window_periods`` Poincare points are
+A start still free after the budget is non-periodic: its next ``window_periods`` Poincare points are
 its cloud. Clouds are grouped into attractors by their set distance, and each group is decided from its
 first member: Newton once more (a periodic orbit whose transient outlasted the schedule); else the largest
 Lyapunov exponent (:func:`twospeed.analysis.nonlinear.largest_lyapunov_map`, on the period map) gives
-``chaotic`` (above the tolerance), ``quasi_periodic`` (zero within it, and the cloud's second half spread as
-wide as its first: a torus, not a slow spiral) or ``unresolved`` with the reason.
+``chaotic`` (above the tolerance, half the least damped linear decay rate), ``quasi_periodic`` (zero
+within it, and the cloud's second half spread as wide as its first: a torus, not a slow spiral) or
+``unresolved`` with the reason.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ LYAPUNOV_ALIGN_PERIODS = 32
 """Periods the separation vector aligns with the most unstable direction before the exponent is averaged."""
 LYAPUNOV_SEPARATION = 1e-7
 """Separation of the two trajectories of the exponent (scaled state norm)."""
-NEWTON = ContinuationSettings(max_newton=10)
+NEWTON = ContinuationSettings(max_newton=8)
 """Newton of the attractor search: the continuation's tolerances, fewer iterations (a start far from any
 orbit should fail fast)."""
 SAME_PERIOD_TOL = 1e-6
@@ -114,6 +116,9 @@ class Settling:
         self.orbits: list[PeriodicOrbit] = []
         self.groups: list[CloudGroup] = []
         self.newton_calls = 0
+        decays = settings.settle_decays / (model.decay_rate() * model.period(self.lam))
+        self.budget = int(min(max(math.ceil(decays), settings.transient_periods), settings.max_periods))
+        """Periods after which a start not captured is non-periodic."""
 
     # -- periodic orbits
     def _shortest_period(self, pt: OrbitPoint, multiple: int) -> tuple[OrbitPoint, int]:
@@ -179,10 +184,10 @@ class Settling:
     def _test_points(self) -> list[int]:
         s = self.s
         points, t = [], s.transient_periods
-        while t < s.max_periods:
+        while t < self.budget:
             points.append(t)
             t *= 4
-        return points + [s.max_periods]
+        return points + [self.budget]
 
     def run(self, starts: np.ndarray) -> list[int | str]:
         """Settle every start (rows, unscaled states); returns their labels."""
@@ -265,7 +270,7 @@ class Settling:
             grp.kind, grp.reason = "unresolved", BLEW_UP
             return
         grp.lyapunov, grp.lyapunov_stderr = est.exponent_per_s, est.stderr_per_s
-        tol = self.model.lyapunov_tol()
+        tol = 0.5 * self.model.decay_rate()
         half = len(grp.cloud) // 2
         contracting = _spread(grp.cloud[half:]) < 0.5 * _spread(grp.cloud[:half])
         if est.exponent_per_s > tol:
@@ -274,6 +279,6 @@ class Settling:
             grp.kind = "quasi_periodic"
         else:
             grp.kind = "unresolved"
-            grp.reason = (f"still contracting after {self.s.max_periods + self.s.window_periods} periods "
+            grp.reason = (f"still contracting after {self.budget + self.s.window_periods} periods "
                           f"(largest Lyapunov exponent {est.exponent_per_s:.3g}, zero within {tol:.3g}); no "
                           f"stable orbit of {', '.join(map(str, self.s.multiples))} periods found by Newton")
