@@ -37,7 +37,7 @@ __all__ = [
     "plot_time_history", "frame_curves", "save", "add_sweep_legend", "parameter_set_text", "static_windup_mrad",
     "COORDINATES", "KIND_COLORS", "plot_bifurcation", "plot_phase_portrait",
     "BIFURCATION_MARKERS", "plot_response", "plot_multipliers", "plot_paper_figure", "plot_landing",
-    "ATLAS_KIND_COLORS", "plot_atlas", "plot_design_chart",
+    "plot_atlas", "plot_design_chart",
 ]
 
 #: Metric column -> axis label with unit (the seed's figures 3-16).
@@ -312,7 +312,7 @@ COORDINATES: dict[str, tuple[int, float, str]] = {
 }
 KIND_COLORS: dict[str, str] = {
     "periodic": "C0", "subharmonic": "C2", "quasi-periodic": "C1", "chaotic": "C3", "unresolved": "0.5",
-}
+}  # the atlas's kinds too (quasi_periodic written with a hyphen)
 
 
 def _coordinate(name: str) -> tuple[int, float, str]:
@@ -556,66 +556,45 @@ def plot_landing(result: ContinuationResult, fresh: SweepResult, landed: Sequenc
     return fig
 
 
-#: Attractor kind of the atlas -> colour (periodic orbits by period multiple: darker for longer periods).
-ATLAS_KIND_COLORS: dict[str, str] = {"periodic": "C0", "quasi_periodic": "C1", "chaotic": "C3", "unresolved": "0.5"}
 
 
-def _shade_bands(ax: Axes, bands, label: str = "danger band") -> None:
-    for band in bands:
-        half = 0.5 * band.grid_step if np.isfinite(band.grid_step) else 0.0
-        ax.axvspan(band.omega_h_low - half, band.omega_h_high + half, color="C3", alpha=0.12, lw=0, label=label)
-        label = None
+def _shade_bands(ax: Axes, result: AtlasResult, ylabel: str) -> None:
+    for i, band in enumerate(result.bands):  # the true edges lie within a grid step outside the band's points
+        ax.axvspan(band.omega_h_low - band.grid_step / 2, band.omega_h_high + band.grid_step / 2, color="C3",
+                   alpha=0.12, lw=0, label=None if i else "danger band")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, **_LEGEND_OUTSIDE)
 
 
 def plot_atlas(result: AtlasResult, metric: str = "kv1", *, title: str = "") -> Figure:
-    """Every attractor against omega_h: colour by kind, marker area by basin fraction (open: reached only by a
-    sweep, the start from rest or a continued orbit), families joined by thin lines, the danger band shaded."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(9.5, 5.2), constrained_layout=True)
-    table = result.table[result.table["kind"] != "unresolved"]
-    for _, fam in table[table["family"] >= 0].groupby("family"):
-        fam = fam.sort_values("omega_h")
+    """Every attractor per omega_h: colour by kind, area by basin (open: reached by a sweep, rest, an orbit only)."""
+    fig, ax = _pyplot().subplots(figsize=(9.5, 5.2), constrained_layout=True)
+    table = result.table[result.table["family"] >= 0]  # the attractors: unresolved starts belong to no family
+    for _, fam in table.sort_values("omega_h").groupby("family"):
         ax.plot(fam["omega_h"], fam[metric], "-", color="0.75", lw=0.6, zorder=1)
     for kind, rows in table.groupby("kind"):
-        color = ATLAS_KIND_COLORS.get(kind, "k")
-        boxed = rows[rows["basin_fraction"] > 0]
+        name, color = kind.replace("_", "-"), KIND_COLORS.get(kind.replace("_", "-"), "k")
+        boxed, others = rows[rows["basin_fraction"] > 0], rows[rows["basin_fraction"] <= 0]
         ax.scatter(boxed["omega_h"], boxed[metric], s=8 + 220 * boxed["basin_fraction"], color=color, alpha=0.7,
-                   edgecolors="none", label=f"{kind.replace('_', '-')}", zorder=3)
-        others = rows[rows["basin_fraction"] <= 0]
-        if len(others):
-            ax.scatter(others["omega_h"], others[metric], s=14, facecolors="none", edgecolors=color, zorder=3,
-                       label=f"{kind.replace('_', '-')}, not reached from the box")
-    main = result.chart
-    ax.plot(main["omega_h"], main[f"main_{metric}"] if f"main_{metric}" in main else np.nan, "k-", lw=0.9,
-            label="main branch (up sweep)", zorder=2)
-    _shade_bands(ax, result.bands)
-    for frac in (0.05, 0.25, 1.0):
-        ax.scatter([], [], s=8 + 220 * frac, color="0.6", alpha=0.7, edgecolors="none", label=f"basin {frac:.0%}")
-    ax.set_xlabel(OMEGA_H_LABEL)
-    ax.set_ylabel(METRIC_LABELS.get(metric, metric))
-    ax.set_title(title or f"Attractor atlas: {METRIC_LABELS.get(metric, metric)}", fontsize=10)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, **_LEGEND_OUTSIDE)
+                   edgecolors="none", label=name, zorder=3)
+        ax.scatter(others["omega_h"], others[metric], s=14, facecolors="none", edgecolors=color, zorder=3)
+    ax.plot(result.chart["omega_h"], result.chart[f"main_{metric}"], "k-", lw=0.9, label="main branch (up sweep)")
+    ax.scatter([], [], s=8 + 220 * 0.25, color="0.6", alpha=0.7, edgecolors="none", label="basin 25 %")
+    _shade_bands(ax, result, METRIC_LABELS.get(metric, metric))
+    ax.set(xlabel=OMEGA_H_LABEL, title=title or f"Attractor atlas: {METRIC_LABELS.get(metric, metric)}")
     return fig
 
 
 def plot_design_chart(result: AtlasResult, *, title: str = "") -> Figure:
-    """The worst attainable Kv1, Kv2, ODTE1 and oscillating windup per omega_h against the main branch's,
-    the danger band shaded."""
-    plt = _pyplot()
-    panels = (("kv1", "kv2"), ("odte1_um", "odte2_um"), ("osc_windup_mrad",))
-    fig, axes = plt.subplots(len(panels), 1, figsize=(9.0, 8.5), sharex=True, constrained_layout=True)
+    """Worst attainable Kv, ODTE and oscillating windup per omega_h (solid) against the main branch's (dashed)."""
+    fig, axes = _pyplot().subplots(3, 1, figsize=(9.0, 8.5), sharex=True, constrained_layout=True)
     chart = result.chart
-    for ax, metrics in zip(axes, panels):
+    for ax, metrics in zip(axes, (("kv1", "kv2"), ("odte1_um", "odte2_um"), ("osc_windup_mrad",))):
         for i, m in enumerate(metrics):
-            ax.plot(chart["omega_h"], chart[f"worst_{m}"], "-", color=f"C{3 + i}", lw=1.4,
-                    label=f"worst attainable {METRIC_LABELS.get(m, m)}")
-            ax.plot(chart["omega_h"], chart[f"main_{m}"], "--", color=f"C{3 + i}", lw=0.9, label="main branch")
-        _shade_bands(ax, result.bands)
-        ax.set_ylabel(METRIC_LABELS.get(metrics[0], metrics[0]).split(",")[0])
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, **_LEGEND_OUTSIDE)
+            ax.plot(chart.omega_h, chart[f"worst_{m}"], "-", c=f"C{3 + i}", lw=1.4, label=f"worst {METRIC_LABELS[m]}")
+            ax.plot(chart.omega_h, chart[f"main_{m}"], "--", c=f"C{3 + i}", lw=0.9, label="main branch")
+        _shade_bands(ax, result, METRIC_LABELS[metrics[0]].replace(", pair 12", ""))
     axes[-1].set_xlabel(OMEGA_H_LABEL)
-    fig.suptitle(title or f"Design chart: attractors with basin >= {result.threshold:.0%} or reached by a sweep",
-                 fontsize=10)
+    fig.suptitle(title or f"Design chart: attractors with basin >= {result.threshold:.0%} or reached by a sweep")
     return fig
