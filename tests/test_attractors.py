@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from twospeed.analysis.atlas import CHECKPOINT_FILE, attractor_atlas
+from twospeed.analysis.atlas import CHECKPOINT_FILE, UNSTABLE_PERTURBATION, atlas_starts, attractor_atlas
 from twospeed.analysis.attractors import (
     AtlasResult,
     AttractorSettings,
@@ -288,6 +288,26 @@ def test_an_interrupted_atlas_resumes_from_its_checkpoint(standard, tmp_path):
     with pytest.raises(ValueError, match="other settings"):
         attractor_atlas(standard, [1.5, 1.52], settings=AttractorSettings(states=5, max_periods=128),
                         checkpoint=tmp_path, continuation=False)
+
+
+@pytest.mark.slow
+def test_starts_beside_the_continued_unstable_orbits_and_from_the_sweeps(standard):
+    """Under the period-2 branch at 0.95-0.96 the period-1 orbit is unstable: starts are put on both sides of
+    it along its most unstable direction; the up and down sweeps give one start each per point."""
+    from twospeed.analysis.protocol import SweepSettings
+
+    starts, bifurcations = atlas_starts(standard, [0.95, 0.96], 0.01, SweepSettings())
+    assert bifurcations is not None
+    sigma = TransmissionAtlas(standard).base.scale()
+    for w in (0.95, 0.96):
+        origins = [o for o, _ in starts[w]]
+        assert origins.count("sweep_up") == 1 and origins.count("sweep_down") == 1
+        plus = {o.removesuffix("unstable+"): y for o, y in starts[w] if o.endswith("unstable+")}
+        minus = {o.removesuffix("unstable-"): y for o, y in starts[w] if o.endswith("unstable-")}
+        assert plus and plus.keys() == minus.keys()
+        for key in plus:  # symmetric about the orbit, UNSTABLE_PERTURBATION apart in the scaled max-norm
+            half = (plus[key] - minus[key]) / 2 / sigma
+            assert np.max(np.abs(half)) == pytest.approx(UNSTABLE_PERTURBATION)
 
 
 def _cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..model.parameters import Parameters
 from .attractors import AtlasResult, AttractorSettings, TransmissionAtlas, atlas_point
+from .continuation import ShootingError
 from .continuation.events import EventSignature, event_signature
 from .frequency_response import continue_response, sweep_states
 from .protocol import SweepSettings
@@ -70,9 +71,16 @@ def _sweep_starts(p: Parameters, points: Sequence[float], step: float, grid: Swe
 
 def _continuation_starts(p: Parameters, points: Sequence[float], step: float, grid: SweepSettings,
                          out: Starts) -> list[dict]:
-    """Starts beside the continuation's unstable orbits; returns its bifurcations (rows) for the families."""
-    result = continue_response(p, omega_h_start=points[0], omega_h_stop=points[-1], grid=grid,
-                               seed_from_attractors=False)
+    """Starts beside the continuation's unstable orbits; returns its bifurcations (rows) for the families.
+
+    The continuation starts from rest at the grid's first point; where no periodic orbit is found there (the
+    response from rest is chaotic at 1.10 for the standard set) it is run from the sweeps' start, 0.1."""
+    try:
+        result = continue_response(p, omega_h_start=points[0], omega_h_stop=points[-1], grid=grid,
+                                   seed_from_attractors=False)
+    except ShootingError:
+        result = continue_response(p, omega_h_start=min(SWEEP_RANGE[0], points[0]), omega_h_stop=points[-1],
+                                   grid=grid, seed_from_attractors=False)
     sigma = result.problem.scale()
     for branch in result.branches:
         lam = branch.lam
