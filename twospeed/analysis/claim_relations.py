@@ -68,7 +68,7 @@ if TYPE_CHECKING:
 
 __all__ = ["Claim", "ClaimResult", "Reading", "evaluate", "judge", "readings_of", "spearman", "with_windup_length",
            "WINDUP_LENGTH_COLUMNS", "SCALE_FREE_KINDS", "RESOLUTION", "INSENSITIVE_SPREAD", "FIGURE_SHARE",
-           "REPRODUCED_SHARE", "DIFFERS_SHARE", "VERDICTS", "KINDS"]
+           "JUMP_WINDOW", "REPRODUCED_SHARE", "DIFFERS_SHARE", "VERDICTS", "KINDS"]
 
 RESOLUTION = 0.01
 """Relative difference below which two values of a metric are not told apart (see the module docstring)."""
@@ -461,7 +461,7 @@ def _agrees(ctx: _Context) -> ClaimResult:
     share = float(agree.mean()) if up.size else float("nan")
     larger = float(np.mean(down - up > RESOLUTION * np.abs(up))) if up.size else float("nan")
     return ClaimResult(ctx.claim, share, int(up.size), f"down within {RESOLUTION:.0%} of up at {share:.0%} of "
-                       f"{up.size} points (down larger by more at {larger:.0%}); largest |down/up - 1| "
+                       f"{up.size} points (down larger by more at {larger:.0%}); largest difference "
                        f"{np.max(np.abs(down / up - 1.0)):.1%}", {"agree_share": share})
 
 
