@@ -631,6 +631,83 @@ def _blown_up(p, w, ex, c):
     return z != 0.0
 
 
+# ---- running statistics of the recorded steps (the S_* layout; metrics.py turns them into a sweep row) ----
+
+#: Statistics before the first recorded step, as the tuple :func:`_recorded` updates.
+_NO_RECORD = (0.0,) * S_SIZE
+assert S_SIZE == 19, "_statistics_at spells out nineteen statistics"
+
+
+@njit(cache=True)
+def _statistics_at(stats, start, stride):
+    """The statistics stored at stats[start + s * stride], s in the S_* order, as the tuple :func:`_recorded`
+    updates (stats flat: stride 1 for one accumulator, the lane count for the ensemble's blocks).
+
+    Not inlined by numba: it takes an array (LLVM inlines it, without the reference counting)."""
+    return (stats[start], stats[start + stride], stats[start + 2 * stride], stats[start + 3 * stride],
+            stats[start + 4 * stride], stats[start + 5 * stride], stats[start + 6 * stride],
+            stats[start + 7 * stride], stats[start + 8 * stride], stats[start + 9 * stride],
+            stats[start + 10 * stride], stats[start + 11 * stride], stats[start + 12 * stride],
+            stats[start + 13 * stride], stats[start + 14 * stride], stats[start + 15 * stride],
+            stats[start + 16 * stride], stats[start + 17 * stride], stats[start + 18 * stride])
+
+
+@njit(cache=True)
+def _store_statistics(stats, start, stride, acc):
+    """Write the statistics tuple acc to stats[start + s * stride] (see :func:`_statistics_at`)."""
+    (stats[start], stats[start + stride], stats[start + 2 * stride], stats[start + 3 * stride],
+     stats[start + 4 * stride], stats[start + 5 * stride], stats[start + 6 * stride],
+     stats[start + 7 * stride], stats[start + 8 * stride], stats[start + 9 * stride],
+     stats[start + 10 * stride], stats[start + 11 * stride], stats[start + 12 * stride],
+     stats[start + 13 * stride], stats[start + 14 * stride], stats[start + 15 * stride],
+     stats[start + 16 * stride], stats[start + 17 * stride], stats[start + 18 * stride]) = acc
+
+
+@njit(cache=True, inline="always")
+def _recorded(acc, p, w, ex, c, on):
+    """The statistics tuple acc (S_* order) with the step ending at (p, w) and excitation ex added when on.
+
+    DTEs and windup are accumulated as sums and squares shifted by their first
+    recorded value (no cancellation over long records), the mesh forces (N) by
+    their extremes, contact loss (|q| <= b), back-flank contact (q < -b) and
+    overrunning (clutch disengaged) as step counts. on False returns acc
+    unchanged (an ensemble member that blew up), by selects, not a branch,
+    so that a loop over members still vectorises.
+    """
+    b1 = c[M_B12]
+    b2 = c[M_B34]
+    q12 = p[E_MESH12] - ex[X_E1]
+    q34 = p[E_MESH34] - ex[X_E2]
+    f12, _, _ = mesh_force(q12, w[E_MESH12] - ex[X_DE1], ex[X_K1], b1, c[M_C12])
+    f34, _, _ = mesh_force(q34, w[E_MESH34] - ex[X_DE2], ex[X_K2], b2, c[M_C34])
+    dte1 = p[E_MESH12]
+    dte2 = p[E_MESH34]
+    windup = p[E_CLUTCH]
+    first = acc[S_COUNT] == 0.0
+    start = on and first
+    sh1 = dte1 if start else acc[S_SHIFT_DTE1]
+    sh2 = dte2 if start else acc[S_SHIFT_DTE2]
+    shw = windup if start else acc[S_SHIFT_WINDUP]
+    a1 = dte1 - sh1 if on else 0.0
+    a2 = dte2 - sh2 if on else 0.0
+    aw = windup - shw if on else 0.0
+    return (
+        acc[S_COUNT] + (1.0 if on else 0.0),
+        sh1, acc[S_SUM_DTE1] + a1, acc[S_SQ_DTE1] + a1 * a1,
+        sh2, acc[S_SUM_DTE2] + a2, acc[S_SQ_DTE2] + a2 * a2,
+        shw, acc[S_SUM_WINDUP] + aw, acc[S_SQ_WINDUP] + aw * aw,
+        f12 if on and (first or f12 > acc[S_MAX_F1]) else acc[S_MAX_F1],
+        f12 if on and (first or f12 < acc[S_MIN_F1]) else acc[S_MIN_F1],
+        f34 if on and (first or f34 > acc[S_MAX_F2]) else acc[S_MAX_F2],
+        f34 if on and (first or f34 < acc[S_MIN_F2]) else acc[S_MIN_F2],
+        acc[S_LOSS1] + (1.0 if on and abs(q12) <= b1 else 0.0),
+        acc[S_LOSS2] + (1.0 if on and abs(q34) <= b2 else 0.0),
+        acc[S_BACK1] + (1.0 if on and q12 < -b1 else 0.0),
+        acc[S_BACK2] + (1.0 if on and q34 < -b2 else 0.0),
+        acc[S_OVERRUN] + (1.0 if on and not clutch_engaged(windup, w[E_CLUTCH], c[M_LAW]) else 0.0),
+    )
+
+
 # ---- the time-stepping loop ----
 
 @njit(cache=True, fastmath={"contract"})
@@ -665,21 +742,7 @@ def _integrate(x, v, mesh, torque_drive, torque_load, h, n_skip, n_record, stats
         ex = _excitation_at(ph, _mesh_rates(w, c), m12, m34)
     keep_history = history.shape[0] > 0
     keep_stats = stats.shape[0] == S_SIZE
-    b1 = c[M_B12]
-    b2 = c[M_B34]
-    law = c[M_LAW]
-    # running statistics as scalars, written back at the end
-    count = stats[S_COUNT] if keep_stats else 0.0
-    if keep_stats:
-        sh1, sum1, sq1 = stats[S_SHIFT_DTE1], stats[S_SUM_DTE1], stats[S_SQ_DTE1]
-        sh2, sum2, sq2 = stats[S_SHIFT_DTE2], stats[S_SUM_DTE2], stats[S_SQ_DTE2]
-        shw, sumw, sqw = stats[S_SHIFT_WINDUP], stats[S_SUM_WINDUP], stats[S_SQ_WINDUP]
-        fmax1, fmin1, fmax2, fmin2 = stats[S_MAX_F1], stats[S_MIN_F1], stats[S_MAX_F2], stats[S_MIN_F2]
-        loss1, loss2, back1, back2, over = (
-            stats[S_LOSS1], stats[S_LOSS2], stats[S_BACK1], stats[S_BACK2], stats[S_OVERRUN])
-    else:
-        sh1 = sum1 = sq1 = sh2 = sum2 = sq2 = shw = sumw = sqw = 0.0
-        fmax1 = fmin1 = fmax2 = fmin2 = loss1 = loss2 = back1 = back2 = over = 0.0
+    acc = _statistics_at(stats, 0, 1) if keep_stats else _NO_RECORD
     code = OK
     to_resync = PHASE_RESYNC_STEPS
     n_total = n_skip + n_record
@@ -705,41 +768,7 @@ def _integrate(x, v, mesh, torque_drive, torque_load, h, n_skip, n_record, stats
         if keep_history:
             _to_absolute(p, w, wref, c, history[i])
         if keep_stats and i >= n_skip:
-            q12 = p[E_MESH12] - ex[X_E1]
-            q34 = p[E_MESH34] - ex[X_E2]
-            f12, _, _ = mesh_force(q12, w[E_MESH12] - ex[X_DE1], ex[X_K1], b1, c[M_C12])
-            f34, _, _ = mesh_force(q34, w[E_MESH34] - ex[X_DE2], ex[X_K2], b2, c[M_C34])
-            dte1 = p[E_MESH12]
-            dte2 = p[E_MESH34]
-            windup = p[E_CLUTCH]
-            if count == 0.0:
-                sh1, sh2, shw = dte1, dte2, windup
-                fmax1 = fmin1 = f12
-                fmax2 = fmin2 = f34
-            count += 1.0
-            a = dte1 - sh1
-            sum1 += a
-            sq1 += a * a
-            a = dte2 - sh2
-            sum2 += a
-            sq2 += a * a
-            a = windup - shw
-            sumw += a
-            sqw += a * a
-            fmax1 = max(fmax1, f12)
-            fmin1 = min(fmin1, f12)
-            fmax2 = max(fmax2, f34)
-            fmin2 = min(fmin2, f34)
-            if abs(q12) <= b1:
-                loss1 += 1.0
-            if abs(q34) <= b2:
-                loss2 += 1.0
-            if q12 < -b1:
-                back1 += 1.0
-            if q34 < -b2:
-                back2 += 1.0
-            if not clutch_engaged(windup, w[E_CLUTCH], law):
-                over += 1.0
+            acc = _recorded(acc, p, w, ex, c, True)
         j += 1
         if j == steps_in_table:
             j = 0
@@ -749,13 +778,7 @@ def _integrate(x, v, mesh, torque_drive, torque_load, h, n_skip, n_record, stats
             wref = _to_relative(x, 0.0, c)[0][E_CLUTCH]  # (not the round-off of the angles, +-1e-14 rad: engaged)
         v[P_WINDUP_REF] = wref
     if keep_stats:
-        stats[S_COUNT] = count
-        stats[S_SHIFT_DTE1], stats[S_SUM_DTE1], stats[S_SQ_DTE1] = sh1, sum1, sq1
-        stats[S_SHIFT_DTE2], stats[S_SUM_DTE2], stats[S_SQ_DTE2] = sh2, sum2, sq2
-        stats[S_SHIFT_WINDUP], stats[S_SUM_WINDUP], stats[S_SQ_WINDUP] = shw, sumw, sqw
-        stats[S_MAX_F1], stats[S_MIN_F1], stats[S_MAX_F2], stats[S_MIN_F2] = fmax1, fmin1, fmax2, fmin2
-        stats[S_LOSS1], stats[S_LOSS2], stats[S_BACK1], stats[S_BACK2] = loss1, loss2, back1, back2
-        stats[S_OVERRUN] = over
+        _store_statistics(stats, 0, 1, acc)
     return code if code < 0 else j
 
 
