@@ -30,6 +30,7 @@ import numpy as np
 
 from ..core import kernels as K
 from ..core import shooting as S
+from ..core.ensemble import integrate_ensemble, section_count
 from ..core.metrics import new_statistics, point_metrics
 from ..core.step_rule import steps_per_mesh_period
 from ..model.dofs import N_STATES, STATE_NAMES
@@ -43,6 +44,7 @@ __all__ = [
     "StepGrid",
     "Carry",
     "ConstantSpeed",
+    "EnsembleRun",
     "SweepPoint",
     "sweep_loop",
     "warm_kernels",
@@ -201,9 +203,86 @@ class ConstantSpeed:
         return S.chain_segments(ys, self.table, steps_per_segment, self.h, self.omega_m1, self.omega_m2,
                                 self.grid.vector, sens, sens.shape[2])
 
+    def advance_ensemble(self, states: np.ndarray, periods: int, *, period_index: int = 0,
+                         record_periods: int = 0, sections: bool = False) -> EnsembleRun:
+        """Integrate every row of ``states`` over ``periods`` pair-12 mesh periods in one compiled call.
+
+        The ensemble kernel (:mod:`twospeed.core.ensemble`) steps all members
+        on this point's step grid and excitation table, with the one physics of
+        :meth:`advance`. states: (members, 12) float64 absolute states (rad,
+        rad/s; :data:`twospeed.model.dofs.STATE_NAMES`), advanced in place; all
+        members start at ``period_index`` (pair-12 periods into the common
+        period, as :attr:`Carry.period_index`). The last ``record_periods`` of
+        the ``periods`` are accumulated into per-member statistics (the metric
+        rows of :meth:`EnsembleRun.metrics`); with ``sections`` every member's
+        state is kept at each excitation-period boundary crossed (both mesh
+        phases 0: the Poincare section of the map over the common period).
+
+        A member that blows up does not stop the others and raises nothing:
+        its code in :attr:`EnsembleRun.codes` says at which step (see
+        :attr:`EnsembleRun.blow_up_time_s`), its row holds the state after that
+        step.
+        """
+        if states.ndim != 2 or states.shape[1] != N_STATES:
+            raise ValueError(f"states must have the shape (members, {N_STATES}), got {states.shape}")
+        if periods < 0:
+            raise ValueError(f"periods = {periods} is out of range: it must be >= 0")
+        if not 0 <= record_periods <= periods:
+            raise ValueError(f"record_periods = {record_periods} is out of range: allowed 0 .. periods = {periods}")
+        if not 0 <= period_index < self.q:
+            raise ValueError(f"period_index = {period_index} is out of range: allowed 0 .. {self.q - 1}")
+        v = self.grid.vector
+        n_steps = periods * self.n
+        j_start = period_index * self.n
+        stats = np.zeros((states.shape[0], K.S_SIZE)) if record_periods > 0 else None
+        kept = (np.empty((section_count(j_start, n_steps, self.q * self.n), states.shape[0], N_STATES))
+                if sections else None)
+        _, codes = integrate_ensemble(states, self.table, j_start, self.h, self.omega_m1, self.omega_m2,
+                                      n_steps - record_periods * self.n, record_periods * self.n, v[P_TD], v[P_TL],
+                                      v, stats=stats, sections=kept)
+        return EnsembleRun(speed=self, codes=codes, statistics=stats, sections=kept,
+                           period_index=(period_index + periods) % self.q)
+
     def _check(self, code: int, carry: Carry) -> None:
         if code < 0:
             raise IntegrationError(self.omega_h, (-code) * self.h, carry.state)
+
+
+@dataclass
+class EnsembleRun:
+    """What :meth:`ConstantSpeed.advance_ensemble` returns for its members (the states were advanced in place)."""
+
+    speed: ConstantSpeed
+    codes: np.ndarray
+    """(members,) int64: 0 for a member that finished, -(1 + i) for one whose step i of the call blew up."""
+    statistics: np.ndarray | None
+    """(members, S_SIZE) running statistics of the recorded periods (row k: :func:`point_metrics` input), or
+    None when nothing was recorded."""
+    sections: np.ndarray | None
+    """(boundaries, members, 12) absolute states at the excitation-period boundaries crossed, NaN for a member
+    after it blew up; None unless asked for."""
+    period_index: int
+    """Pair-12 periods into the common period at the end (the start of the next call)."""
+
+    @property
+    def blown_up(self) -> np.ndarray:
+        """(members,) bool: the members that blew up."""
+        return self.codes < 0
+
+    @property
+    def blow_up_time_s(self) -> np.ndarray:
+        """(members,) time into the call (s) at the end of the step that blew up; NaN for the others."""
+        return np.where(self.codes < 0, -self.codes * self.speed.h, np.nan)
+
+    def metrics(self, member: int) -> dict[str, float]:
+        """The metrics row of one member (the columns of a sweep point, :meth:`ConstantSpeed.record`)."""
+        if self.statistics is None:
+            raise ValueError("no statistics: advance_ensemble ran with record_periods = 0")
+        if self.codes[member] < 0:
+            raise ValueError(f"member {member} blew up {self.blow_up_time_s[member]:.6g} s into the run: no metrics")
+        row = point_metrics(self.statistics[member], self.speed.grid.params, self.speed.omega_h)
+        row["steps_per_period"] = self.speed.n
+        return row
 
 
 @dataclass

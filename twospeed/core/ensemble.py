@@ -1,0 +1,233 @@
+"""The ensemble kernel: many initial states of one parameter set stepped together at constant speed.
+
+An attractor atlas integrates hundreds of starts at every omega_h with the
+same parameters, step and excitation table. :func:`integrate_ensemble` steps
+them all in one compiled call, the members in the inner loop, while the
+excitation of each step is read from the table once for all of them.
+
+Layout. The members are held as a structure of arrays in blocks of
+:data:`LANES`: block b holds, row after row, the 6 positions, the 6 rates,
+the return code and the S_SIZE running statistics of its LANES members, lane
+l of row r at ``work[(b * N_ROWS + r) * LANES + l]`` of one flat array. The
+loop over the lanes of a block then reads and writes whole rows at constant
+offsets, which the compiler turns into packed vector instructions, one lane
+per member (numba's 2-D arrays carry their strides at run time, and rows of
+unknown distance made the vectoriser give up on possible aliasing; a flat
+array with compile-time offsets leaves it nothing to check).
+benchmarks/bench_ensemble.py measures the gain and counts the instructions.
+
+Every member takes exactly the steps of the single-state loop
+:func:`twospeed.core.kernels._integrate`: the same RK4 step
+(:func:`~twospeed.core.kernels._rk4_step`, its stages and element laws), the
+same blow-up test and the same running statistics
+(:func:`~twospeed.core.kernels._recorded`); no physics is written here. The
+per-member control flow becomes masks: a member that blows up keeps the state
+after its failing step, its code records that step, and it is carried along
+unchanged (its lanes compute, their results are discarded) while the others
+go on.
+
+Conventions of :mod:`twospeed.core.kernels`: float64 arrays and scalars, no
+Python objects, ``cache=True``, ``fastmath={"contract"}`` only; the same code
+runs under ``NUMBA_DISABLE_JIT=1``. Constant speed only (the sweeps' model):
+the sprag law's ratchet acts in torque-driven runs and is rejected here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..model.dofs import N_STATES
+from ..model.equations import P_LAW, P_WINDUP_REF
+from ..model.laws import SPRAG
+from .kernels import (
+    OK,
+    S_SIZE,
+    _blown_up,
+    _mesh_row,
+    _recorded,
+    _rk4_step,
+    _statistics_at,
+    _step_rows,
+    _store_statistics,
+    _table_start,
+    _to_absolute,
+    _to_relative,
+    clutch_specialization,
+    mesh_array,
+    model_constants,
+)
+
+__all__ = ["integrate_ensemble", "section_count"]
+
+#: The step's phase argument, unused at constant speed (the table holds the excitation).
+_NO_PHASES = (0.0, 0.0, 0.0, 0.0)
+
+#: Members per block: the vector lanes of the member loop (two AVX2 vectors, one AVX-512 vector of float64).
+LANES = 8
+# ---- rows of a block: lane l of row r of block b is work[(b * N_ROWS + r) * LANES + l] ----
+R_POS = 0  # 6 positions (element deflections, then theta_1; m, rad)
+R_VEL = R_POS + 6  # 6 rates (m/s, rad/s)
+R_CODE = R_VEL + 6  # OK while the member runs, -(1 + i) once step i blew up (the return code, as a float)
+R_STATS = R_CODE + 1  # S_SIZE running statistics (the S_* order)
+N_ROWS = R_STATS + S_SIZE
+BLOCK = N_ROWS * LANES
+
+
+@njit(cache=True)
+def _lane_state(work, o):
+    """(positions, rates) of the member at lane offset o of the flat block array work."""
+    return ((work[o + (R_POS + 0) * LANES], work[o + (R_POS + 1) * LANES], work[o + (R_POS + 2) * LANES],
+             work[o + (R_POS + 3) * LANES], work[o + (R_POS + 4) * LANES], work[o + (R_POS + 5) * LANES]),
+            (work[o + (R_VEL + 0) * LANES], work[o + (R_VEL + 1) * LANES], work[o + (R_VEL + 2) * LANES],
+             work[o + (R_VEL + 3) * LANES], work[o + (R_VEL + 4) * LANES], work[o + (R_VEL + 5) * LANES]))
+
+
+@njit(cache=True, fastmath={"contract"})
+def _step_members(work, ex, ex_mid, ex_end, h, c, general, m12, m34, step, record):
+    """One RK4 step of every running member of the block array work, in place.
+
+    A member whose step blows up keeps the state after it and the code
+    -(1 + step); later steps leave it as it is. record None: no statistics;
+    otherwise the steps that did not blow up are added to the member's
+    statistics rows. The lane loop is written without branches on member
+    data and its rows sit at constant offsets, so the compiler vectorises it.
+    """
+    failed = -(1.0 + step)
+    for b in range(work.shape[0] // BLOCK):
+        for lane in range(LANES):
+            o = b * BLOCK + lane
+            p, w = _lane_state(work, o)
+            pn, wn, _, _, _ = _rk4_step(p, w, ex, ex_mid, ex_end, _NO_PHASES, h, c, general, m12, m34, None)
+            code = work[o + R_CODE * LANES]
+            running = code == OK
+            blown = _blown_up(pn, wn, ex_end, c)
+            for e in range(6):
+                work[o + (R_POS + e) * LANES] = pn[e] if running else p[e]
+                work[o + (R_VEL + e) * LANES] = wn[e] if running else w[e]
+            work[o + R_CODE * LANES] = failed if (running and blown) else code
+            if record is not None:
+                acc = _recorded(_statistics_at(work, o + R_STATS * LANES, LANES), pn, wn, ex_end, c,
+                                running and not blown)
+                # work passed in the statement that computes nothing else: the reference count numba takes
+                # for the call is then dropped at once, not held across branches (it blocks vectorisation)
+                _store_statistics(work, o + R_STATS * LANES, LANES, acc)
+
+
+@njit(cache=True, fastmath={"contract"})
+def _to_blocks(states, stats, wref, c):
+    """The block array of the absolute states (members, 12) and their statistics (members, S_SIZE; or none).
+
+    The lanes past the last member (the last block's padding) repeat member 0; their results are dropped.
+    """
+    n_members = states.shape[0]
+    n_blocks = (n_members + LANES - 1) // LANES
+    work = np.zeros(n_blocks * BLOCK)
+    for slot in range(n_blocks * LANES):
+        k = slot if slot < n_members else 0
+        o = (slot // LANES) * BLOCK + slot % LANES
+        p, w = _to_relative(states[k], wref, c)
+        for e in range(6):
+            work[o + (R_POS + e) * LANES] = p[e]
+            work[o + (R_VEL + e) * LANES] = w[e]
+        if stats.shape[0] == n_members:
+            for s in range(S_SIZE):
+                work[o + (R_STATS + s) * LANES] = stats[k, s]
+    return work
+
+
+@njit(cache=True, fastmath={"contract"})
+def _from_blocks(work, wref, c, out, dead_value):
+    """Absolute states of the members into out (members, 12); members that blew up get dead_value, or their
+    state after the failing step when dead_value is None."""
+    for k in range(out.shape[0]):
+        o = (k // LANES) * BLOCK + k % LANES
+        if dead_value is not None and work[o + R_CODE * LANES] != OK:
+            out[k, :] = dead_value
+        else:
+            p, w = _lane_state(work, o)
+            _to_absolute(p, w, wref, c, out[k])
+
+
+@njit(cache=True, fastmath={"contract"})
+def _integrate_ensemble(states, v, mesh, torque_drive, torque_load, h, n_skip, n_record, stats, sections, codes,
+                        tab, j_start, omega_m1, omega_m2, general):
+    """The loop of :func:`integrate_ensemble` with the mesh array and the clutch specialisation general."""
+    c = model_constants(v, torque_drive, torque_load)
+    m12 = _mesh_row(mesh, 0)
+    m34 = _mesh_row(mesh, 1)
+    wref = v[P_WINDUP_REF]
+    work = _to_blocks(states, stats, wref, c)
+    steps_in_table, j, ex = _table_start(tab, j_start, omega_m1, omega_m2)
+    keep_stats = stats.shape[0] == states.shape[0]
+    taken = 0
+    for i in range(n_skip + n_record):
+        ex_mid, ex_end = _step_rows(tab, j, omega_m1, omega_m2)
+        if keep_stats and i >= n_skip:
+            _step_members(work, ex, ex_mid, ex_end, h, c, general, m12, m34, i, True)
+        else:
+            _step_members(work, ex, ex_mid, ex_end, h, c, general, m12, m34, i, None)
+        ex = ex_end
+        j += 1
+        if j == steps_in_table:
+            j = 0
+            if taken < sections.shape[0]:
+                _from_blocks(work, wref, c, sections[taken], np.nan)
+                taken += 1
+    _from_blocks(work, wref, c, states, None)
+    for k in range(states.shape[0]):
+        o = (k // LANES) * BLOCK + k % LANES
+        codes[k] = int(work[o + R_CODE * LANES])
+        if keep_stats:
+            for s in range(S_SIZE):
+                stats[k, s] = work[o + (R_STATS + s) * LANES]
+    return j
+
+
+def section_count(j_start: int, n_steps: int, steps_in_table: int) -> int:
+    """Excitation-period boundaries (table wrap-arounds) that n_steps steps from table step j_start cross."""
+    return (j_start % steps_in_table + n_steps) // steps_in_table
+
+
+def integrate_ensemble(states: np.ndarray, tab: np.ndarray, j_start: int, h: float, omega_m1: float,
+                       omega_m2: float, n_skip: int, n_record: int, torque_drive: float, torque_load: float,
+                       v: np.ndarray, *, stats: np.ndarray | None = None,
+                       sections: np.ndarray | None = None) -> tuple[int, np.ndarray]:
+    """RK4 at constant speed for every row of states (members, 12; absolute states, advanced in place).
+
+    The arguments are those of :func:`twospeed.core.kernels.integrate_point`,
+    shared by all members: the excitation table tab and the first step's index
+    j_start into it, the step h (s), the mesh frequencies omega_m1, omega_m2
+    (rad/s), n_skip steps of transient then n_record recorded, the torques
+    (N m) and the packed parameters v. stats (members, S_SIZE), when given,
+    accumulates every member's recorded steps as integrate_point does (row k
+    is member k's :func:`twospeed.core.metrics.point_metrics` input). sections (n, members,
+    12), when given, receives the members' absolute states at the first n
+    excitation-period boundaries the run crosses (the table's wrap-around:
+    both mesh phases 0; :func:`section_count` says how many), NaN for a member
+    that blew up before it.
+
+    Returns (the next table index, codes): codes (members,) int64 holds 0 for a
+    member that finished and -(1 + i) for one whose step i blew up (its row
+    then holds the state right after that step, its statistics the steps
+    before it).
+    """
+    if v[P_LAW] == SPRAG:
+        raise ValueError("clutch_law = 'sprag' is not supported by the constant-speed ensemble; allowed: "
+                         "displacement, velocity, locked (the sprag ratchet acts in torque-driven runs)")
+    if states.ndim != 2 or states.shape[1] != N_STATES or states.dtype != np.float64:
+        raise ValueError(f"states must be a float64 array (members, {N_STATES}), got {states.dtype} "
+                         f"{states.shape}")
+    n_members = states.shape[0]
+    if stats is None:
+        stats = np.empty((0, S_SIZE))
+    elif stats.shape != (n_members, S_SIZE):
+        raise ValueError(f"stats must have the shape ({n_members}, {S_SIZE}), got {stats.shape}")
+    if sections is None:
+        sections = np.empty((0, n_members, N_STATES))
+    elif sections.shape[1:] != (n_members, N_STATES):
+        raise ValueError(f"sections must have the shape (n, {n_members}, {N_STATES}), got {sections.shape}")
+    codes = np.zeros(n_members, dtype=np.int64)
+    j = _integrate_ensemble(states, v, mesh_array(v), torque_drive, torque_load, h, n_skip, n_record, stats,
+                            sections, codes, tab, j_start, omega_m1, omega_m2, clutch_specialization(v))
+    return j, codes
