@@ -4,9 +4,10 @@ At each omega_h of the grid :func:`twospeed.analysis.attractors.atlas_point` set
 start from rest, the states the standard up and down sweeps reach there (run over 0.1-2.5, or the grid
 when it reaches further, on the grid's step), the continuation's unstable orbits there perturbed both ways
 along their most unstable direction (:func:`twospeed.analysis.frequency_response.continue_response` over
-the grid's range), and ``states`` starts sampled in the box. Points run in worker processes or on a Dask
-cluster. Each finished point is appended to ``attractors.points.jsonl`` in the checkpoint folder at once,
-so an interrupted run loses no finished point, and the same call resumes from it.
+the grid's range, seeded from rest, the sweeps and the attractor search every 0.1: the isola of the large
+response is reached only from the last), and ``states`` starts sampled in the box. Points run in worker
+processes or on a Dask cluster. Each finished point is appended to ``attractors.points.jsonl`` in the
+checkpoint folder at once, so an interrupted run loses no finished point, and the same call resumes.
 """
 
 from __future__ import annotations
@@ -76,11 +77,10 @@ def _continuation_starts(p: Parameters, points: Sequence[float], step: float, gr
     The continuation starts from rest at the grid's first point; where no periodic orbit is found there (the
     response from rest is chaotic at 1.10 for the standard set) it is run from the sweeps' start, 0.1."""
     try:
-        result = continue_response(p, omega_h_start=points[0], omega_h_stop=points[-1], grid=grid,
-                                   seed_from_attractors=False)
+        result = continue_response(p, omega_h_start=points[0], omega_h_stop=points[-1], grid=grid)
     except ShootingError:
         result = continue_response(p, omega_h_start=min(SWEEP_RANGE[0], points[0]), omega_h_stop=points[-1],
-                                   grid=grid, seed_from_attractors=False)
+                                   grid=grid)
     sigma = result.problem.scale()
     for branch in result.branches:
         lam = branch.lam

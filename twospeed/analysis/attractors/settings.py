@@ -45,13 +45,16 @@ class AttractorSettings:
     the initial deviation."""
     newton_checkpoints: int = 3
     """Newton is tried at the first this-many test points (after transient_periods, then 4x, 16x)."""
-    newton_per_checkpoint: int = 6
-    """At most this many uncaptured starts get Newton at one test point; the others wait to be captured
-    by the orbits those find (most starts land on a few attractors)."""
+    newton_misses: int = 3
+    """At one test point Newton stops after this many uncaptured starts in a row found no orbit that captures
+    them; the others wait to be captured by the orbits found (most starts land on a few attractors)."""
     multiples: tuple[int, ...] = (1, 2, 3, 4)
     """Period multiples Newton tries, shortest first."""
     duplicate_tol: float = 1e-4
     """Two periodic orbits are one when a Poincare point of one lies this close to one of the other's."""
+    near_tol: float = 0.02
+    """A start still contracting after the budget (negative exponent) whose last window_periods / 2 Poincare
+    points lie within this of a stable orbit settles on it (1 um of mesh deflection for the standard set)."""
     window_periods: int = 256
     """Poincare points kept of a non-periodic start after the budget: its cloud."""
     cloud_tol: float = 4.0
@@ -66,7 +69,7 @@ class AttractorSettings:
     from rest reaches them."""
 
     def __post_init__(self) -> None:
-        for name in ("states", "transient_periods", "max_periods", "test_periods", "newton_per_checkpoint",
+        for name in ("states", "transient_periods", "max_periods", "test_periods", "newton_misses",
                      "window_periods", "lyapunov_periods", "metric_periods"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} = {getattr(self, name)} is out of range; allowed: >= 1")
@@ -75,7 +78,8 @@ class AttractorSettings:
         if self.max_periods < self.transient_periods:
             raise ValueError(f"max_periods = {self.max_periods} is out of range; allowed: >= transient_periods "
                              f"= {self.transient_periods}")
-        for name in ("amplitude", "capture_radius", "prediction_tol", "duplicate_tol", "cloud_tol", "settle_decays"):
+        for name in ("amplitude", "capture_radius", "prediction_tol", "duplicate_tol", "cloud_tol", "settle_decays",
+                     "near_tol"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} = {value} is out of range; allowed: finite and > 0")

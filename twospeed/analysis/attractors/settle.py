@@ -10,7 +10,8 @@ horizon, which spans several periods of the slowest (drive-line) mode, and all m
 unit circle, so the start converges to the orbit: it is decided without waiting the thousands of mesh
 periods that mode needs to decay. At the first ``newton_checkpoints`` test points, starts not captured
 get Newton on the k-period map (:func:`twospeed.analysis.continuation.solve_orbit`, exact Jacobians,
-k in ``multiples``); a stable orbit found is added to the known ones and tried at once.
+k in ``multiples``), until ``newton_misses`` starts in a row found nothing; a stable orbit found is
+added to the known ones and tried at once.
 
 A start still free after the budget is non-periodic: its next ``window_periods`` Poincare points are
 its cloud. Clouds are grouped into attractors by their set distance, and each group is decided from its
@@ -18,7 +19,9 @@ first member: Newton once more (a periodic orbit whose transient outlasted the s
 Lyapunov exponent (:func:`twospeed.analysis.nonlinear.largest_lyapunov_map`, on the period map) gives
 ``chaotic`` (above the tolerance, half the least damped linear decay rate), ``quasi_periodic`` (zero
 within it, and the cloud's second half spread as wide as its first: a torus, not a slow spiral) or
-``unresolved`` with the reason.
+``unresolved`` with the reason. A member of a contracting group whose last half-window stays within
+``near_tol`` of a stable orbit settles on that orbit: near a grazing orbit the linear prediction of the
+capture test and Newton fail while the start still converges.
 """
 
 from __future__ import annotations
@@ -205,14 +208,16 @@ class Settling:
             paths = trajectories(self.one, states, self.lam, self.key, free, path_periods) / self.sigma
             alive &= free | np.array([labels[i] is not None for i in range(m)])
             done = t + path_periods
-            newton_left = s.newton_per_checkpoint if n_test < s.newton_checkpoints else 0
+            misses_left = s.newton_misses if n_test < s.newton_checkpoints else 0
             for i in np.flatnonzero(free):
                 labels[i] = self._capture(paths[:, i])
-                if labels[i] is None and newton_left > 0:
-                    newton_left -= 1
+                if labels[i] is None and misses_left > 0:
                     index = self._newton(paths[0, i] * self.sigma)
                     if index is not None and self.captured(self.orbits[index], paths[:, i]):
                         labels[i] = index
+                        misses_left = s.newton_misses
+                    else:
+                        misses_left -= 1
         self._settle_clouds(states, alive, labels)
         return [BLEW_UP if lab is None else lab for lab in labels]
 
@@ -231,15 +236,30 @@ class Settling:
             self.groups[group].members.append(i)
             labels[i] = -1 - group
         path_periods = self.s.test_periods + 2 * max(self.s.multiples)
+        for grp in self.groups:  # every orbit first: a group may sit beside an orbit another group's Newton finds
+            self._newton(grp.state)
         for g, grp in enumerate(self.groups):
-            index = self._newton(grp.state)
-            if index is not None:
-                for i in grp.members:
-                    if self.captured(self.orbits[index], clouds[-path_periods - 1:, i]):
-                        labels[i] = index
-                grp.members = [i for i in grp.members if labels[i] == -1 - g]
-            if grp.members:
-                self._decide(grp)
+            for i in grp.members:
+                index = self._capture(clouds[-path_periods - 1:, i])
+                if index is not None:
+                    labels[i] = index
+            grp.members = [i for i in grp.members if labels[i] == -1 - g]
+            if not grp.members:
+                continue
+            grp.cloud, grp.state = clouds[:, grp.members[0]], states[grp.members[0]].copy()
+            self._decide(grp)
+            if grp.kind == "unresolved" and grp.lyapunov < -0.5 * self.model.decay_rate():
+                self._near_orbits(grp, g, clouds, labels)
+
+    def _near_orbits(self, grp: CloudGroup, g: int, clouds: np.ndarray, labels: list) -> None:
+        """Members of a contracting group whose last half-window stays within near_tol of a stable orbit."""
+        half = clouds.shape[0] // 2
+        for i in grp.members:
+            tail = clouds[half:, i]
+            gaps = [float(np.max(np.min(_max_abs(tail[:, None, :] - o.phases[None]), axis=1))) for o in self.orbits]
+            if gaps and min(gaps) <= self.s.near_tol:
+                labels[i] = int(np.argmin(gaps))
+        grp.members = [i for i in grp.members if labels[i] == -1 - g]
 
     def _same_set(self, a: np.ndarray, b: np.ndarray) -> bool:
         spacing = max(_spacing(a), _spacing(b), 1e-6)
