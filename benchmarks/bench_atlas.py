@@ -23,20 +23,20 @@ import numpy as np  # noqa: E402
 from twospeed import Parameters  # noqa: E402
 from twospeed.analysis.atlas import attractor_atlas, omega_h_grid  # noqa: E402
 from twospeed.analysis.attractors import AttractorSettings, TransmissionAtlas  # noqa: E402
-from twospeed.analysis.attractors.integrate import advance  # noqa: E402
 
 BRUTE_FORCE_MESH_PERIODS = 25_600
 
 
 def brute_force_s_per_start(model: TransmissionAtlas, omega_h: float = 1.5) -> float:
-    """Wall time of one start integrated BRUTE_FORCE_MESH_PERIODS mesh periods (through the atlas's integrator)."""
+    """Wall time per start of 64 starts integrated BRUTE_FORCE_MESH_PERIODS mesh periods (the atlas's ensemble
+    integration, one call)."""
     periods = BRUTE_FORCE_MESH_PERIODS // model.base.common_periods
-    states = model.center(omega_h)[None].copy()
+    states = np.repeat(model.center(omega_h)[None], 64, axis=0)
     key = model.base.grid_key(omega_h)
-    advance(model.problem(periods), states.copy(), omega_h, key, np.ones(1, bool))  # warm-up
+    model.advance(states.copy(), omega_h, key, np.ones(64, bool), 1)  # warm-up
     t0 = time.perf_counter()
-    advance(model.problem(periods), states, omega_h, key, np.ones(1, bool))
-    return time.perf_counter() - t0
+    model.advance(states, omega_h, key, np.ones(64, bool), periods)
+    return (time.perf_counter() - t0) / 64
 
 
 def main() -> None:

@@ -24,8 +24,8 @@ interval, and the sweep's metric columns. :func:`match_families` follows the att
 parameter and names how each family is born and dies; :func:`design_chart` and :func:`danger_bands` give the
 worst attainable response per omega_h and the ranges where it is clearly above the main branch.
 
-Modules: :mod:`.settings`, :mod:`.models` (what the atlas needs of a model: the transmission, the backlash
-oscillator), :mod:`.integrate` (the ensemble integration), :mod:`.settle` (where each start settles),
+Modules: :mod:`.settings`, :mod:`.models` (what the atlas needs of a model, its ensemble integration among it: the
+transmission on the compiled ensemble kernel, the backlash oscillator), :mod:`.settle` (where each start settles),
 :mod:`.point` (one parameter value), :mod:`.families`, :mod:`.design`, :mod:`.results` (tables and files),
 :mod:`.seeds` (seeds of the continuation). The run over omega_h with its starts from the sweeps and the
 continuation, workers and checkpoint is :mod:`twospeed.analysis.atlas`.

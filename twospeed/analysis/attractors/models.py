@@ -1,8 +1,11 @@
-"""What the atlas needs from a model beyond the continuation's periodic problem: the box, time, metrics.
+"""What the atlas needs from a model beyond the continuation's periodic problem: the box, time, metrics, and
+the ensemble integration.
 
 An :class:`AtlasModel` wraps a :class:`~twospeed.analysis.continuation.PeriodicProblem` of one excitation
-period. :class:`TransmissionAtlas` is the six-body model (the box about its static state);
-:class:`OscillatorAtlas` the single backlash oscillator, a system whose attractors the continuation knows.
+period. :class:`TransmissionAtlas` is the six-body model (the box about its static state; its ensembles run
+in the compiled ensemble kernel, :meth:`twospeed.analysis.point_runner.ConstantSpeed.advance_ensemble`);
+:class:`OscillatorAtlas` the single backlash oscillator, a system whose attractors the continuation knows
+(its ensembles map one state at a time).
 """
 
 from __future__ import annotations
@@ -15,9 +18,10 @@ import numpy as np
 
 from ...model.dofs import E_MESH12, E_MESH34, N_ELEMENTS
 from ...model.parameters import Parameters
-from ..continuation import BacklashOscillator, PeriodicProblem, TransmissionProblem
-from ..continuation.transmission import REDUCED_NAMES
+from ..continuation import BacklashOscillator, PeriodicProblem, ShootingError, TransmissionProblem
+from ..continuation.transmission import REDUCED_NAMES, to_absolute, to_reduced
 from ..nonlinear import least_damped_decay_rate_per_s
+from ..point_runner import StepGrid
 from ..protocol import SweepSettings
 
 __all__ = ["AtlasModel", "TransmissionAtlas", "OscillatorAtlas", "MESH_COORDINATES"]
@@ -53,12 +57,19 @@ class AtlasModel(Protocol):
     def window_metrics(self, y: np.ndarray, lam: float, key: Hashable, periods: int) -> dict[str, float]:
         """Response metrics recorded over ``periods`` excitation periods from y."""
 
+    def advance(self, states: np.ndarray, lam: float, key: Hashable, alive: np.ndarray, periods: int, *,
+                sections: bool = False) -> np.ndarray | None:
+        """Every alive row of ``states`` (members, dim) over ``periods`` excitation periods, in place.
+
+        A row that blows up is set to nan and marked dead in ``alive``. With ``sections``, returns the rows
+        after every period, (periods, members, dim) (nan for dead rows)."""
+
     def describe(self) -> dict[str, object]:
         """A JSON-able description (the sidecar's)."""
 
 
-class _CachedProblems:
-    """problem(k) built once per multiple from the one-period problem."""
+class _OneByOne:
+    """problem(k) built once per multiple from the one-period problem; ensembles mapped one state at a time."""
 
     def __init__(self, base: PeriodicProblem):
         self._problems: dict[int, PeriodicProblem] = {1: base}
@@ -68,8 +79,23 @@ class _CachedProblems:
             self._problems[multiple] = self._problems[1].with_multiple(multiple)
         return self._problems[multiple]
 
+    def advance(self, states: np.ndarray, lam: float, key: Hashable, alive: np.ndarray, periods: int, *,
+                sections: bool = False) -> np.ndarray | None:
+        out = np.full((periods, *states.shape), np.nan) if sections else None
+        problem = self.problem(1 if sections else periods)
+        for i in np.flatnonzero(alive):
+            try:
+                for j in range(periods if sections else 1):
+                    states[i], _ = problem.evaluate(states[i], lam, key, False)
+                    if out is not None:
+                        out[j, i] = states[i]
+            except ShootingError:
+                states[i] = np.nan
+                alive[i] = False
+        return out
 
-class TransmissionAtlas(_CachedProblems):
+
+class TransmissionAtlas(_OneByOne):
     """The six-body transmission at constant omega_h: the box about the static state in the mesh coordinates.
 
     Time is in seconds; the least damped linear mode is the drive-line (clutch) mode, 0.91 1/s for the
@@ -82,6 +108,7 @@ class TransmissionAtlas(_CachedProblems):
         self.grid = SweepSettings() if grid is None else grid
         self.base = TransmissionProblem(self.params, settings=self.grid)
         super().__init__(self.base)
+        self._steps = StepGrid(self.params, self.grid)
         self._decay_rate = least_damped_decay_rate_per_s(self.params)
 
     def period(self, lam: float) -> float:
@@ -102,13 +129,35 @@ class TransmissionAtlas(_CachedProblems):
     def window_metrics(self, y: np.ndarray, lam: float, key: Hashable, periods: int) -> dict[str, float]:
         return self.problem(periods).metrics(y, lam, key)
 
+    def advance(self, states: np.ndarray, lam: float, key: Hashable, alive: np.ndarray, periods: int, *,
+                sections: bool = False) -> np.ndarray | None:
+        """One call of the ensemble kernel for all alive rows (absolute states with gear 1 at rest: the
+        constant-speed dynamics of the deflections does not depend on the rigid-body rotation)."""
+        idx = np.flatnonzero(alive)
+        out = np.full((periods, *states.shape), np.nan) if sections else None
+        if not idx.size:
+            return out
+        v = self._steps.vector
+        x = np.array([to_absolute(y, v) for y in states[idx]])
+        run = self._steps.at(float(lam), n=int(key)).advance_ensemble(x, periods * self.base.common_periods,
+                                                                      sections=sections)
+        states[idx] = [to_reduced(row, v) for row in x]
+        if out is not None:
+            out[:, idx] = [[to_reduced(row, v) for row in period] for period in run.sections]
+        dead = idx[run.blown_up]
+        states[dead] = np.nan
+        alive[dead] = False
+        if out is not None:
+            out[:, dead] = np.nan
+        return out
+
     def describe(self) -> dict[str, object]:
         return {**self.base.describe(), "parameters": self.params.to_dict(),
                 "box": f"mesh deflections and rates: static state +- amplitude x state scale "
                        f"({', '.join(REDUCED_NAMES[i] for i in MESH_COORDINATES)}); shafts and clutch static"}
 
 
-class OscillatorAtlas(_CachedProblems):
+class OscillatorAtlas(_OneByOne):
     """The single backlash oscillator (dimensionless time tau = omega_n t): the box about x = 0, x' = 0."""
 
     state_names = ("x", "v")

@@ -1,6 +1,6 @@
 """Where each start of an ensemble settles at one parameter value: a stable periodic orbit, or a cloud.
 
-The starts are integrated together by whole excitation periods (:mod:`.integrate`). At test points
+The starts are integrated together by whole excitation periods (:meth:`.models.AtlasModel.advance`). At test points
 (after ``transient_periods``, then 4x, 16x, ... up to the budget of ``settle_decays`` decay times of the
 least damped linear mode) each start is tried against every
 stable periodic orbit known so far by the *capture test*: with e_0 its scaled deviation from the orbit
@@ -34,7 +34,6 @@ from scipy.spatial import cKDTree
 
 from ..continuation import ContinuationSettings, OrbitPoint, ShootingError, solve_orbit
 from ..nonlinear import find_period, largest_lyapunov_map
-from .integrate import advance, trajectories
 from .models import AtlasModel
 from .settings import AttractorSettings
 
@@ -184,6 +183,13 @@ class Settling:
         return None
 
     # -- the run
+    def _path(self, states: np.ndarray, alive: np.ndarray, periods: int) -> np.ndarray:
+        """Scaled states now and after each of ``periods`` periods, (periods + 1, members, dim); the alive rows
+        of ``states`` are advanced to the last (dead ones nan, and marked in ``alive``)."""
+        now = states.copy()
+        return np.concatenate([now[None], self.model.advance(states, self.lam, self.key, alive, periods,
+                                                             sections=True)]) / self.sigma
+
     def _test_points(self) -> list[int]:
         s = self.s
         points, t = [], s.transient_periods
@@ -204,8 +210,8 @@ class Settling:
         for n_test, t in enumerate(self._test_points()):
             free = np.array([labels[i] is None for i in range(m)]) & alive
             if t > done:
-                advance(self.model.problem(t - done), states, self.lam, self.key, free)
-            paths = trajectories(self.one, states, self.lam, self.key, free, path_periods) / self.sigma
+                self.model.advance(states, self.lam, self.key, free, t - done)
+            paths = self._path(states, free, path_periods)
             alive &= free | np.array([labels[i] is not None for i in range(m)])
             done = t + path_periods
             misses_left = s.newton_misses if n_test < s.newton_checkpoints else 0
@@ -226,7 +232,7 @@ class Settling:
         free = np.array([lab is None for lab in labels]) & alive
         if not free.any():
             return
-        clouds = trajectories(self.one, states, self.lam, self.key, free, self.s.window_periods) / self.sigma
+        clouds = self._path(states, free, self.s.window_periods)
         for i in np.flatnonzero(free):
             cloud = clouds[:, i]
             group = next((g for g, grp in enumerate(self.groups) if self._same_set(cloud, grp.cloud)), None)
