@@ -10,7 +10,7 @@ from twospeed import plotting, sweep
 from twospeed.analysis.attractors import AttractorSettings, TransmissionAtlas, atlas_point, default_seed_grid
 from twospeed.analysis.continuation import ContinuationResult
 
-from .common import DATA, P, log, note, savefig, write_block
+from .common import DATA, P, log, note, savefig, write_block, write_table
 
 BRANCHES_BEGIN = "<!-- stable branches: written by docs/make_report.py (section claims) -->"
 BRANCHES_END = "<!-- end of stable branches -->"
@@ -93,8 +93,7 @@ def attractors_and_landing(res: ContinuationResult) -> None:
                      "from_rest_at": ", ".join(f"{w:g}" for w in found.omega_h[found.from_rest.astype(bool)]),
                      "stop_reason": b.stop_reason})
     stable = pd.DataFrame(rows)
-    stable.to_csv(DATA / "stable_branches.csv", index=False, float_format="%.4g")
-    print(stable.to_string(index=False))
+    write_table(stable, "stable_branches.csv", digits=4)
 
     for r in rows:
         note(f"stable_branch[{r['branch']}]", {k: r[k] for k in ("period_multiple", "stable_ranges", "kv1_max_stable",

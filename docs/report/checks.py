@@ -11,7 +11,7 @@ from twospeed import Parameters, modes, plotting
 from twospeed.core import kernels as K
 from twospeed.model.equations import P_TD, P_TL, energy_py, pack, static_state
 
-from .common import DATA, P, log, note, rel, savefig
+from .common import DATA, P, log, note, rel, savefig, write_table
 
 
 def run() -> None:
@@ -88,8 +88,7 @@ def run() -> None:
             }
         )
     eig = pd.DataFrame(rows)
-    eig.to_csv(DATA / "check_eigen_vs_fft.csv", index=False, float_format="%.8g")
-    print(eig.to_string(index=False))
+    write_table(eig, "check_eigen_vs_fft.csv", digits=8)
     note("eigen_fft_max_rel_diff", float(f"{eig.rel_diff.abs().max():.2e}"))
     note("fft_resolution_rad_s", round(float(freqs[1] - freqs[0]), 3))
 

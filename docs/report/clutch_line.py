@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from twospeed import modes, plotting, study
+from twospeed import plotting, study
 from twospeed.analysis.sweep import clutch_stiffness_variants
 
 from .common import DATA, P, log, note, plt, savefig
-from .study_tables import clutch_effect, study_summary
+from .study_tables import clutch_effect, note_modes, study_summary
 
 SENS_LINE = dict(
     shaft_diameter_1_m=0.12,
@@ -23,20 +23,12 @@ def run() -> None:
     log(f"clutch-line sensitivity: {SENS_TEXT}; K_c x 0.1, 1, 5, 10")
     base = P.replace(**SENS_LINE)
     note("sens_shaft_stiffness_Nm_per_rad", round(base.derived.shaft_stiffness_Nm_per_rad[0], 0))
-    for label, pk in clutch_stiffness_variants(base).items():
-        mk = modes(pk)
-        note(
-            f"sens_modes[{label}]",
-            [
-                (
-                    round(x.omega_rad_s / mk.omega_n_rad_s, 3),
-                    x.dominant_element,
-                    round(x.strain_energy_fraction["mesh12"], 2),
-                    round(x.strain_energy_fraction["clutch"], 2),
-                )
-                for x in mk.modes
-            ],
-        )
+    note_modes("sens_modes", clutch_stiffness_variants(base), lambda x, omega_n: (
+        round(x.omega_rad_s / omega_n, 3),
+        x.dominant_element,
+        round(x.strain_energy_fraction["mesh12"], 2),
+        round(x.strain_energy_fraction["clutch"], 2),
+    ))
     res = study(clutch_stiffness_variants(base), name="clutch_line_sensitivity", workers=2)
     res.to_csv(DATA / "clutch_line_sensitivity.csv")
     study_summary(res, "clutch_line_sensitivity")

@@ -6,9 +6,11 @@ The numbers a section cites are collected in :data:`NUMBERS` (written to docs/da
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from twospeed import Parameters, plotting
 
@@ -47,6 +49,30 @@ def savefig(fig, name: str) -> None:
     """Write fig to docs/figures/name and release it."""
     plotting.save(fig, FIG / name, dpi=DPI)
     log(f"figure docs/figures/{name}")
+
+
+def max_and_median(values: np.ndarray, where: np.ndarray, name: str) -> dict[str, float]:
+    """The largest and the median of values[where], as columns max_name and median_name of a table row."""
+    return {f"max_{name}": values[where].max(), f"median_{name}": np.median(values[where])}
+
+
+def significant(x: float, digits: int = 3) -> float:
+    """x rounded to digits significant digits, as the text quotes it."""
+    return float(f"{x:.{digits}g}")
+
+
+def note_rows(table: pd.DataFrame, key: str, *, rounded: Sequence[str], counts: Sequence[str] = ()) -> None:
+    """Note every row of table under key (a format string over its columns): the rounded columns to three
+    significant digits, then the counts as integers."""
+    for row in table.to_dict("records"):
+        note(key.format(**row), (*(significant(row[c]) for c in rounded), *(int(row[c]) for c in counts)))
+
+
+def write_table(frame: pd.DataFrame, name: str, *, digits: int, shown_digits: int | None = None) -> None:
+    """Write frame to docs/data/name (digits significant digits) and print it (shown_digits, else pandas' own)."""
+    frame.to_csv(DATA / name, index=False, float_format=f"%.{digits}g")
+    shown = None if shown_digits is None else (lambda x: f"{x:.{shown_digits}g}")
+    print(frame.to_string(index=False, float_format=shown))
 
 
 def rel(a, b) -> np.ndarray:

@@ -11,7 +11,7 @@ from twospeed.analysis.protocol import SweepSettings
 from twospeed.plotting import plot_multipliers, plot_response
 
 from .attractors import attractors_and_landing
-from .common import DATA, P, log, note, savefig
+from .common import DATA, P, log, note, savefig, significant, write_table
 from .sweeps import jumps, standard_sweeps
 
 
@@ -38,8 +38,7 @@ def run() -> None:
             }
         )
     brt = pd.DataFrame(br)
-    brt.to_csv(DATA / "continuation_branches.csv", index=False, float_format="%.6g")
-    print(brt.to_string(index=False))
+    write_table(brt, "continuation_branches.csv", digits=6)
     bt = res.bifurcation_table()
     cols = [
         "kind",
@@ -118,7 +117,7 @@ def run() -> None:
         ]
         note(f"cont_{name}_sweep_label_2_or_4_but_on_period1_branch", len([1 for w, k in on1 if _on_p1(res, w)]))
         note(f"cont_{name}_periodic_points_on_stable_branch_1pct", (int((errs < 0.01).sum()), len(errs)))
-        note(f"cont_{name}_periodic_points_median_rel", float(f"{np.median(errs[np.isfinite(errs)]):.3g}"))
+        note(f"cont_{name}_periodic_points_median_rel", significant(np.median(errs[np.isfinite(errs)])))
     sw = [_AsSweep(up, "up"), _AsSweep(down, "down")]
     fig = plot_response(
         res,

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .common import DATA, ROOT, XLABEL, log, note, plt, rel, savefig
+from .common import DATA, ROOT, XLABEL, log, max_and_median, note, note_rows, plt, rel, savefig, write_table
 from .scenarios import ensure_fmus, run_scenario_afresh, scenario_copy, scratch_folder
 from .sweeps import standard_sweeps
 
@@ -32,10 +32,8 @@ def _run_in(tmp: Path) -> None:
                 {
                     "direction": direction,
                     "metric": c,
-                    "max_all": r_.max(),
-                    "median_all": np.median(r_),
-                    "max_periodic": r_[periodic].max(),
-                    "median_periodic": np.median(r_[periodic]),
+                    **max_and_median(r_, np.ones_like(periodic), "all"),
+                    **max_and_median(r_, periodic, "periodic"),
                     "periodic_points": int(periodic.sum()),
                     "points_over_2pct": int((r_ > 0.02).sum()),
                 }
@@ -67,19 +65,9 @@ def _run_in(tmp: Path) -> None:
     fig.suptitle("FMU-driven stepped sweep vs library sweep (largest rel. difference of the six mesh metrics)")
     savefig(fig, "fmu_vs_library.png")
     tab = pd.DataFrame(rows)
-    tab.to_csv(DATA / "fmu_vs_library.csv", index=False, float_format="%.6g")
-    print(tab.to_string(index=False, float_format=lambda x: f"{x:.3g}"))
-    for _, r in tab.iterrows():
-        note(
-            f"fmu_{r.direction}_{r.metric}",
-            (
-                float(f"{r.max_periodic:.3g}"),
-                float(f"{r.median_periodic:.3g}"),
-                float(f"{r.max_all:.3g}"),
-                float(f"{r.median_all:.3g}"),
-                int(r.points_over_2pct),
-            ),
-        )
+    write_table(tab, "fmu_vs_library.csv", digits=6, shown_digits=3)
+    note_rows(tab, "fmu_{direction}_{metric}", rounded=("max_periodic", "median_periodic", "max_all", "median_all"),
+              counts=("points_over_2pct",))
 
     log("run-up and run-down (scenarios/runup.toml, rundown.toml)")
     frames = []
@@ -110,21 +98,10 @@ def _run_in(tmp: Path) -> None:
     up, down = standard_sweeps()
     fig, axes = plt().subplots(2, 1, figsize=(10, 7.5), sharex=True, constrained_layout=True)
     for (name, g), c in zip(run.groupby("run", sort=False), ("C0", "C1")):
-        # envelope: the largest force over 40 output rows (20 ms, 1.3 % of the ramp)
-        axes[0].plot(
-            g.omega_h,
-            g.max_force1_N.rolling(40, center=True).max(),
-            lw=1.0,
-            color=c,
-            label=f"{name} (FMU, 2 s ramp), max over 20 ms",
-        )
-        axes[1].plot(
-            g.omega_h,
-            g.max_force2_N.rolling(40, center=True).max(),
-            lw=1.0,
-            color=c,
-            label=f"{name} (FMU, 2 s ramp), max over 20 ms",
-        )
+        for ax, force in zip(axes, ("max_force1_N", "max_force2_N")):
+            # envelope: the largest force over 40 output rows (20 ms, 1.3 % of the ramp)
+            ax.plot(g.omega_h, g[force].rolling(40, center=True).max(), lw=1.0, color=c,
+                    label=f"{name} (FMU, 2 s ramp), max over 20 ms")
     for df, mk, name in ((up, "k.", "library up sweep: max force"), (down, "r+", "library down sweep: max force")):
         sel = (df.omega_h >= 0.6) & (df.omega_h <= 1.4)
         axes[0].plot(df.omega_h[sel], df.max_force1_N[sel], mk, ms=4, label=name)

@@ -7,7 +7,7 @@ import pandas as pd
 
 from twospeed import SweepSettings
 
-from .common import DATA, XLABEL, P, log, note, plt, rel, savefig
+from .common import XLABEL, P, log, note_rows, plt, rel, savefig, write_table
 from .sweeps import sweep_table
 
 
@@ -51,19 +51,9 @@ def run() -> None:
                 label=f"{metric}, record {rp} periods",
             )
     tab = pd.DataFrame(rows)
-    tab.to_csv(DATA / "record_window.csv", index=False, float_format="%.6g")
-    print(tab.to_string(index=False, float_format=lambda x: f"{x:.3g}"))
-    for _, r in tab.iterrows():
-        note(
-            f"updown_record{r.record_periods}_{r.metric}",
-            (
-                float(f"{r.max_rel:.3g}"),
-                float(f"{r.p90_rel:.3g}"),
-                float(f"{r.median_rel:.3g}"),
-                int(r.points_over_1e_4),
-                int(r.points_same_branch),
-            ),
-        )
+    write_table(tab, "record_window.csv", digits=6, shown_digits=3)
+    note_rows(tab, "updown_record{record_periods}_{metric}", rounded=("max_rel", "p90_rel", "median_rel"),
+              counts=("points_over_1e_4", "points_same_branch"))
     ax.axhline(1e-4, color="k", lw=0.8)
     ax.set_xlabel(XLABEL)
     ax.set_ylabel("|up - down| / down (-)")

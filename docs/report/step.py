@@ -7,7 +7,7 @@ import pandas as pd
 
 from twospeed import SweepSettings, sweep
 
-from .common import DATA, XLABEL, P, log, note, plt, rel, savefig
+from .common import XLABEL, P, log, max_and_median, note_rows, plt, rel, savefig, write_table
 from .sweeps import sweep_table
 
 
@@ -27,10 +27,8 @@ def run() -> None:
                 {
                     "direction": direction,
                     "metric": c,
-                    "max_periodic": r_[periodic].max(),
-                    "median_periodic": np.median(r_[periodic]),
-                    "max_nonperiodic": r_[~periodic].max(),
-                    "median_nonperiodic": np.median(r_[~periodic]),
+                    **max_and_median(r_, periodic, "periodic"),
+                    **max_and_median(r_, ~periodic, "nonperiodic"),
                     "periodic_points": int(periodic.sum()),
                 }
             )
@@ -53,18 +51,9 @@ def run() -> None:
             label=f"{direction}: not periodic",
         )
     tab = pd.DataFrame(rows)
-    tab.to_csv(DATA / "step_halving.csv", index=False, float_format="%.6g")
-    print(tab.to_string(index=False, float_format=lambda x: f"{x:.3g}"))
-    for _, r in tab.iterrows():
-        note(
-            f"step_{r.direction}_{r.metric}",
-            (
-                float(f"{r.max_periodic:.3g}"),
-                float(f"{r.median_periodic:.3g}"),
-                float(f"{r.max_nonperiodic:.3g}"),
-                float(f"{r.median_nonperiodic:.3g}"),
-            ),
-        )
+    write_table(tab, "step_halving.csv", digits=6, shown_digits=3)
+    note_rows(tab, "step_{direction}_{metric}",
+              rounded=("max_periodic", "median_periodic", "max_nonperiodic", "median_nonperiodic"))
     ax.axhline(5e-3, color="k", lw=0.8, label="0.5 % (docs/model.md)")
     ax.set_xlabel(XLABEL)
     ax.set_ylabel("largest rel. change of RMS DTE1, ODTE1, Kv1, RMS windup")

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from twospeed import SweepSettings, modes, study, sweep
+from twospeed import SweepSettings, study, sweep
 from twospeed.analysis.sweep import clutch_stiffness_variants, module_variants
 
-from .common import DATA, P, log, note, rel
-from .study_tables import clutch_effect, study_summary
+from .common import DATA, P, log, note, rel, significant, write_table
+from .study_tables import clutch_effect, note_modes, study_summary
 
 
 def _settled_vs_protocol(res) -> None:
@@ -30,13 +30,12 @@ def _settled_vs_protocol(res) -> None:
         note(f"settled_{direction}_methods", df.settled_method.value_counts().sort_index().to_dict())
         note(f"settled_{direction}_non_periodic_omega_h", [float(w) for w in df.omega_h[df.settled_method == 3]])
         end = df.iloc[0]
-        note(f"settled_{direction}_first_point_osc_windup", (float(end.omega_h), float(f"{end.osc_windup_mrad:.3g}"),
-                                                            float(f"{end.settled_osc_windup_mrad:.3g}")))
+        note(f"settled_{direction}_first_point_osc_windup", (float(end.omega_h), significant(end.osc_windup_mrad),
+                                                            significant(end.settled_osc_windup_mrad)))
     out = pd.DataFrame(rows)
-    out.to_csv(DATA / "settled_vs_protocol.csv", index=False, float_format="%.4g")
-    print(out.to_string(index=False, float_format=lambda x: f"{x:.3g}"))
+    write_table(out, "settled_vs_protocol.csv", digits=4, shown_digits=3)
     for r in out.itertuples():
-        note(f"settled_vs_protocol[{r.direction},{r.metric}]", (float(f"{r.max_rel:.3g}"), r.points_over_1pct,
+        note(f"settled_vs_protocol[{r.direction},{r.metric}]", (significant(r.max_rel), r.points_over_1pct,
                                                                r.at_max))
 
 
@@ -49,24 +48,14 @@ def run() -> None:
     res.to_csv(DATA / "module_study.csv")
     study_summary(res, "module_study")
     _settled_vs_protocol(res)
-    for label, pm in module_variants(P).items():
-        mm = modes(pm)
-        note(f"modes_over_omega_n[{label}]", [round(x.omega_rad_s / mm.omega_n_rad_s, 3) for x in mm.modes])
+    note_modes("modes_over_omega_n", module_variants(P), lambda x, omega_n: round(x.omega_rad_s / omega_n, 3))
     log("clutch-stiffness study (K_c x 0.1, 1, 5, 10; up/down)")
     res = study(clutch_stiffness_variants(P), name="clutch_stiffness_study", workers=2, progress=True)
     res.to_csv(DATA / "clutch_stiffness_study.csv")
     study_summary(res, "clutch_stiffness_study")
     clutch_effect(res, "standard")
-    for label, pk in clutch_stiffness_variants(P).items():
-        mk = modes(pk)
-        note(
-            f"modes[{label}]",
-            [
-                (
-                    round(x.omega_rad_s / mk.omega_n_rad_s, 3),
-                    x.dominant_element,
-                    round(x.strain_energy_fraction["mesh12"] + x.strain_energy_fraction["mesh34"], 3),
-                )
-                for x in mk.modes
-            ],
-        )
+    note_modes("modes", clutch_stiffness_variants(P), lambda x, omega_n: (
+        round(x.omega_rad_s / omega_n, 3),
+        x.dominant_element,
+        round(x.strain_energy_fraction["mesh12"] + x.strain_energy_fraction["mesh34"], 3),
+    ))

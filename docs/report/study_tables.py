@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pandas as pd
 
+from twospeed import Parameters, modes
 from twospeed.analysis.results import StudyResult
+from twospeed.model.eigen import Mode
 
-from .common import DATA, note, rel
+from .common import note, rel, write_table
 
 
 def study_summary(res: StudyResult, key: str) -> pd.DataFrame:
@@ -38,8 +42,7 @@ def study_summary(res: StudyResult, key: str) -> pd.DataFrame:
             }
         )
     out = pd.DataFrame(rows)
-    out.to_csv(DATA / f"{key}_summary.csv", index=False, float_format="%.6g")
-    print(out.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    write_table(out, f"{key}_summary.csv", digits=6, shown_digits=4)
     return out
 
 
@@ -58,3 +61,10 @@ def clutch_effect(res: StudyResult, tag: str) -> None:
         med = float(np.median(np.concatenate([rel(f[metric], base[metric]) for f in frames.values()])))
         note(f"clutch_effect_{tag}_{metric}_max_rel", (round(worst, 4), at))
         note(f"clutch_effect_{tag}_{metric}_median_rel", round(med, 5))
+
+
+def note_modes(key: str, variants: dict[str, Parameters], describe: Callable[[Mode, float], object]) -> None:
+    """Note the linear modes of every variant as key[label]: describe(mode, omega_n in rad/s) per mode."""
+    for label, p in variants.items():
+        found = modes(p)
+        note(f"{key}[{label}]", [describe(mode, found.omega_n_rad_s) for mode in found.modes])

@@ -10,7 +10,7 @@ import pandas as pd
 
 from twospeed import SweepSettings, modes, sweep
 
-from .common import DATA, OMEGA_N, XLABEL, P, log, note, plt, rel, savefig
+from .common import DATA, OMEGA_N, XLABEL, P, log, note, plt, rel, savefig, write_table
 from .sweeps import standard_sweeps
 
 
@@ -42,8 +42,7 @@ def run() -> None:
                 }
             )
     tab = pd.DataFrame(rows)
-    tab.to_csv(DATA / "transient_length.csv", index=False, float_format="%.6g")
-    print(tab.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    write_table(tab, "transient_length.csv", digits=6, shown_digits=4)
     for _, r in tab.iterrows():
         note(
             f"transient_{r.transient_periods}_{r.metric}",

@@ -10,7 +10,7 @@ import pandas as pd
 
 from twospeed import SweepSettings, sweep
 
-from .common import DATA, XLABEL, P, log, note, plt, savefig
+from .common import XLABEL, P, log, note, plt, savefig, significant, write_table
 
 VELOCITY_CONVERGED_RATIO = 4.0
 """A metric converges with the step when each halving cuts its change by at least this (first order is 2, RK4 16)."""
@@ -41,11 +41,10 @@ def run() -> None:
                                                                           VELOCITY_REFINEMENTS[1:], diffs)},
                      "halving_ratios": " / ".join(f"{r:.2g}" for r in ratios), "converged": converged})
     table = pd.DataFrame(rows)
-    table.to_csv(DATA / "velocity_law_convergence.csv", index=False, float_format="%.5g")
-    print(table.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    write_table(table, "velocity_law_convergence.csv", digits=5, shown_digits=4)
     for r in rows:
-        note(f"velocity[{r['metric']}]", {"means": [float(f"{r[f'mean_{k}n']:.4g}") for k in VELOCITY_REFINEMENTS],
-                                          "max_rel_changes": [float(f"{r[c]:.3g}") for c in r if
+        note(f"velocity[{r['metric']}]", {"means": [significant(r[f'mean_{k}n'], 4) for k in VELOCITY_REFINEMENTS],
+                                          "max_rel_changes": [significant(r[c]) for c in r if
                                                               c.startswith("max_rel_change")],
                                           "converged": bool(r["converged"])})
     fig, axes = plt().subplots(1, 2, figsize=(12, 4.4), constrained_layout=True)
