@@ -244,6 +244,24 @@ def test_advance_ensemble_rows_are_the_sweep_point_rows(speed):
         _assert_close(states[k:k + 1], carry.state[None, :], v)
 
 
+def test_reduced_coordinates_are_the_shooting_map(speed):
+    """Members in the 10 reduced coordinates step as the shooting's period map (reduced_map) steps them."""
+    v = speed.grid.vector
+    rng = np.random.default_rng(5)
+    y0 = np.tile(reduced_state(static_state(speed.grid.params), v), (5, 1))
+    y0[:, [0, 4]] += rng.uniform(-150e-6, 150e-6, (5, 2))  # the mesh deflections (m) ...
+    y0[:, [5, 9]] += rng.uniform(-150e-6, 150e-6, (5, 2)) * speed.grid.omega_n  # ... and their rates (m/s)
+    ys = y0.copy()
+    run = speed.advance_ensemble(ys, speed.q, sections=True)
+    assert run.sections.shape == (1, 5, 10) and not run.blown_up.any()
+    np.testing.assert_array_equal(run.sections[0], ys)
+    expected = y0.copy()
+    for y in expected:
+        assert speed.reduced_map(y, speed.q * speed.n, np.empty((10, 0))) == 0
+    err = np.max(np.abs(ys - expected), axis=0) / np.max(np.abs(expected), axis=0)
+    assert np.all(err <= RTOL), err
+
+
 def test_advance_ensemble_refuses_bad_input(speed):
     states = np.tile(static_state(speed.grid.params), (2, 1))
     with pytest.raises(ValueError, match=r"record_periods = 5 is out of range: allowed 0 \.\. periods = 4"):
@@ -253,7 +271,7 @@ def test_advance_ensemble_refuses_bad_input(speed):
     with pytest.raises(ValueError, match=f"period_index = {speed.q} is out of range"):
         speed.advance_ensemble(states, 1, period_index=speed.q)
     with pytest.raises(ValueError, match="states must have the shape"):
-        speed.advance_ensemble(states[:, :10], 1)
+        speed.advance_ensemble(states[:, :8], 1)
     run = speed.advance_ensemble(states, 1)
     with pytest.raises(ValueError, match="no statistics"):
         run.metrics(0)

@@ -210,7 +210,8 @@ class ConstantSpeed:
         The ensemble kernel (:mod:`twospeed.core.ensemble`) steps all members
         on this point's step grid and excitation table, with the one physics of
         :meth:`advance`. states: (members, 12) float64 absolute states (rad,
-        rad/s; :data:`twospeed.model.dofs.STATE_NAMES`), advanced in place; all
+        rad/s; :data:`twospeed.model.dofs.STATE_NAMES`) or (members, 10) reduced
+        coordinates (those of :meth:`reduced_map`), advanced in place; all
         members start at ``period_index`` (pair-12 periods into the common
         period, as :attr:`Carry.period_index`). The last ``record_periods`` of
         the ``periods`` are accumulated into per-member statistics (the metric
@@ -223,8 +224,9 @@ class ConstantSpeed:
         :attr:`EnsembleRun.blow_up_time_s`), its row holds the state after that
         step.
         """
-        if states.ndim != 2 or states.shape[1] != N_STATES:
-            raise ValueError(f"states must have the shape (members, {N_STATES}), got {states.shape}")
+        if states.ndim != 2 or states.shape[1] not in (N_STATES, S.N_REDUCED):
+            raise ValueError(f"states must have the shape (members, {N_STATES}) or (members, {S.N_REDUCED}), "
+                             f"got {states.shape}")
         if periods < 0:
             raise ValueError(f"periods = {periods} is out of range: it must be >= 0")
         if not 0 <= record_periods <= periods:
@@ -235,8 +237,7 @@ class ConstantSpeed:
         n_steps = periods * self.n
         j_start = period_index * self.n
         stats = np.zeros((states.shape[0], K.S_SIZE)) if record_periods > 0 else None
-        kept = (np.empty((section_count(j_start, n_steps, self.q * self.n), states.shape[0], N_STATES))
-                if sections else None)
+        kept = (np.empty((section_count(j_start, n_steps, self.q * self.n), *states.shape)) if sections else None)
         _, codes = integrate_ensemble(states, self.table, j_start, self.h, self.omega_m1, self.omega_m2,
                                       n_steps - record_periods * self.n, record_periods * self.n, v[P_TD], v[P_TL],
                                       v, stats=stats, sections=kept)
@@ -259,8 +260,8 @@ class EnsembleRun:
     """(members, S_SIZE) running statistics of the recorded periods (row k: :func:`point_metrics` input), or
     None when nothing was recorded."""
     sections: np.ndarray | None
-    """(boundaries, members, 12) absolute states at the excitation-period boundaries crossed, NaN for a member
-    after it blew up; None unless asked for."""
+    """(boundaries, members, 12 or 10) states at the excitation-period boundaries crossed (in the coordinates of
+    the states given), NaN for a member after it blew up; None unless asked for."""
     period_index: int
     """Pair-12 periods into the common period at the end (the start of the next call)."""
 

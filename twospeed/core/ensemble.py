@@ -13,8 +13,13 @@ loop over the lanes of a block then reads and writes whole rows at constant
 offsets, which the compiler turns into packed vector instructions, one lane
 per member (numba's 2-D arrays carry their strides at run time, and rows of
 unknown distance made the vectoriser give up on possible aliasing; a flat
-array with compile-time offsets leaves it nothing to check).
-benchmarks/bench_ensemble.py measures the gain and counts the instructions.
+array with compile-time offsets leaves it nothing to check). The step loop
+sits in the same function as the lane loop, so the model constants it
+broadcasts into vector registers are set up once per call, not per step.
+On AVX2 (no AVX-512) every multiply-add of the linear clutch law's loop is
+packed, 4 lanes per instruction; the power-law clutch (``general``) calls
+libm's ``pow`` per lane and stays scalar. benchmarks/bench_ensemble.py
+measures the gain, counts the instructions and says what limits it.
 
 Every member takes exactly the steps of the single-state loop
 :func:`twospeed.core.kernels._integrate`: the same RK4 step
@@ -24,7 +29,9 @@ same blow-up test and the same running statistics
 per-member control flow becomes masks: a member that blows up keeps the state
 after its failing step, its code records that step, and it is carried along
 unchanged (its lanes compute, their results are discarded) while the others
-go on.
+go on. The results agree with the single-state loop to rounding, not bit for
+bit: the two compiled loops contract their multiply-adds differently (an ulp
+per step); a member's results do not depend on the other members.
 
 Conventions of :mod:`twospeed.core.kernels`: float64 arrays and scalars, no
 Python objects, ``cache=True``, ``fastmath={"contract"}`` only; the same code
@@ -37,7 +44,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..model.dofs import N_STATES
+from ..model.dofs import N_ELEMENTS, N_STATES
 from ..model.equations import P_LAW, P_WINDUP_REF
 from ..model.laws import SPRAG
 from .kernels import (
@@ -57,11 +64,9 @@ from .kernels import (
     mesh_array,
     model_constants,
 )
+from .shooting import N_REDUCED, NO_PHASES
 
 __all__ = ["integrate_ensemble", "section_count"]
-
-#: The step's phase argument, unused at constant speed (the table holds the excitation).
-_NO_PHASES = (0.0, 0.0, 0.0, 0.0)
 
 #: Members per block: the vector lanes of the member loop (two AVX2 vectors, one AVX-512 vector of float64).
 LANES = 8
@@ -84,49 +89,67 @@ def _lane_state(work, o):
 
 
 @njit(cache=True, fastmath={"contract"})
-def _step_members(work, ex, ex_mid, ex_end, h, c, general, m12, m34, step, record):
-    """One RK4 step of every running member of the block array work, in place.
+def _run_members(work, tab, j, ex, first_step, n_steps, h, omega_m1, omega_m2, c, general, m12, m34, wref,
+                 sections, taken, record):
+    """Steps first_step .. first_step + n_steps - 1 of every running member of the block array work, in place.
 
-    A member whose step blows up keeps the state after it and the code
-    -(1 + step); later steps leave it as it is. record None: no statistics;
-    otherwise the steps that did not blow up are added to the member's
-    statistics rows. The lane loop is written without branches on member
-    data and its rows sit at constant offsets, so the compiler vectorises it.
+    j: the table step of the first step, ex its start excitation; sections[taken:] receive the states at the
+    table's wrap-arounds. A member whose step i blows up keeps the state after it and the code -(1 + i);
+    later steps leave it as it is. record None: no statistics; otherwise the steps that did not blow up are
+    added to the member's statistics rows. The lane loop is written without branches on member data and its
+    rows sit at constant offsets, so the compiler vectorises it; the step loop is in the same function, so
+    the constants it broadcasts into vector registers are hoisted out of both. Returns (j, ex, taken) after
+    the last step.
     """
-    failed = -(1.0 + step)
-    for b in range(work.shape[0] // BLOCK):
-        for lane in range(LANES):
-            o = b * BLOCK + lane
-            p, w = _lane_state(work, o)
-            pn, wn, _, _, _ = _rk4_step(p, w, ex, ex_mid, ex_end, _NO_PHASES, h, c, general, m12, m34, None)
-            code = work[o + R_CODE * LANES]
-            running = code == OK
-            blown = _blown_up(pn, wn, ex_end, c)
-            for e in range(6):
-                work[o + (R_POS + e) * LANES] = pn[e] if running else p[e]
-                work[o + (R_VEL + e) * LANES] = wn[e] if running else w[e]
-            work[o + R_CODE * LANES] = failed if (running and blown) else code
-            if record is not None:
-                acc = _recorded(_statistics_at(work, o + R_STATS * LANES, LANES), pn, wn, ex_end, c,
-                                running and not blown)
-                # work passed in the statement that computes nothing else: the reference count numba takes
-                # for the call is then dropped at once, not held across branches (it blocks vectorisation)
-                _store_statistics(work, o + R_STATS * LANES, LANES, acc)
+    steps_in_table = tab.shape[0] // 2
+    for i in range(first_step, first_step + n_steps):
+        ex_mid, ex_end = _step_rows(tab, j, omega_m1, omega_m2)
+        failed = -(1.0 + i)
+        for b in range(work.shape[0] // BLOCK):
+            for lane in range(LANES):
+                o = b * BLOCK + lane
+                p, w = _lane_state(work, o)
+                pn, wn, _, _, _ = _rk4_step(p, w, ex, ex_mid, ex_end, NO_PHASES, h, c, general, m12, m34, None)
+                code = work[o + R_CODE * LANES]
+                running = code == OK
+                blown = _blown_up(pn, wn, ex_end, c)
+                for e in range(6):
+                    work[o + (R_POS + e) * LANES] = pn[e] if running else p[e]
+                    work[o + (R_VEL + e) * LANES] = wn[e] if running else w[e]
+                work[o + R_CODE * LANES] = failed if (running and blown) else code
+                if record is not None:
+                    acc = _recorded(_statistics_at(work, o + R_STATS * LANES, LANES), pn, wn, ex_end, c,
+                                    running and not blown)
+                    # work passed in the statement that computes nothing else: the reference count numba takes
+                    # for the call is then dropped at once, not held across branches (it blocks vectorisation)
+                    _store_statistics(work, o + R_STATS * LANES, LANES, acc)
+        ex = ex_end
+        j += 1
+        if j == steps_in_table:
+            j = 0
+            if taken < sections.shape[0]:
+                _from_blocks(work, wref, c, sections[taken], np.nan)
+                taken += 1
+    return j, ex, taken
 
 
 @njit(cache=True, fastmath={"contract"})
 def _to_blocks(states, stats, wref, c):
-    """The block array of the absolute states (members, 12) and their statistics (members, S_SIZE; or none).
-
-    The lanes past the last member (the last block's padding) repeat member 0; their results are dropped.
-    """
+    """The block array of the states (members, 12 absolute or 10 reduced) and their statistics (members,
+    S_SIZE; or none). The lanes past the last member (the last block's padding) repeat member 0; their results
+    are dropped."""
     n_members = states.shape[0]
     n_blocks = (n_members + LANES - 1) // LANES
     work = np.zeros(n_blocks * BLOCK)
     for slot in range(n_blocks * LANES):
         k = slot if slot < n_members else 0
         o = (slot // LANES) * BLOCK + slot % LANES
-        p, w = _to_relative(states[k], wref, c)
+        if states.shape[1] == N_REDUCED:  # the shooting map's coordinates; the rigid body at rest
+            y = states[k]
+            p = (y[0], y[1], y[2], y[3], y[4], 0.0)
+            w = (y[5], y[6], y[7], y[8], y[9], 0.0)
+        else:
+            p, w = _to_relative(states[k], wref, c)
         for e in range(6):
             work[o + (R_POS + e) * LANES] = p[e]
             work[o + (R_VEL + e) * LANES] = w[e]
@@ -138,15 +161,20 @@ def _to_blocks(states, stats, wref, c):
 
 @njit(cache=True, fastmath={"contract"})
 def _from_blocks(work, wref, c, out, dead_value):
-    """Absolute states of the members into out (members, 12); members that blew up get dead_value, or their
-    state after the failing step when dead_value is None."""
+    """The members' states into out (members, 12 absolute or 10 reduced); members that blew up get
+    dead_value, or their state after the failing step when dead_value is None."""
     for k in range(out.shape[0]):
         o = (k // LANES) * BLOCK + k % LANES
         if dead_value is not None and work[o + R_CODE * LANES] != OK:
             out[k, :] = dead_value
         else:
             p, w = _lane_state(work, o)
-            _to_absolute(p, w, wref, c, out[k])
+            if out.shape[1] == N_REDUCED:
+                for e in range(N_ELEMENTS):
+                    out[k, e] = p[e]
+                    out[k, N_ELEMENTS + e] = w[e]
+            else:
+                _to_absolute(p, w, wref, c, out[k])
 
 
 @njit(cache=True, fastmath={"contract"})
@@ -158,22 +186,14 @@ def _integrate_ensemble(states, v, mesh, torque_drive, torque_load, h, n_skip, n
     m34 = _mesh_row(mesh, 1)
     wref = v[P_WINDUP_REF]
     work = _to_blocks(states, stats, wref, c)
-    steps_in_table, j, ex = _table_start(tab, j_start, omega_m1, omega_m2)
+    _, j, ex = _table_start(tab, j_start, omega_m1, omega_m2)
     keep_stats = stats.shape[0] == states.shape[0]
-    taken = 0
-    for i in range(n_skip + n_record):
-        ex_mid, ex_end = _step_rows(tab, j, omega_m1, omega_m2)
-        if keep_stats and i >= n_skip:
-            _step_members(work, ex, ex_mid, ex_end, h, c, general, m12, m34, i, True)
-        else:
-            _step_members(work, ex, ex_mid, ex_end, h, c, general, m12, m34, i, None)
-        ex = ex_end
-        j += 1
-        if j == steps_in_table:
-            j = 0
-            if taken < sections.shape[0]:
-                _from_blocks(work, wref, c, sections[taken], np.nan)
-                taken += 1
+    n_plain = n_skip if keep_stats else n_skip + n_record
+    j, ex, taken = _run_members(work, tab, j, ex, 0, n_plain, h, omega_m1, omega_m2, c, general, m12, m34, wref,
+                                sections, 0, None)
+    if keep_stats:
+        j, ex, taken = _run_members(work, tab, j, ex, n_skip, n_record, h, omega_m1, omega_m2, c, general, m12,
+                                    m34, wref, sections, taken, True)
     _from_blocks(work, wref, c, states, None)
     for k in range(states.shape[0]):
         o = (k // LANES) * BLOCK + k % LANES
@@ -193,7 +213,11 @@ def integrate_ensemble(states: np.ndarray, tab: np.ndarray, j_start: int, h: flo
                        omega_m2: float, n_skip: int, n_record: int, torque_drive: float, torque_load: float,
                        v: np.ndarray, *, stats: np.ndarray | None = None,
                        sections: np.ndarray | None = None) -> tuple[int, np.ndarray]:
-    """RK4 at constant speed for every row of states (members, 12; absolute states, advanced in place).
+    """RK4 at constant speed for every row of states, advanced in place.
+
+    states: (members, 12) absolute states (rad, rad/s), or (members, 10) the
+    reduced coordinates of :mod:`twospeed.core.shooting` (element deflections
+    and rates; the map of its ``chain_period``).
 
     The arguments are those of :func:`twospeed.core.kernels.integrate_point`,
     shared by all members: the excitation table tab and the first step's index
@@ -202,7 +226,7 @@ def integrate_ensemble(states: np.ndarray, tab: np.ndarray, j_start: int, h: flo
     (N m) and the packed parameters v. stats (members, S_SIZE), when given,
     accumulates every member's recorded steps as integrate_point does (row k
     is member k's :func:`twospeed.core.metrics.point_metrics` input). sections (n, members,
-    12), when given, receives the members' absolute states at the first n
+    12 or 10), when given, receives the members' states at the first n
     excitation-period boundaries the run crosses (the table's wrap-around:
     both mesh phases 0; :func:`section_count` says how many), NaN for a member
     that blew up before it.
@@ -215,18 +239,18 @@ def integrate_ensemble(states: np.ndarray, tab: np.ndarray, j_start: int, h: flo
     if v[P_LAW] == SPRAG:
         raise ValueError("clutch_law = 'sprag' is not supported by the constant-speed ensemble; allowed: "
                          "displacement, velocity, locked (the sprag ratchet acts in torque-driven runs)")
-    if states.ndim != 2 or states.shape[1] != N_STATES or states.dtype != np.float64:
-        raise ValueError(f"states must be a float64 array (members, {N_STATES}), got {states.dtype} "
-                         f"{states.shape}")
-    n_members = states.shape[0]
+    if states.ndim != 2 or states.shape[1] not in (N_STATES, N_REDUCED) or states.dtype != np.float64:
+        raise ValueError(f"states must be a float64 array (members, {N_STATES}) or (members, {N_REDUCED}), got "
+                         f"{states.dtype} {states.shape}")
+    n_members, dim = states.shape
     if stats is None:
         stats = np.empty((0, S_SIZE))
     elif stats.shape != (n_members, S_SIZE):
         raise ValueError(f"stats must have the shape ({n_members}, {S_SIZE}), got {stats.shape}")
     if sections is None:
-        sections = np.empty((0, n_members, N_STATES))
-    elif sections.shape[1:] != (n_members, N_STATES):
-        raise ValueError(f"sections must have the shape (n, {n_members}, {N_STATES}), got {sections.shape}")
+        sections = np.empty((0, n_members, dim))
+    elif sections.shape[1:] != (n_members, dim):
+        raise ValueError(f"sections must have the shape (n, {n_members}, {dim}), got {sections.shape}")
     codes = np.zeros(n_members, dtype=np.int64)
     j = _integrate_ensemble(states, v, mesh_array(v), torque_drive, torque_load, h, n_skip, n_record, stats,
                             sections, codes, tab, j_start, omega_m1, omega_m2, clutch_specialization(v))

@@ -4,8 +4,10 @@ Every integrator of the project steps the same compiled equations: the
 element laws of :mod:`twospeed.model.laws`, the chain of :mod:`twospeed.model.dofs`, the
 RK4 step of this module (:func:`_rk4_step`, with its tangent
 :func:`_rk4_tangent` for the shooting method of :mod:`twospeed.core.shooting`) and
-one time-stepping loop (:func:`_integrate`). Its two users differ only in how
-the mesh phases of a stage are produced:
+one time-stepping loop (:func:`_integrate`; :mod:`twospeed.core.ensemble`
+steps many states at once with the same step, blow-up test and statistics
+:func:`_recorded`). Its two users differ only in how the mesh phases of a
+stage are produced:
 
 - constant speed (the sweeps, :func:`integrate_point`,
   :func:`integrate_history`): the excitation comes from a table built once per
