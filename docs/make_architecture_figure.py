@@ -32,7 +32,7 @@ LAYERS: tuple[tuple[str, str, float, float, tuple[float, float], str], ...] = (
     ("model/", "physics as data and laws", 1.0, 2.1, (0.0, 20.5), "right"),
     ("core/", "compiled (numba) integrators", 2.25, 3.95, (0.0, 20.5), "right"),
     ("analysis/", "protocols and studies", 4.2, 6.05, (0.0, 15.8), "right"),
-    ("plotting.py", "the only matplotlib importer", 6.2, 6.95, (0.0, 15.8), "right"),
+    ("plotting/", "the only matplotlib importer", 6.2, 6.95, (0.0, 15.8), "right"),
     ("cosim/", "the FMI import side", 7.1, 9.3, (0.0, 15.8), "left"),
     ("cli.py", "thin adapters", 9.45, 10.25, (0.0, 15.8), "right"),
 )
@@ -54,7 +54,7 @@ BOXES: dict[str, Box] = {
     "driver": Box("driver (sweep, run-up)", 10.2, 7.6, ("twospeed/cosim/driver.py",), 2.5),
     "fmu": Box("fmu (fmpy)", 13.4, 7.6, ("twospeed/cosim/fmu.py",), 1.6),
     # plotting
-    "plotting": Box("plotting.py", 9.6, 6.57, ("twospeed/plotting.py",), 1.6),
+    "plotting": Box("plotting/ (atlas)", 9.6, 6.57, ("twospeed/plotting",), 1.9),
     # analysis
     "sweep": Box("sweep (sweep, study)", 1.5, 5.55, ("twospeed/analysis/sweep.py",), 2.3),
     "results": Box("results (CSV, JSON)", 3.95, 5.55, ("twospeed/analysis/results.py",), 2.2),

@@ -407,3 +407,24 @@ def test_families_of_the_oscillator_name_its_fold_and_its_grazing_point():
     assert (small.death, small.death_at) == ("fold", pytest.approx(folds[1]))
     assert small.death_events.startswith("grazing (mesh) at 0.906")
     assert (large.start, large.birth, large.birth_at) == (0.8, "fold", pytest.approx(folds[0]))
+
+
+@pytest.mark.slow
+def test_an_interrupted_parameter_plane_resumes(standard, tmp_path):
+    from twospeed.analysis.atlas import attractor_plane
+
+    values = [standard.torque_drive_Nm, 1.2 * standard.torque_drive_Nm]
+    first = attractor_plane(standard, "torque_drive_Nm", values, [1.5, 1.52], settings=QUICK, checkpoint=tmp_path)
+    assert set(first.chart.torque_drive_Nm) == set(values) and len(first.chart) == 4
+    lines = (tmp_path / CHECKPOINT_FILE).read_text().splitlines()
+    assert len(lines) == 5  # the header and four points
+    (tmp_path / CHECKPOINT_FILE).write_text("\n".join(lines[:3]) + "\n")  # two points were lost
+    again = attractor_plane(standard, "torque_drive_Nm", values, [1.5, 1.52], settings=QUICK, checkpoint=tmp_path)
+    assert again.metadata["points_resumed"] == 2
+    pd.testing.assert_frame_equal(first.table, again.table)
+    paths = again.write(tmp_path)
+    assert pd.read_csv(paths["design_chart"]).columns[0] == "torque_drive_Nm"
+    with pytest.raises(ValueError, match="teeth_1"):
+        attractor_plane(standard, "teeth_1", [60], [1.5], settings=QUICK)
+    with pytest.raises(ValueError, match="backlash_half_1_m = -1.0 is out of range"):
+        attractor_plane(standard, "backlash_half_1_m", [-1.0], [1.5], settings=QUICK)

@@ -352,6 +352,7 @@ def _cmd_attractors(args: argparse.Namespace) -> int:
     from .analysis.atlas import attractor_atlas, omega_h_grid
     from .analysis.attractors import AttractorSettings
     from .analysis.protocol import SweepSettings
+    from .plotting import atlas as atlas_figures
 
     p = _parameters(args)
     start, stop, step = args.omega_h if args.omega_h else (0.1, 2.5, 0.01)
@@ -367,6 +368,8 @@ def _cmd_attractors(args: argparse.Namespace) -> int:
     settings = AttractorSettings(states=args.states, basin_threshold=args.threshold, **chosen)
     grid = SweepSettings(step_refinement=args.step_refinement)
     out = Path(args.out)
+    if args.plane:
+        return _attractor_plane(args, p, points, settings, grid, out)
     result = attractor_atlas(p, points, settings=settings, grid=grid, workers=args.workers or 1,
                              scheduler=args.scheduler, checkpoint=out, sweeps=not args.no_sweeps,
                              continuation=not args.no_continuation, progress=not args.quiet)
@@ -383,8 +386,31 @@ def _cmd_attractors(args: argparse.Namespace) -> int:
         heading = f"Attractor atlas, {plotting.parameter_set_text([p])}, {settings.states} box states per point"
         for metric in ("kv1", "kv2", "odte1_um", "odte2_um", "osc_windup_mrad"):
             title = f"{heading}\n{plotting.METRIC_LABELS[metric]}; marker area: basin fraction"
-            plotting.save(plotting.plot_atlas(result, metric, title=title), out / f"attractors_{metric}.png")
-        plotting.save(plotting.plot_design_chart(result), out / "design_chart.png")
+            plotting.save(atlas_figures.plot_atlas(result, metric, title=title), out / f"attractors_{metric}.png")
+        plotting.save(atlas_figures.plot_design_chart(result), out / "design_chart.png")
+        print(f"figures in {out}/")
+    return 0
+
+
+def _attractor_plane(args: argparse.Namespace, p: Parameters, points, settings, grid, out: Path) -> int:
+    from . import plotting
+    from .analysis.atlas import attractor_plane
+    from .plotting import atlas as atlas_figures
+
+    name, text = _parse_assignment(args.plane)
+    values = [_coerce(name, v) for v in text.split(",") if v.strip()]
+    if not values:
+        raise CliError(f"--plane {args.plane!r}: give at least one value, e.g. {name}=V1,V2")
+    result = attractor_plane(p, name, values, points, settings=settings, grid=grid, workers=args.workers or 1,
+                             scheduler=args.scheduler, checkpoint=out, sweeps=not args.no_sweeps,
+                             progress=not args.quiet)
+    paths = result.write(out)
+    danger = result.chart[result.chart["danger"]]
+    print(f"{len(values)} x {len(points)} points in {result.metadata['wall_time_s']:.1f} s -> {paths['attractors']}; "
+          f"danger region: {len(danger)} points, worst Kv1 {result.chart['worst_kv1'].max():.3f}")
+    if not args.no_plots:
+        for metric in ("kv1", "kv2"):
+            plotting.save(atlas_figures.plot_plane(result, metric), out / f"plane_{metric}.png")
         print(f"figures in {out}/")
     return 0
 
@@ -499,6 +525,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="run the points on this Dask scheduler")
     p.add_argument("--step-refinement", type=int, default=1, metavar="K",
                    help="multiply the RK4 steps per mesh period by K (convergence checks)")
+    p.add_argument("--plane", metavar="NAME=V1,V2,...",
+                   help="the atlas over omega_h x this parameter at the listed values (SI units; any real-valued "
+                        "parameter of 'twospeed params'; no continuation starts) -> DIR/plane_*.csv, plane.json, "
+                        "the map of the worst Kv1")
     p.add_argument("--no-sweeps", action="store_true", help="no starts from the up and down sweeps")
     p.add_argument("--no-continuation", action="store_true",
                    help="no starts beside the continuation's unstable orbits (and no continuation run)")

@@ -20,6 +20,7 @@ import os
 import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -27,13 +28,14 @@ import numpy as np
 
 from ..model.parameters import Parameters
 from .attractors import AtlasResult, AttractorSettings, TransmissionAtlas, atlas_point
-from .continuation import ShootingError
+from .continuation import ShootingError, TransmissionProblem
 from .continuation.events import EventSignature, event_signature
 from .frequency_response import continue_response, sweep_states
 from .protocol import SweepSettings
+from .results import library_version, write_table
 
-__all__ = ["attractor_atlas", "atlas_starts", "omega_h_grid", "CHECKPOINT_FILE", "SWEEP_RANGE",
-           "UNSTABLE_PERTURBATION"]
+__all__ = ["attractor_atlas", "attractor_plane", "PlaneResult", "atlas_starts", "omega_h_grid", "CHECKPOINT_FILE",
+           "SWEEP_RANGE", "UNSTABLE_PERTURBATION"]
 
 CHECKPOINT_FILE = "attractors.points.jsonl"
 SWEEP_RANGE = (0.1, 2.5)
@@ -127,14 +129,22 @@ def _signatures(model: TransmissionAtlas) -> Callable[[Any], EventSignature | No
 
 
 def _point_job(p: Parameters, grid: SweepSettings, settings: AttractorSettings, omega_h: float,
-               extra: list[tuple[str, np.ndarray]]) -> dict[str, Any]:
-    """One grid point (run in a worker): its rows and cost. The model is built once per process."""
+               extra: list[tuple[str, np.ndarray]], plane: tuple[str, float] | None = None) -> dict[str, Any]:
+    """One grid point (run in a worker): its rows and cost. The model is built once per process.
+
+    ``plane``: (parameter, value) of a parameter plane's point, put first in its rows."""
     if (p, grid) not in _MODELS:
         _MODELS[(p, grid)] = TransmissionAtlas(p, grid=grid)
     t0 = time.perf_counter()
     pt = atlas_point(_MODELS[(p, grid)], omega_h, settings=settings, extra_starts=extra)
-    return {"omega_h": omega_h, "rows": pt.rows(), "newton_calls": pt.newton_calls,
+    rows = pt.rows() if plane is None else [{plane[0]: plane[1], **row} for row in pt.rows()]
+    return {"key": _point_key(plane, omega_h), "omega_h": omega_h, "rows": rows, "newton_calls": pt.newton_calls,
             "wall_time_s": time.perf_counter() - t0}
+
+
+def _point_key(plane: tuple[str, float] | None, omega_h: float) -> str:
+    """The name of a point in the checkpoint: its omega_h, and the plane's parameter value."""
+    return f"{_key(omega_h)!r}" if plane is None else f"{plane[1]!r} {_key(omega_h)!r}"
 
 
 class _Checkpoint:
@@ -143,7 +153,7 @@ class _Checkpoint:
     def __init__(self, folder: Path | None, header: dict[str, Any]):
         self.path = None if folder is None else Path(folder) / CHECKPOINT_FILE
         self.header = json.loads(json.dumps(header, default=float))
-        self.done: dict[float, dict[str, Any]] = {}
+        self.done: dict[str, dict[str, Any]] = {}
         if self.path is None:
             return
         if self.path.exists():
@@ -156,7 +166,7 @@ class _Checkpoint:
                     rec = json.loads(line)
                 except json.JSONDecodeError:  # a line cut by the interruption
                     continue
-                self.done[_key(rec["omega_h"])] = rec
+                self.done[rec["key"]] = rec
         self.path.parent.mkdir(parents=True, exist_ok=True)
         with self.path.open("w") as fh:
             fh.write(json.dumps(self.header) + "\n")
@@ -164,7 +174,7 @@ class _Checkpoint:
                 fh.write(json.dumps(rec, default=float) + "\n")
 
     def add(self, rec: dict[str, Any]) -> None:
-        self.done[_key(rec["omega_h"])] = rec
+        self.done[rec["key"]] = rec
         if self.path is not None:
             with self.path.open("a") as fh:
                 fh.write(json.dumps(rec, default=float) + "\n")
@@ -191,6 +201,42 @@ def _run_dask(jobs: list[tuple], address: str, on_done: Callable[[dict], None]) 
             on_done(fut.result())
 
 
+def _run_points(jobs: list[tuple], store: _Checkpoint, *, workers: int, scheduler: str | None, bar) -> None:
+    """Run the jobs (``_point_job`` arguments) on workers or Dask, each finished point stored at once."""
+
+    def done(rec: dict[str, Any]) -> None:
+        store.add(rec)
+        bar.set_postfix_str(f"{rec['key']}: {len(rec['rows'])} attractors")
+        bar.update(1)
+
+    try:
+        if scheduler:
+            _run_dask(jobs, scheduler, done)
+        else:
+            _run_local(jobs, min(workers, max(len(jobs), 1)), done)
+    finally:
+        bar.close()
+
+
+def _progress_bar(total: int, done: int, label: str, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=done, desc=label, unit=" points", disable=not enabled, leave=False)
+
+
+def _grid_points(omega_hs: Iterable[float], grid: SweepSettings) -> tuple[list[float], float]:
+    points = sorted(_key(w) for w in omega_hs)
+    if not points:
+        raise ValueError("omega_h grid is empty; allowed: at least one point")
+    return points, (float(np.min(np.diff(points))) if len(points) > 1 else grid.omega_h_step)
+
+
+def _cost(store: _Checkpoint, keys: Sequence[str]) -> dict[str, Any]:
+    finished = [store.done[k] for k in keys if k in store.done]
+    return {"point_wall_time_s": {rec["key"]: rec["wall_time_s"] for rec in finished},
+            "newton_calls": int(sum(rec["newton_calls"] for rec in finished))}
+
+
 def attractor_atlas(
     p: Parameters | None,
     omega_hs: Iterable[float],
@@ -208,49 +254,131 @@ def attractor_atlas(
 
     ``grid``: the step rule (its omega_h range is not used). ``checkpoint``: folder of the resume file.
     """
-    from tqdm import tqdm
+    import pandas as pd
 
     p = Parameters() if p is None else p
     s = AttractorSettings() if settings is None else settings
     grid = SweepSettings() if grid is None else grid
-    points = sorted(_key(w) for w in omega_hs)
-    if not points:
-        raise ValueError("omega_h grid is empty; allowed: at least one point")
-    step = float(np.min(np.diff(points))) if len(points) > 1 else grid.omega_h_step
+    points, step = _grid_points(omega_hs, grid)
     if workers < 1:
         raise ValueError(f"workers = {workers} is out of range; allowed: >= 1")
     t0 = time.perf_counter()
     header = {"parameters": p.to_dict(), "settings": dataclasses.asdict(s), "grid": dataclasses.asdict(grid),
               "omega_h": points, "sweeps": sweeps, "continuation": continuation}
     store = _Checkpoint(None if checkpoint is None else Path(checkpoint), header)
-    todo = [w for w in points if w not in store.done]
-    bar = tqdm(total=len(points), initial=len(points) - len(todo), desc="attractor atlas", unit=" points",
-               disable=not progress, leave=False)
+    keys = {w: _point_key(None, w) for w in points}
+    todo = [w for w in points if keys[w] not in store.done]
+    bar = _progress_bar(len(points), len(points) - len(todo), "attractor atlas", progress)
     bar.set_postfix_str("starts from the sweeps and the continuation" if todo else "")
     starts, bifurcations = atlas_starts(p, points, step, grid, sweeps=sweeps, continuation=continuation)
     starts_s = time.perf_counter() - t0
-    jobs = [(p, grid, s, w, starts[w]) for w in todo]
-
-    def done(rec: dict[str, Any]) -> None:
-        store.add(rec)
-        bar.set_postfix_str(f"omega_h {rec['omega_h']:.4g}: {len(rec['rows'])} attractors")
-        bar.update(1)
-
-    try:
-        if scheduler:
-            _run_dask(jobs, scheduler, done)
-        else:
-            _run_local(jobs, min(workers, max(len(jobs), 1)), done)
-    finally:
-        bar.close()
-    import pandas as pd
-
-    rows = [row for w in points if w in store.done for row in store.done[w]["rows"]]
+    _run_points([(p, grid, s, w, starts[w]) for w in todo], store, workers=workers, scheduler=scheduler, bar=bar)
+    rows = [row for w in points if keys[w] in store.done for row in store.done[keys[w]]["rows"]]
     meta = {**header, "seed": s.seed, "workers": workers, "scheduler": scheduler,
             "wall_time_s": time.perf_counter() - t0, "starts_wall_time_s": starts_s,
-            "points_resumed": len(points) - len(todo),
-            "point_wall_time_s": {str(w): store.done[w]["wall_time_s"] for w in points if w in store.done},
-            "newton_calls": int(sum(store.done[w]["newton_calls"] for w in points if w in store.done)),
+            "points_resumed": len(points) - len(todo), **_cost(store, list(keys.values())),
             "extra_starts_per_point": {str(w): len(starts[w]) for w in points}}
     return AtlasResult(table=pd.DataFrame(rows), metadata=meta, bifurcations=bifurcations,
                        threshold=s.basin_threshold, signature=_signatures(TransmissionAtlas(p, grid=grid)))
+
+
+@dataclass
+class PlaneResult:
+    """The atlas over omega_h x one parameter: an atlas per parameter value and the plane's design chart."""
+
+    parameter: str
+    atlases: dict[float, AtlasResult]
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def table(self):
+        """Every attractor row, the parameter value first (pandas DataFrame)."""
+        return self._joined(lambda a: a.table)
+
+    @property
+    def chart(self):
+        """The design chart of every parameter value, the value first."""
+        return self._joined(lambda a: a.chart)
+
+    def bands_frame(self):
+        return self._joined(lambda a: a.bands_frame())
+
+    def _joined(self, part):
+        import pandas as pd
+
+        frames = []
+        for value, atlas in self.atlases.items():
+            frame = part(atlas).copy()
+            frame.insert(0, self.parameter, value)
+            frames.append(frame)
+        return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+    def write(self, out: str | Path) -> dict[str, Path]:
+        """plane_attractors.csv, plane_design_chart.csv, plane_danger_band.csv and plane.json into ``out``."""
+        out = Path(out)
+        paths = {"attractors": write_table(self.table, out / "plane_attractors.csv"),
+                 "design_chart": write_table(self.chart, out / "plane_design_chart.csv"),
+                 "danger_band": write_table(self.bands_frame(), out / "plane_danger_band.csv"),
+                 "sidecar": out / "plane.json"}
+        paths["sidecar"].write_text(json.dumps({"library": "twospeed", "version": library_version(),
+                                                "parameter": self.parameter, **self.metadata},
+                                               indent=2, default=float))
+        return paths
+
+
+def attractor_plane(
+    p: Parameters | None,
+    parameter: str,
+    values: Sequence[float],
+    omega_hs: Iterable[float],
+    *,
+    settings: AttractorSettings | None = None,
+    grid: SweepSettings | None = None,
+    workers: int = 1,
+    scheduler: str | None = None,
+    checkpoint: str | Path | None = None,
+    sweeps: bool = True,
+    progress: bool = False,
+) -> PlaneResult:
+    """The atlas at every (value of ``parameter``, omega_h): a numeric field of :class:`Parameters`.
+
+    The starts are rest, the sweeps of each parameter value and the box (no continuation: one per value
+    would cost more than its atlas). All points share one pool of workers and one resume file."""
+    import pandas as pd
+
+    p = Parameters() if p is None else p
+    if parameter == "omega_h":
+        raise ValueError("parameter = 'omega_h' is not allowed; allowed: a real-valued field of Parameters")
+    TransmissionProblem(p, parameter=parameter, omega_h=1.0)  # the continuation's rule: a real-valued field
+    values = [float(v) for v in values]
+    if not values:
+        raise ValueError(f"{parameter} values are empty; allowed: at least one value")
+    s = AttractorSettings() if settings is None else settings
+    grid = SweepSettings() if grid is None else grid
+    points, step = _grid_points(omega_hs, grid)
+    variants = {v: p.replace(**{parameter: v}) for v in values}  # errors name the field, value and range
+    t0 = time.perf_counter()
+    header = {"parameters": p.to_dict(), "parameter": parameter, "values": values, "settings": dataclasses.asdict(s),
+              "grid": dataclasses.asdict(grid), "omega_h": points, "sweeps": sweeps}
+    store = _Checkpoint(None if checkpoint is None else Path(checkpoint), header)
+    keys = {(v, w): _point_key((parameter, v), w) for v in values for w in points}
+    todo = [vw for vw in keys if keys[vw] not in store.done]
+    bar = _progress_bar(len(keys), len(keys) - len(todo), f"attractor plane ({parameter})", progress)
+    jobs = []
+    for v in values:
+        if any(vw[0] == v for vw in todo):
+            bar.set_postfix_str(f"sweeps at {parameter} = {v:g}")
+            starts, _ = atlas_starts(variants[v], points, step, grid, sweeps=sweeps, continuation=False)
+            jobs += [(variants[v], grid, s, w, starts[w], (parameter, v)) for (value, w) in todo if value == v]
+    _run_points(jobs, store, workers=workers, scheduler=scheduler, bar=bar)
+    atlases = {}
+    for v in values:
+        rows = [{k: x for k, x in row.items() if k != parameter} for w in points if keys[(v, w)] in store.done
+                for row in store.done[keys[(v, w)]]["rows"]]
+        if rows:
+            atlases[v] = AtlasResult(table=pd.DataFrame(rows), threshold=s.basin_threshold,
+                                     signature=_signatures(TransmissionAtlas(variants[v], grid=grid)))
+    meta = {**header, "seed": s.seed, "workers": workers, "scheduler": scheduler,
+            "wall_time_s": time.perf_counter() - t0, "points_resumed": len(keys) - len(todo),
+            **_cost(store, list(keys.values()))}
+    return PlaneResult(parameter=parameter, atlases=atlases, metadata=meta)

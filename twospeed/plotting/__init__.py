@@ -1,4 +1,4 @@
-"""Figures of sweeps, studies and the linear model: the only module that imports matplotlib (lazily).
+"""Figures of sweeps, studies and the linear model: the only package that imports matplotlib (lazily).
 
 ``plot_metric`` draws one metric against omega_h, one colour per variant,
 up sweeps solid and down sweeps dashed (the seed's figures 3-16);
@@ -9,7 +9,7 @@ up sweeps solid and down sweeps dashed (the seed's figures 3-16);
 results of :mod:`twospeed.analysis.nonlinear` (Poincare points coloured by kind,
 Lyapunov exponents); ``plot_response`` / ``plot_multipliers`` draw
 continuation branches of :mod:`twospeed.analysis.continuation` (stable solid, unstable
-dashed, bifurcations marked, sweeps overlaid).
+dashed, bifurcations marked, sweeps overlaid). The attractor atlas's figures are in :mod:`.atlas`.
 """
 
 from __future__ import annotations
@@ -20,24 +20,22 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .model.eigen import modes
-from .model.parameters import Parameters
+from ..model.eigen import modes
+from ..model.parameters import Parameters
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from .analysis.attractors import AtlasResult
-    from .analysis.continuation import ContinuationResult
-    from .analysis.nonlinear import BifurcationResult, PoincareSection, Section, TimeHistory
-    from .analysis.results import StudyResult, SweepResult
+    from ..analysis.continuation import ContinuationResult
+    from ..analysis.nonlinear import BifurcationResult, PoincareSection, Section, TimeHistory
+    from ..analysis.results import StudyResult, SweepResult
 
 __all__ = [
     "METRIC_LABELS", "RELATIVE_LABELS", "OMEGA_H_LABEL", "plot_metric", "plot_study", "plot_sweeps", "plot_campbell",
     "plot_time_history", "frame_curves", "save", "add_sweep_legend", "parameter_set_text", "static_windup_mrad",
     "COORDINATES", "KIND_COLORS", "plot_bifurcation", "plot_phase_portrait",
     "BIFURCATION_MARKERS", "plot_response", "plot_multipliers", "plot_paper_figure", "plot_landing",
-    "plot_atlas", "plot_design_chart",
 ]
 
 #: Metric column -> axis label with unit (the seed's figures 3-16).
@@ -80,8 +78,8 @@ def parameter_set_text(variants: Iterable[Parameters], *, omit: Iterable[str] = 
 
 def static_windup_mrad(p: Parameters) -> float:
     """Clutch windup of the static state (mrad): the value about which the RMS windup of a sweep point sits."""
-    from .model.dofs import ANGLE
-    from .model.equations import static_state
+    from ..model.dofs import ANGLE
+    from ..model.equations import static_state
 
     x = static_state(p)
     return float(x[ANGLE["clutch1"]] - x[ANGLE["clutch2"]]) * 1e3
@@ -312,11 +310,11 @@ COORDINATES: dict[str, tuple[int, float, str]] = {
 }
 KIND_COLORS: dict[str, str] = {
     "periodic": "C0", "subharmonic": "C2", "quasi-periodic": "C1", "chaotic": "C3", "unresolved": "0.5",
-}  # the atlas's kinds too (quasi_periodic written with a hyphen)
+}
 
 
 def _coordinate(name: str) -> tuple[int, float, str]:
-    from .analysis.nonlinear import ELASTIC_NAMES
+    from ..analysis.nonlinear import ELASTIC_NAMES
 
     if name in COORDINATES:
         return COORDINATES[name]
@@ -340,7 +338,7 @@ def plot_bifurcation(
     mesh period (a synchronous response shows up to q points). With lyapunov,
     a second row shows the largest exponent (1/s, symmetric-log) and its tolerance band.
     """
-    from .analysis.nonlinear import KINDS, BifurcationResult
+    from ..analysis.nonlinear import KINDS, BifurcationResult
 
     plt = _pyplot()
     runs = [results] if isinstance(results, BifurcationResult) else list(results)
@@ -557,44 +555,3 @@ def plot_landing(result: ContinuationResult, fresh: SweepResult, landed: Sequenc
 
 
 
-
-def _shade_bands(ax: Axes, result: AtlasResult, ylabel: str) -> None:
-    for i, band in enumerate(result.bands):  # the true edges lie within a grid step outside the band's points
-        ax.axvspan(band.omega_h_low - band.grid_step / 2, band.omega_h_high + band.grid_step / 2, color="C3",
-                   alpha=0.12, lw=0, label=None if i else "danger band")
-    ax.set_ylabel(ylabel)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, **_LEGEND_OUTSIDE)
-
-
-def plot_atlas(result: AtlasResult, metric: str = "kv1", *, title: str = "") -> Figure:
-    """Every attractor per omega_h: colour by kind, area by basin (open: reached by a sweep, rest, an orbit only)."""
-    fig, ax = _pyplot().subplots(figsize=(9.5, 5.2), constrained_layout=True)
-    table = result.table[result.table["family"] >= 0]  # the attractors: unresolved starts belong to no family
-    for _, fam in table.sort_values("omega_h").groupby("family"):
-        ax.plot(fam["omega_h"], fam[metric], "-", color="0.75", lw=0.6, zorder=1)
-    for kind, rows in table.groupby("kind"):
-        name, color = kind.replace("_", "-"), KIND_COLORS.get(kind.replace("_", "-"), "k")
-        boxed, others = rows[rows["basin_fraction"] > 0], rows[rows["basin_fraction"] <= 0]
-        ax.scatter(boxed["omega_h"], boxed[metric], s=8 + 220 * boxed["basin_fraction"], color=color, alpha=0.7,
-                   edgecolors="none", label=name, zorder=3)
-        ax.scatter(others["omega_h"], others[metric], s=14, facecolors="none", edgecolors=color, zorder=3)
-    ax.plot(result.chart["omega_h"], result.chart[f"main_{metric}"], "k-", lw=0.9, label="main branch (up sweep)")
-    ax.scatter([], [], s=8 + 220 * 0.25, color="0.6", alpha=0.7, edgecolors="none", label="basin 25 %")
-    _shade_bands(ax, result, METRIC_LABELS.get(metric, metric))
-    ax.set(xlabel=OMEGA_H_LABEL, title=title or f"Attractor atlas: {METRIC_LABELS.get(metric, metric)}")
-    return fig
-
-
-def plot_design_chart(result: AtlasResult, *, title: str = "") -> Figure:
-    """Worst attainable Kv, ODTE and oscillating windup per omega_h (solid) against the main branch's (dashed)."""
-    fig, axes = _pyplot().subplots(3, 1, figsize=(9.0, 8.5), sharex=True, constrained_layout=True)
-    chart = result.chart
-    for ax, metrics in zip(axes, (("kv1", "kv2"), ("odte1_um", "odte2_um"), ("osc_windup_mrad",))):
-        for i, m in enumerate(metrics):
-            ax.plot(chart.omega_h, chart[f"worst_{m}"], "-", c=f"C{3 + i}", lw=1.4, label=f"worst {METRIC_LABELS[m]}")
-            ax.plot(chart.omega_h, chart[f"main_{m}"], "--", c=f"C{3 + i}", lw=0.9, label="main branch")
-        _shade_bands(ax, result, METRIC_LABELS[metrics[0]].replace(", pair 12", ""))
-    axes[-1].set_xlabel(OMEGA_H_LABEL)
-    fig.suptitle(title or f"Design chart: attractors with basin >= {result.threshold:.0%} or reached by a sweep")
-    return fig
