@@ -3,7 +3,9 @@
 
 Prints the load average it started with, the wall time of the starts (sweeps and continuation) and of the
 whole atlas, the sum of the points' own times and its ratio to the wall time (how well the workers share
-the points), the slowest points, and, measured in the same run, what brute force would cost: one start
+the points), the slowest points, the CPU time of this process (the starts) and of the workers (the points)
+with what they make on 2 otherwise idle cores (the starts, then the points over both), and, measured in
+the same run, what brute force would cost: one start
 integrated 25,600 mesh periods (the settling the drive-line mode needs, issue 19) at 1.5, times the
 starts, over the workers, and its ratio to the atlas. Then the findings: attractors per kind, families with
 births and deaths, the danger band. The tables go to OUT (default results/bench_atlas).
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -52,19 +55,27 @@ def main() -> None:
     points = omega_h_grid(1.10, 2.06, 0.01)
     settings = AttractorSettings(states=args.states)
     t0 = time.perf_counter()
+    cpu0 = resource.getrusage(resource.RUSAGE_SELF)
     result = attractor_atlas(p, points, settings=settings, workers=args.workers,
                              continuation=not args.no_continuation, progress=True)
     wall = time.perf_counter() - t0
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    workers_cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
+    parent_cpu = own.ru_utime + own.ru_stime - cpu0.ru_utime - cpu0.ru_stime
+    points_cpu = workers_cpu.ru_utime + workers_cpu.ru_stime
     result.write(args.out)
     meta = result.metadata
-    own = meta["point_wall_time_s"]
-    total_own = sum(own.values())
+    point_times = meta["point_wall_time_s"]
+    total_own = sum(point_times.values())
     print(f"atlas: {len(points)} points x ({args.states} box + rest + sweeps + continuation) starts, "
           f"{args.workers} workers: {wall:.1f} s wall ({wall / 180:.2f} of the 3-minute goal); starts "
           f"(sweeps, continuation) {meta['starts_wall_time_s']:.1f} s; points {total_own:.1f} s of work, "
           f"{total_own / max(wall - meta['starts_wall_time_s'], 1e-9):.2f}x parallel; {meta['newton_calls']} Newton "
           f"solves")
-    slow = sorted(own.items(), key=lambda kv: -kv[1])[:5]
+    print(f"CPU: this process (starts, tables) {parent_cpu:.1f} s, the workers (points) {points_cpu:.1f} s; on 2 idle "
+          f"cores: {parent_cpu + points_cpu / 2:.1f} s ({(parent_cpu + points_cpu / 2) / 180:.2f} of the goal), the "
+          f"points alone {points_cpu / 2:.1f} s")
+    slow = sorted(point_times.items(), key=lambda kv: -kv[1])[:5]
     print("slowest points: " + ", ".join(f"{w} ({t:.1f} s)" for w, t in slow))
     starts = sum(args.states + 1 + n for n in meta["extra_starts_per_point"].values())
     brute = brute_force_s_per_start(TransmissionAtlas(p))

@@ -91,7 +91,8 @@ def plot_design_chart(result: AtlasResult, *, title: str = "") -> Figure:
 
 
 def plot_plane(result: PlaneResult, metric: str = "kv1", *, title: str = "") -> Figure:
-    """The worst attainable metric over omega_h x the parameter (colour), the danger region outlined."""
+    """The worst attainable metric over omega_h x the parameter (colour), the danger region hatched and
+    outlined (where a clearly higher load than the main branch coexists)."""
     fig = _figure(figsize=(9.0, 5.5))
     ax = fig.subplots()
     chart = result.chart
@@ -100,9 +101,11 @@ def plot_plane(result: PlaneResult, metric: str = "kv1", *, title: str = "") -> 
     x, y = grid.columns.to_numpy(float), grid.index.to_numpy(float)
     mesh = ax.pcolormesh(x, y, grid.to_numpy(float), shading="nearest", cmap="viridis")
     fig.colorbar(mesh, ax=ax, label=f"worst attainable {METRIC_LABELS.get(metric, metric)}")
-    if len(x) > 1 and len(y) > 1 and np.nanmax(danger.to_numpy()) > 0:
-        ax.contour(x, y, danger.to_numpy(), levels=[0.5], colors="red", linewidths=1.5)
-        ax.plot([], [], "r-", label="danger band (a clearly higher load than the main branch coexists)")
+    flags = danger.to_numpy()
+    if np.nanmax(flags) > 0:  # every cell of the region hatched, drawn over the colours
+        ax.pcolor(x, y, np.ma.masked_less(flags, 0.5), shading="nearest", facecolor="none", edgecolor="red",
+                  hatch="//", linewidth=0.0, label="danger region: a clearly higher load than the main branch "
+                                                    "coexists")
         ax.legend(fontsize=7, loc="upper right")
     ax.set_xlabel(OMEGA_H_LABEL)
     ax.set_ylabel(result.parameter)
