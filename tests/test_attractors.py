@@ -428,3 +428,24 @@ def test_an_interrupted_parameter_plane_resumes(standard, tmp_path):
         attractor_plane(standard, "teeth_1", [60], [1.5], settings=QUICK)
     with pytest.raises(ValueError, match="backlash_half_1_m = -1.0 is out of range"):
         attractor_plane(standard, "backlash_half_1_m", [-1.0], [1.5], settings=QUICK)
+
+
+@pytest.mark.slow
+def test_the_attractor_plane_scenario_kind_runs_and_resumes(tmp_path):
+    from twospeed.cosim.runner import run_scenario
+    from twospeed.cosim.scenario import ScenarioError, load_scenario
+
+    case = tmp_path / "plane.toml"
+    case.write_text('kind = "attractor_plane"\ntitle = "t"\ndescription = "d"\n[attractor_plane]\n'
+                    'parameter = "torque_drive_Nm"\nvalues = [1500.0, 1800.0]\nomega_h_start = 1.5\n'
+                    'omega_h_stop = 1.52\nstates = 3\nworkers = 1\n')
+    report = run_scenario(case, tmp_path / "out", progress=False)
+    assert not report.failures and {"attractors", "design_chart", "danger_band"} <= set(report.tables)
+    chart = pd.read_csv(report.tables["design_chart"])
+    assert sorted(set(chart.torque_drive_Nm)) == [1500.0, 1800.0] and len(chart) == 4
+    assert (tmp_path / "out" / "plane_kv1.png").exists() and (tmp_path / "out" / "run.json").exists()
+    again = run_scenario(case, tmp_path / "out", progress=False, figures=False)  # resumes: every point kept
+    assert pd.read_csv(again.tables["design_chart"]).equals(chart)
+    case.write_text(case.read_text().replace('values = [1500.0, 1800.0]', 'values = []'))
+    with pytest.raises(ScenarioError, match=r"\[attractor_plane\]\.values"):
+        load_scenario(case)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from twospeed.cosim.scenario import DEFAULT_FMU, ScenarioError, load_scenario
+from twospeed.cosim.scenario import DEFAULT_FMU, KINDS, ScenarioError, load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -14,7 +14,7 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 @pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.toml")), ids=lambda p: p.stem)
 def test_shipped_scenarios_validate(path):
     s = load_scenario(path)
-    assert s.kind in ("sweep", "runup", "study", "system") and s.title and s.description
+    assert s.kind in KINDS and s.title and s.description
     for ref in s.fmus:
         assert ref.path.is_absolute()
 
@@ -28,7 +28,7 @@ def _write(tmp_path: Path, text: str) -> Path:
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ('kind = "sweeep"', r"kind = 'sweeep' is not allowed; allowed: sweep, runup, study, system"),
+        ('kind = "sweeep"', r"kind = 'sweeep' is not allowed; allowed: sweep, runup, study, system, attractor_plane"),
         ('kind = "sweep"\nspeed = 3', r"unknown key\(s\) \['speed'\]"),
         ('kind = "sweep"\n[sweep]\nomega_h_step = -0.01', r"\[sweep\]\.omega_h_step = -0.01 is out of range; allowed"),
         ('kind = "sweep"\n[sweep]\nomega_h_step = "fast"', r"\[sweep\]\.omega_h_step = 'fast' has the wrong type"),

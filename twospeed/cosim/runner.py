@@ -352,7 +352,10 @@ def run_scenario(path: str | Path, out: str | Path, *, scheduler: str | None = N
     out = Path(out)
     t0 = time.perf_counter()
     report = RunReport(scenario=scenario, out=out)
-    if scenario.kind == "system":
+    if scenario.kind == "attractor_plane":
+        _run_attractor_plane(scenario, out, report, scheduler=scheduler, workers=workers, progress=progress,
+                             figures=figures)
+    elif scenario.kind == "system":
         from .system import run_system
 
         run_system(scenario, out, report, progress=progress)  # creates out only once the simulation succeeded
@@ -386,6 +389,26 @@ def run_scenario(path: str | Path, out: str | Path, *, scheduler: str | None = N
     report.wall_time_s = time.perf_counter() - t0
     _write_sidecar(report)
     return report
+
+
+def _run_attractor_plane(scenario: Scenario, out: Path, report: RunReport, *, scheduler: str | None,
+                         workers: int | None, progress: bool, figures: bool) -> None:
+    """The attractor atlas over omega_h x the scenario's parameter (the library's; resumes from out)."""
+    from ..analysis.atlas import attractor_plane, omega_h_grid
+    from ..analysis.attractors import AttractorSettings
+
+    s = scenario.section("attractor_plane")
+    result = attractor_plane(scenario.params, s["parameter"], s["values"],
+                             omega_h_grid(s["omega_h_start"], s["omega_h_stop"], s["omega_h_step"]),
+                             settings=AttractorSettings(states=s["states"], seed=s["seed"]),
+                             workers=workers or s["workers"], scheduler=scheduler or s["scheduler"] or None,
+                             checkpoint=out, progress=progress)
+    report.tables.update({name: path for name, path in result.write(out).items() if name != "sidecar"})
+    if figures:
+        from .. import plotting
+        from ..plotting.atlas import plot_plane
+
+        report.figures += [plotting.save(plot_plane(result, m), out / f"plane_{m}.png") for m in ("kv1", "kv2")]
 
 
 def _load_plotting_in_background() -> threading.Thread:

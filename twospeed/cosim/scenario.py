@@ -1,6 +1,7 @@
 """Scenario files: declarative TOML, validated key by key; nothing in a scenario is executed as code.
 
-A scenario has a ``kind`` (``sweep``, ``runup``, ``study`` or ``system``), an
+A scenario has a ``kind`` (``sweep``, ``runup``, ``study``, ``system`` or ``attractor_plane``: the
+library's attractor atlas over omega_h x one parameter, no FMU), an
 optional ``[model]`` table of :class:`twospeed.Parameters` fields (SI units)
 and the table of its kind. Every key is checked: an unknown key, a wrong type
 or an out-of-range value raises :class:`ScenarioError` naming the file, the
@@ -21,7 +22,7 @@ from ..model.parameters import FIELD_NAMES, Parameters
 
 __all__ = ["ScenarioError", "Scenario", "load_scenario", "with_transmission_fmu", "KINDS", "DEFAULT_FMU"]
 
-KINDS = ("sweep", "runup", "study", "system")
+KINDS = ("sweep", "runup", "study", "system", "attractor_plane")
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_FMU = REPO_ROOT / "dist" / "TwoSpeedTransmission.fmu"
 #: modelName of the transmission FMU's FMI 2.0 and FMI 3.0 builds (how a system finds it)
@@ -111,6 +112,19 @@ SECTIONS: dict[str, dict[str, Key]] = {
         "connections": Key((list,), [], None, "[[system.connections]] tables: from = 'a.y', to = 'b.u'"),
         "events": Key((list,), [], None, "[[system.events]] tables: time, set = {'fmu.var' = value}"),
         "outputs": Key((list,), [], None, "variables 'fmu.var' written to the CSV and plotted"),
+    },
+    "attractor_plane": {
+        "parameter": Key((str,), None, lambda x: None if x in FIELD_NAMES else "allowed: a Parameters field name",
+                         "parameter varied (a real-valued field)"),
+        "values": Key((list,), None, lambda x: None if isinstance(x, list) and x else "allowed: a non-empty list",
+                      "values of the parameter (SI units)"),
+        "omega_h_start": Key(NUM, 1.1, _positive, "first omega_h"),
+        "omega_h_stop": Key(NUM, 2.06, _positive, "last omega_h"),
+        "omega_h_step": Key(NUM, 0.02, _positive, "omega_h increment"),
+        "states": Key((int,), 64, _at_least(1), "starts sampled in the box per point"),
+        "seed": Key((int,), 20261216, None, "seed of the sampled starts"),
+        "workers": Key((int,), 2, _at_least(1), "local worker processes"),
+        "scheduler": Key((str,), "", None, "Dask scheduler address; empty: local processes"),
     },
 }
 TOP_LEVEL = {"kind", "title", "description", "model", "fmu", *SECTIONS}
@@ -262,7 +276,8 @@ def load_scenario(path: str | Path) -> Scenario:
     if not isinstance(fmu_table, dict) or set(fmu_table) - {"path"}:
         raise ScenarioError(f"{where}: [fmu] allows only the key 'path'")
     fmu_path = _resolve(path.parent, fmu_table["path"], f"{where}: [fmu].path") if fmu_table else DEFAULT_FMU
-    needed = {"sweep": ("sweep",), "runup": ("runup",), "study": ("study",), "system": ("system",)}[kind]
+    needed = {"sweep": ("sweep",), "runup": ("runup",), "study": ("study",), "system": ("system",),
+              "attractor_plane": ("attractor_plane",)}[kind]
     present = [s for s in SECTIONS if s in data]
     settings: dict[str, dict[str, Any]] = {}
     for section in SECTIONS:
