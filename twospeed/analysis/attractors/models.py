@@ -19,7 +19,7 @@ import numpy as np
 from ...model.dofs import E_MESH12, E_MESH34, N_ELEMENTS
 from ...model.parameters import Parameters
 from ..continuation import BacklashOscillator, PeriodicProblem, ShootingError, TransmissionProblem
-from ..continuation.transmission import REDUCED_NAMES, to_absolute, to_reduced
+from ..continuation.transmission import REDUCED_NAMES
 from ..nonlinear import least_damped_decay_rate_per_s
 from ..point_runner import StepGrid
 from ..protocol import SweepSettings
@@ -131,19 +131,17 @@ class TransmissionAtlas(_OneByOne):
 
     def advance(self, states: np.ndarray, lam: float, key: Hashable, alive: np.ndarray, periods: int, *,
                 sections: bool = False) -> np.ndarray | None:
-        """One call of the ensemble kernel for all alive rows (absolute states with gear 1 at rest: the
-        constant-speed dynamics of the deflections does not depend on the rigid-body rotation)."""
+        """One call of the ensemble kernel for all alive rows, in the reduced coordinates of the period map."""
         idx = np.flatnonzero(alive)
         out = np.full((periods, *states.shape), np.nan) if sections else None
         if not idx.size:
             return out
-        v = self._steps.vector
-        x = np.array([to_absolute(y, v) for y in states[idx]])
-        run = self._steps.at(float(lam), n=int(key)).advance_ensemble(x, periods * self.base.common_periods,
+        ys = np.ascontiguousarray(states[idx])
+        run = self._steps.at(float(lam), n=int(key)).advance_ensemble(ys, periods * self.base.common_periods,
                                                                       sections=sections)
-        states[idx] = [to_reduced(row, v) for row in x]
+        states[idx] = ys
         if out is not None:
-            out[:, idx] = [[to_reduced(row, v) for row in period] for period in run.sections]
+            out[:, idx] = run.sections
         dead = idx[run.blown_up]
         states[dead] = np.nan
         alive[dead] = False
