@@ -40,6 +40,7 @@ import sys
 import time
 
 import numpy as np
+from checkouts import SHIM
 
 from twospeed import Parameters, study, sweep
 from twospeed.analysis.point_runner import StepGrid
@@ -48,18 +49,18 @@ from twospeed.analysis.sweep import clutch_stiffness_variants, module_variants
 from twospeed.core import kernels as K
 from twospeed.core.metrics import new_statistics, point_metrics
 from twospeed.model.equations import (
-    P_A1,
-    P_A2,
-    P_EA1,
-    P_EA2,
-    P_EPS1,
-    P_EPS2,
-    P_KTP1,
-    P_KTP2,
-    P_PHE1,
-    P_PHE2,
-    P_PHI1,
-    P_PHI2,
+    P_A12,
+    P_A34,
+    P_EA12,
+    P_EA34,
+    P_EPS12,
+    P_EPS34,
+    P_KTP12,
+    P_KTP34,
+    P_PHE12,
+    P_PHE34,
+    P_PHI12,
+    P_PHI34,
     P_RB1,
     P_RB2,
     P_RB3,
@@ -97,11 +98,12 @@ def kernel_point(grid: StepGrid, omega_h: float, transient: int, record: int):
     tab = grid.table(n)
     out = {}
 
+    excitation = K.ExcitationTable(tab, 0, omega_m1, omega_m1 * grid.mesh_ratio)
+
     def run():
         x = static_state(p)
         stats = new_statistics()
-        code = K.integrate_point(x, tab, 0, h, omega_m1, omega_m1 * grid.mesh_ratio, transient * n, record * n,
-                                 v[P_TD], v[P_TL], v, stats)
+        code = K.integrate_point(x, v, excitation, steps=K.Steps(h, transient * n, record * n), statistics=stats)
         assert code >= 0, code
         out["stats"] = stats
 
@@ -119,12 +121,12 @@ def ivp_point(grid: StepGrid, omega_h: float):
     omega_m1 = omega_h * grid.omega_n
     omega_m2 = omega_m1 * grid.mesh_ratio
     h = 2.0 * math.pi / (n * omega_m1)
-    amp1, ph1 = v[P_A1:P_A1 + N_HARMONICS], v[P_PHI1:P_PHI1 + N_HARMONICS]
-    amp2, ph2 = v[P_A2:P_A2 + N_HARMONICS], v[P_PHI2:P_PHI2 + N_HARMONICS]
+    amp1, ph1 = v[P_A12:P_A12 + N_HARMONICS], v[P_PHI12:P_PHI12 + N_HARMONICS]
+    amp2, ph2 = v[P_A34:P_A34 + N_HARMONICS], v[P_PHI34:P_PHI34 + N_HARMONICS]
 
     def excitation(t):
-        return (excitation_py(omega_m1 * t, omega_m1, v[P_KTP1], v[P_EPS1], amp1, ph1, v[P_EA1], v[P_PHE1]),
-                excitation_py(omega_m2 * t, omega_m2, v[P_KTP2], v[P_EPS2], amp2, ph2, v[P_EA2], v[P_PHE2]))
+        return (excitation_py(omega_m1 * t, omega_m1, v[P_KTP12], v[P_EPS12], amp1, ph1, v[P_EA12], v[P_PHE12]),
+                excitation_py(omega_m2 * t, omega_m2, v[P_KTP34], v[P_EPS34], amp2, ph2, v[P_EA34], v[P_PHE34]))
 
     def f(t, x):
         e1, e2 = excitation(t)
@@ -180,26 +182,15 @@ def second_run_start() -> tuple[float, float, float]:
     return import_s, point_s, wall
 
 
-# Timed in a fresh interpreter by --against, with PYTHONPATH at either checkout: public entry points only.
+# Timed in a fresh interpreter by --against, with PYTHONPATH at either checkout: public entry points only,
+# the kernel calls through checkouts.SHIM (prepended).
 _COMPARED = r"""
 import json, math, time
-import numpy as np
-import importlib
-def _module(name, before_layers):  # before_layers: the name in a checkout of the flat layout (414d090, older)
-    try:
-        return importlib.import_module(name)
-    except ModuleNotFoundError:
-        return importlib.import_module(before_layers)
 from twospeed import Parameters, SweepSettings
-D = _module("twospeed.core.drive", "twospeed._drive")
-K = _module("twospeed.core.kernels", "twospeed._kernels")
 cont = _module("twospeed.analysis.continuation", "twospeed.continuation")
 TransmissionProblem = cont.TransmissionProblem
 continue_response = _module("twospeed.analysis.frequency_response", "twospeed.continuation").continue_response
 highest_frequency_rad_s = _module("twospeed.model.eigen", "twospeed.eigen").highest_frequency_rad_s
-eq = _module("twospeed.model.equations", "twospeed.equations")
-P_TD, P_TL, pack, static_state = eq.P_TD, eq.P_TL, eq.pack, eq.static_state
-new_statistics = _module("twospeed.core.metrics", "twospeed.metrics").new_statistics
 StepGrid = _module("twospeed.analysis.point_runner", "twospeed.point_runner").StepGrid
 step_size_s = _module("twospeed.core.step_rule", "twospeed._drive").step_size_s
 
@@ -219,30 +210,20 @@ n = grid.steps_per_period(1.0)
 om = grid.omega_n
 tab = grid.table(n)
 steps = 150 * n
-sweep_s = best(lambda: K.integrate_point(static_state(p), tab, 0, 2 * math.pi / (n * om), om, om * grid.mesh_ratio,
-                                         100 * n, 50 * n, v[P_TD], v[P_TL], v, new_statistics()), 5)
+sweep_s = best(lambda: integrate_point(static_state(p), v, tab, 0, 2 * math.pi / (n * om), om, om * grid.mesh_ratio,
+                                       100 * n, 50 * n, new_statistics()), 5)
 omega_1 = om / p.teeth_1
 period = 2 * math.pi / om
 n_fmu = math.ceil(period / step_size_s(om, highest_frequency_rad_s(p)) * (1 - 1e-12))
 x0 = static_state(p)
 x0[6:] = D.rigid_speeds(v, omega_1)
-acc = np.zeros(getattr(D, "S_SIZE", getattr(D, "A_SIZE", 0)))
-out, window, weights = np.zeros(D.O_SIZE), np.zeros(D.C_SIZE), D.mean_speed_weights(v)
-general = D.clutch_specialization(v)
-torques = (p.torque_drive_Nm, p.derived.torque_load_Nm)
-if hasattr(D, "BACKUP_SIZE"):  # the call of the FMU's doStep: mesh constants kept, state backed up in the kernel
-    backup, mesh = np.zeros(D.BACKUP_SIZE), D.mesh_array(v)
-    def fmu_call(x, vv):
-        D.communication_step(x, backup, period / n_fmu, n_fmu, np.array(torques), vv, mesh, acc, out, weights,
-                             window, general)
-else:
-    def fmu_call(x, vv):
-        D.communication_step(x, period / n_fmu, n_fmu, *torques, vv, acc, out, weights, window, general)
+torques = np.array([p.torque_drive_Nm, p.derived.torque_load_Nm])
 
 def fmu_run():
-    x, vv = x0.copy(), v.copy()
+    x = x0.copy()
+    step, _ = fmu_stepper(v.copy(), torques)  # the call of the FMU's doStep: parameters and buffers kept
     for _ in range(150):
-        fmu_call(x, vv)
+        step(x, period / n_fmu, n_fmu)
 
 fmu_s = best(fmu_run, 5)
 problem = TransmissionProblem(p)
@@ -262,7 +243,7 @@ def compare_against(other: str, rounds: int = 3) -> None:
     for _ in range(rounds):
         for label, root in (("before", os.path.abspath(other)), ("after", here)):
             env = dict(os.environ, PYTHONPATH=root)
-            run = subprocess.run([sys.executable, "-c", _COMPARED], env=env, cwd=root, capture_output=True,
+            run = subprocess.run([sys.executable, "-c", SHIM + _COMPARED], env=env, cwd=root, capture_output=True,
                                  text=True, check=True)
             for key, value in json.loads(run.stdout.splitlines()[-1]).items():
                 best[label][key] = min(value, best[label].get(key, math.inf))
@@ -290,24 +271,23 @@ def fmu_kernel_step(grid: StepGrid, sweep_ns: float) -> None:
     n = math.ceil(period / step_size_s(om, highest_frequency_rad_s(p)) * (1.0 - 1e-12))
     x0 = static_state(p)
     x0[6:] = D.rigid_speeds(v, om / p.teeth_1)
-    acc, out, window = np.zeros(D.S_SIZE), np.zeros(D.O_SIZE), np.zeros(D.C_SIZE)
-    backup, mesh, torques = np.zeros(D.BACKUP_SIZE), D.mesh_array(v), np.array([p.torque_drive_Nm,
-                                                                                 p.derived.torque_load_Nm])
-    weights, general = D.mean_speed_weights(v), D.clutch_specialization(v)
+    window, buffers = np.zeros(D.C_SIZE), D.drive_buffers()
+    torques = np.array([p.torque_drive_Nm, p.derived.torque_load_Nm])
     periods = 150
 
     def run(calls: int) -> None:
-        x, vv = x0.copy(), v.copy()
+        vv = v.copy()
+        x, model = x0.copy(), D.drive_model(vv)
         for _ in range(calls):
-            D.communication_step(x, backup, period / n, n * periods // calls, torques, vv, mesh, acc, out, weights,
-                                 window, general)
+            D.communication_step(x, torques, window, model, buffers, period / n, n * periods // calls)
 
     # the sweep kernel on the same 150 periods, every step recorded (as the FMU's window statistics are)
     grid_n = grid.steps_per_period(1.0)
     tab = grid.table(grid_n)
+    excitation = K.ExcitationTable(tab, 0, om, om * grid.mesh_ratio)
+    steps = K.Steps(2.0 * math.pi / (grid_n * om), 0, periods * grid_n)
     all_recorded_ns = best_of(lambda: K.integrate_point(
-        static_state(p), tab, 0, 2.0 * math.pi / (grid_n * om), om, om * grid.mesh_ratio, 0, periods * grid_n,
-        v[P_TD], v[P_TL], v, new_statistics()), 5) / (periods * grid_n) * 1e9
+        static_state(p), v, excitation, steps=steps, statistics=new_statistics()), 5) / (periods * grid_n) * 1e9
     for calls, label in ((periods, f"one call per mesh period ({n} steps)"), (1, "one call of all periods")):
         run(calls)
         per_step = best_of(lambda calls=calls: run(calls), 5) / (periods * n) * 1e9
@@ -317,19 +297,7 @@ def fmu_kernel_step(grid: StepGrid, sweep_ns: float) -> None:
 
 
 _COLD_COMPILE = r"""
-import json, os, sys, time
-t0 = time.perf_counter()
-import numpy as np
-import importlib
-def _module(name, before_layers):  # before_layers: the name in a checkout of the flat layout (414d090, older)
-    try:
-        return importlib.import_module(name)
-    except ModuleNotFoundError:
-        return importlib.import_module(before_layers)
 from twospeed import Parameters, SweepSettings, sweep
-D = _module("twospeed.core.drive", "twospeed._drive")
-eq = _module("twospeed.model.equations", "twospeed.equations")
-pack, static_state = eq.pack, eq.static_state
 t1 = time.perf_counter()
 if sys.argv[1] == "sweep":
     sweep(Parameters(), "up", settings=SweepSettings(omega_h_start=1.0, omega_h_stop=1.0))
@@ -338,8 +306,7 @@ else:
     v = pack(p)
     x = static_state(p)
     x[6:] = D.rigid_speeds(v, 100.0)
-    acc = np.zeros(getattr(D, "S_SIZE", getattr(D, "A_SIZE", 0)))
-    D.advance(x, 1e-5, 10, p.torque_drive_Nm, p.derived.torque_load_Nm, v, acc, np.zeros(D.O_SIZE))
+    advance(x, v, p.torque_drive_Nm, p.derived.torque_load_Nm, 1e-5, 10)
 print(json.dumps({"import_s": t1 - t0, "compile_s": time.perf_counter() - t1, "load": os.getloadavg()[0]}))
 """
 
@@ -356,7 +323,8 @@ def cold_compile(others: list[str]) -> None:
         for root in roots:
             with tempfile.TemporaryDirectory(prefix="bench_compile_") as cache:
                 env = dict(os.environ, PYTHONPATH=root, NUMBA_CACHE_DIR=cache)
-                run = subprocess.run([sys.executable, "-c", _COLD_COMPILE, kernel], env=env, cwd=root,
+                script = "import json, os, sys, time\nt0 = time.perf_counter()\n" + SHIM + _COLD_COMPILE
+                run = subprocess.run([sys.executable, "-c", script, kernel], env=env, cwd=root,
                                      capture_output=True, text=True, check=True)
             r = json.loads(run.stdout.splitlines()[-1])
             times.append(r["compile_s"])

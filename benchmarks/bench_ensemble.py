@@ -47,6 +47,7 @@ from twospeed.core import kernels as K
 from twospeed.core.ensemble import LANES, integrate_ensemble
 from twospeed.core.metrics import new_statistics
 from twospeed.core.shooting import absolute_state, reduced_state
+from twospeed.core.statistics import S_SIZE
 from twospeed.model.dofs import E_MESH12, E_MESH34, N_BODIES, N_ELEMENTS
 from twospeed.model.equations import P_TD, P_TL, static_state
 
@@ -99,10 +100,11 @@ def throughput(clutch: str) -> None:
 
         def single(x0=x0):
             for x in x0:
-                K.integrate_point(x.copy(), *args, new_statistics())
+                K.integrate_point(x.copy(), v, speed.excitation(), steps=K.Steps(speed.h, n_skip, n_record),
+                                  statistics=new_statistics())
 
         def ensemble(x0=x0):
-            integrate_ensemble(x0.copy(), *args, stats=np.zeros((len(x0), K.S_SIZE)))
+            integrate_ensemble(x0.copy(), *args, stats=np.zeros((len(x0), S_SIZE)))
 
         single()
         ensemble()  # compile or load
@@ -124,7 +126,8 @@ import llvmlite.binding as llvm
 from twospeed import Parameters
 from twospeed.analysis.point_runner import StepGrid
 from twospeed.analysis.protocol import SweepSettings
-from twospeed.core import ensemble as E, kernels as K
+from twospeed.core import ensemble as E
+from twospeed.core.statistics import S_SIZE
 from twospeed.model.equations import P_TD, P_TL, static_state
 out = {"cpu": llvm.get_host_cpu_name(), "avx512f": "+avx512f" in llvm.get_host_cpu_features().flatten()}
 grid = StepGrid(Parameters(), SweepSettings())
@@ -137,13 +140,13 @@ out["single_first_point_s"] = time.perf_counter() - t1
 states = np.tile(static_state(grid.params), (E.LANES, 1))
 t2 = time.perf_counter()
 E.integrate_ensemble(states, speed.table, 0, speed.h, speed.omega_m1, speed.omega_m2, 2 * speed.q * speed.n,
-                     speed.n, v[P_TD], v[P_TL], v, stats=np.zeros((E.LANES, K.S_SIZE)),
+                     speed.n, v[P_TD], v[P_TL], v, stats=np.zeros((E.LANES, S_SIZE)),
                      sections=np.empty((1, E.LANES, 12)))
 out["ensemble_first_call_s"] = time.perf_counter() - t2
 power = StepGrid(Parameters(clutch_exponent_a=1.3, clutch_exponent_b=0.7, clutch_exponent_c=0.5), SweepSettings())
 ps = power.at(1.5)
 E.integrate_ensemble(states, ps.table, 0, ps.h, ps.omega_m1, ps.omega_m2, ps.n, ps.n, v[P_TD], v[P_TL],
-                     power.vector, stats=np.zeros((E.LANES, K.S_SIZE)))
+                     power.vector, stats=np.zeros((E.LANES, S_SIZE)))
 loops = {}
 for sig, asm in E._run_members.inspect_asm().items():
     body = asm.split("_ZN7cpython")[0]  # the function itself, not its Python wrapper

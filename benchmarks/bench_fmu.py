@@ -206,25 +206,38 @@ def _kernel_step_ns(n_periods: int = 100) -> tuple[float, int]:
     n = math.ceil(period / step_size_s(p.teeth_1 * omega_1, highest_frequency_rad_s(p)) * (1.0 - 1e-12))
     x0 = static_state(p)
     x0[6:] = D.rigid_speeds(v0, omega_1)
-    weights = D.mean_speed_weights(v0)
-    acc, out, window = np.zeros(D.S_SIZE), np.zeros(D.O_SIZE), np.zeros(D.C_SIZE)
-    general = D.clutch_specialization(v0)
+    window = np.zeros(D.C_SIZE)
     torques = (p.torque_drive_Nm, p.derived.torque_load_Nm)
+    if hasattr(D, "drive_model"):  # the FMU's call: its parameters and buffers kept, as grouped arguments
+        buffers, inputs = D.drive_buffers(), np.array(torques)
+
+        def calls(v):
+            model = D.drive_model(v)
+            return lambda x: D.communication_step(x, inputs, window, model, buffers, period / n, n)
+        return _best_per_step(calls, x0, v0, n_periods, n)
+    weights = D.mean_speed_weights(v0)
+    acc, out = np.zeros(D.S_SIZE), np.zeros(D.O_SIZE)
+    general = D.clutch_specialization(v0)
     if hasattr(D, "BACKUP_SIZE"):  # the FMU's call: mesh constants kept, the state backed up by the kernel
         backup, mesh = np.zeros(D.BACKUP_SIZE), D.mesh_array(v0)
 
-        def call(x, v):
-            D.communication_step(x, backup, period / n, n, np.array(torques), v, mesh, acc, out, weights, window,
-                                 general)
+        def calls(v):
+            return lambda x: D.communication_step(x, backup, period / n, n, np.array(torques), v, mesh, acc, out,
+                                                  weights, window, general)
     else:  # an FMU built before that
-        def call(x, v):
-            D.communication_step(x, period / n, n, *torques, v, acc, out, weights, window, general)
+        def calls(v):
+            return lambda x: D.communication_step(x, period / n, n, *torques, v, acc, out, weights, window, general)
+    return _best_per_step(calls, x0, v0, n_periods, n)
+
+
+def _best_per_step(calls, x0, v0, n_periods: int, n: int) -> tuple[float, int]:
+    """(best ns per RK4 step of n_periods calls of n steps each, n); calls(v) gives the call for a parameter copy."""
     best = math.inf
     for _ in range(ROUNDS):  # the first round loads or compiles
-        x, v = x0.copy(), v0.copy()
+        x, call = x0.copy(), calls(v0.copy())
         t0 = time.perf_counter()
         for _ in range(n_periods):
-            call(x, v)
+            call(x)
         best = min(best, time.perf_counter() - t0)
     return best / (n_periods * n) * 1e9, n
 

@@ -16,7 +16,14 @@ docs/model.md (or a reduced omega_h grid):
 3. **the periodic orbits**: at every *periodic point* both builds solve the
    orbit by Newton (``twospeed.analysis.continuation.solve_orbit``, tolerance
    ``NEWTON_TOL``) from the same start, and the orbit's metrics (whole
-   excitation periods on the orbit) are compared.
+   excitation periods on the orbit) are compared;
+4. **the FMU's outputs**: both builds run the FMU's compiled communication
+   step (``twospeed.core.drive``) over the runs of ``FMU_CASES`` from the same
+   start, and every output of every step is compared bit for bit.
+
+Comparison 2 also counts the points whose kernel statistics (the raw sums the
+metrics come from) and metrics agree bit for bit. The calls that differ
+between checkouts (layout, kernel interface) are benchmarks/checkouts.py's.
 
 Every point is classified with this checkout's library (docs/model.md, "Checks"):
 
@@ -37,11 +44,11 @@ Every point is classified with this checkout's library (docs/model.md, "Checks")
   builds differ by about as much as the point's own sensitivity says.
 
 A metric pair (a, b) differs by |a - b| / max(|a|, |b|) (0 when both are 0).
-The check passes when the periodic orbits (3) and the insensitive points (2)
-agree to ``AGREEMENT``; comparison 1 is printed for the record. With
+The check passes when the periodic orbits (3), the insensitive points (2) and
+the FMU's outputs (4) agree to ``AGREEMENT``; comparison 1 is printed for the record. With
 ``--csv`` the per-point table is written.
 
-Run: ``python benchmarks/compare_standard_sweeps.py [--against 3b1581c] [--omega-h-step 0.05] [--csv out.csv]``
+Run: ``python benchmarks/compare_standard_sweeps.py [--against 414d090] [--omega-h-step 0.05] [--csv out.csv]``
 (about 2.5 minutes on the full standard grid; figures in benchmarks/README.md).
 """
 
@@ -63,6 +70,8 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
+
+from checkouts import SHIM  # noqa: E402
 
 from twospeed.analysis.continuation import TransmissionProblem, to_reduced  # noqa: E402
 from twospeed.analysis.point_runner import Carry, StepGrid, SweepPoint, sweep_loop  # noqa: E402
@@ -87,29 +96,45 @@ PERTURBATION = 1e-13
 INSENSITIVE = 1e-11
 #: The agreement the standard sweeps are held to at periodic points.
 AGREEMENT = 1e-9
+#: Runs of the FMU's compiled communication step compared output by output (comparison 4): parameter changes,
+#: torques (N m, the load torque as a fraction of the balanced one), omega_h of the start and communication steps
+#: of one pair-12 mesh period each. The standard set balanced, power loss with the sprag ratchet, the power-law
+#: sprag clutch at resonance with a large transmission error, and the velocity law.
+FMU_CASES = (
+    ({}, 1000.0, 1.0, 1.0, 150),
+    ({"clutch_law": "sprag"}, -3000.0, 0.0, 1.0, 60),
+    ({"clutch_law": "sprag", "clutch_exponent_a": 1.5, "clutch_exponent_b": 0.7, "clutch_exponent_c": 0.5,
+      "stiffness_variation": 1.0, "ste_amplitude_1_m": 3e-5, "ste_amplitude_2_m": 3e-5}, 200.0, 0.2, 0.9, 60),
+    ({"clutch_law": "velocity", "clutch_exponent_c": 1.0}, 200.0, 0.5, 1.0, 60),
+)
+#: FMU output -> its slot in the kernel's window, by name in either checkout (twospeed.core.drive.C_*).
+FMU_OUTPUTS = {
+    "mesh_force_12_N": ("C_F12", "C_F1"), "mesh_force_34_N": ("C_F34", "C_F2"), "dte_12_m": ("C_DTE12", "C_DTE1"),
+    "dte_34_m": ("C_DTE34", "C_DTE2"), "clutch_windup_rad": ("C_WINDUP",), "clutch_torque_Nm": ("C_TC",),
+    "mesh_force_12_max_N": ("C_F12_MAX", "C_F1_MAX"), "mesh_force_12_min_N": ("C_F12_MIN", "C_F1_MIN"),
+    "mesh_force_34_max_N": ("C_F34_MAX", "C_F2_MAX"), "mesh_force_34_min_N": ("C_F34_MIN", "C_F2_MIN"),
+    "dte_12_rms_m": ("C_DTE12_RMS", "C_DTE1_RMS"), "dte_12_mean_m": ("C_DTE12_MEAN", "C_DTE1_MEAN"),
+    "dte_34_rms_m": ("C_DTE34_RMS", "C_DTE2_RMS"), "dte_34_mean_m": ("C_DTE34_MEAN", "C_DTE2_MEAN"),
+    "clutch_windup_rms_rad": ("C_WINDUP_RMS",), "clutch_windup_mean_rad": ("C_WINDUP_MEAN",),
+    "contact_loss_fraction_12": ("C_LOSS_FRACTION12", "C_LOSS_FRACTION1"),
+    "contact_loss_fraction_34": ("C_LOSS_FRACTION34", "C_LOSS_FRACTION2"), "overrun_fraction": ("C_OVERRUN_FRACTION",),
+    "omega_1_rad_s": ("C_OMEGA1",), "omega_4_rad_s": ("C_OMEGA4",), "theta_1_rad": ("C_THETA1",),
+    "theta_4_rad": ("C_THETA4",), "mesh_frequency_12_rad_s": ("C_MESH_FREQUENCY12", "C_MESH_FREQUENCY1"),
+    "omega_rigid_rad_s": ("C_OMEGA_RIGID",), "clutch_engaged": ("C_ENGAGED",),
+    "contact_lost_12": ("C_LOSS12", "C_LOSS1"), "contact_lost_34": ("C_LOSS34", "C_LOSS2"),
+}
 #: Points between two progress lines on stderr.
 PROGRESS_EVERY = 20
 #: Row entries that are not metrics.
 NOT_METRICS = ("omega_h", "steps_per_period")
 
-#: Runs in the subprocess with the library under comparison first on sys.path; prints JSON on its last line.
-#: Only long-standing public names: the sweep, the packed model, the excitation table, the point kernel, the metrics.
+#: Runs in the subprocess with the library under comparison first on sys.path, after checkouts.SHIM; prints JSON
+#: on its last line. Only long-standing public names: the sweep, the packed model, the excitation table, the point
+#: kernel and its statistics (as hex, to compare bit for bit), the metrics, the orbit solver, the FMU's kernel.
 RUNNER = """
 import json, math, sys
 from fractions import Fraction
-import numpy as np
-import importlib
-def _module(name, before_layers):  # before_layers: the name in a checkout of the flat layout (414d090, older)
-    try:
-        return importlib.import_module(name)
-    except ModuleNotFoundError:
-        return importlib.import_module(before_layers)
 import twospeed
-K = _module("twospeed.core.kernels", "twospeed._kernels")
-eq = _module("twospeed.model.equations", "twospeed.equations")
-P_TD, P_TL, pack = eq.P_TD, eq.P_TL, eq.pack
-metrics = _module("twospeed.core.metrics", "twospeed.metrics")
-new_statistics, point_metrics = metrics.new_statistics, metrics.point_metrics
 from twospeed import Parameters, SweepSettings, sweep
 args = json.loads(sys.stdin.read())
 p = Parameters()
@@ -117,16 +142,17 @@ settings = SweepSettings(**args["settings"])
 rows = {d: sweep(p, d, settings=settings).rows for d in args["directions"]}
 v = pack(p)
 ratio = Fraction(p.teeth_3, p.teeth_2)
-points = []
+points, statistics = [], []
 for s in args["starts"]:
     n = s["n"]
     omega_m1 = s["omega_h"] * p.derived.omega_n_rad_s
     stats = new_statistics()
     x = np.array(s["state"])
-    code = K.integrate_point(x, K.excitation_table(n, ratio.denominator, float(ratio), v), s["period_index"] * n,
-                             2.0 * math.pi / (n * omega_m1), omega_m1, omega_m1 * float(ratio),
-                             s["transient_periods"] * n, s["record_periods"] * n, v[P_TD], v[P_TL], v, stats)
+    code = integrate_point(x, v, excitation_table(n, ratio.denominator, float(ratio), v), s["period_index"] * n,
+                           2.0 * math.pi / (n * omega_m1), omega_m1, omega_m1 * float(ratio),
+                           s["transient_periods"] * n, s["record_periods"] * n, stats)
     points.append(point_metrics(stats, p, s["omega_h"]) if code >= 0 else None)
+    statistics.append([float(a).hex() for a in stats] if code >= 0 else None)
 cont = _module("twospeed.analysis.continuation", "twospeed.continuation")
 ContinuationSettings, ShootingError = cont.ContinuationSettings, cont.ShootingError
 TransmissionProblem, solve_orbit = cont.TransmissionProblem, cont.solve_orbit
@@ -140,7 +166,21 @@ for o in args["orbits"]:
         continue
     orbits.append({"y": pt.y.tolist(), "metrics": pt.metrics, "smooth": bool(pt.smooth),
                    "residual": float(pt.residual)})
-print(json.dumps({"library": twospeed.__file__, "rows": rows, "points": points, "orbits": orbits}))
+windows = []
+for case in args["fmu_cases"]:
+    q = p.replace(**case["changes"])
+    vq = pack(q)
+    x = static_state(q)
+    x[6:] = D.rigid_speeds(vq, case["omega_h"] * q.derived.omega_n_rad_s / q.teeth_1)
+    step, window = fmu_stepper(vq, np.array([case["torque_drive_Nm"], case["torque_load_Nm"]]))
+    run = []
+    for _ in range(case["calls"]):
+        code = step(x, case["h_s"], case["steps_per_call"])
+        slots = {name: next(getattr(D, s) for s in names if hasattr(D, s)) for name, names in case["outputs"].items()}
+        run.append({"code": code, "window": {name: float(window[slot]).hex() for name, slot in slots.items()}})
+    windows.append(run)
+print(json.dumps({"library": twospeed.__file__, "rows": rows, "points": points, "statistics": statistics,
+                  "orbits": orbits, "fmu": windows}))
 """
 
 
@@ -149,7 +189,7 @@ def run_library(library_root: Path, request: dict, numba_cache: Path | None) -> 
     env = dict(os.environ, PYTHONPATH=str(library_root))
     if numba_cache is not None:
         env["NUMBA_CACHE_DIR"] = str(numba_cache)
-    out = subprocess.run([sys.executable, "-c", RUNNER], input=json.dumps(request), cwd=library_root, env=env,
+    out = subprocess.run([sys.executable, "-c", SHIM + RUNNER], input=json.dumps(request), cwd=library_root, env=env,
                          capture_output=True, text=True, check=False)
     if out.returncode != 0:
         raise RuntimeError(f"the run of {library_root} failed:\n{out.stderr}")
@@ -218,6 +258,38 @@ def classify(settings: SweepSettings, direction: str) -> list[dict]:
     return list(sweep_loop(grid, settings.grid(direction), hook))
 
 
+def fmu_cases() -> list[dict]:
+    """The requests of comparison 4 (FMU_CASES), with the internal step of docs/model.md at the start speed."""
+    from twospeed.core.step_rule import step_size_s
+    from twospeed.model.eigen import highest_frequency_rad_s
+
+    cases = []
+    for changes, torque_drive, load_fraction, omega_h, calls in FMU_CASES:
+        p = Parameters().replace(**changes)
+        omega_m1 = omega_h * p.derived.omega_n_rad_s
+        n = math.ceil(2.0 * math.pi / omega_m1 / step_size_s(omega_m1, highest_frequency_rad_s(p)) * (1 - 1e-12))
+        cases.append({"changes": changes, "omega_h": omega_h, "torque_drive_Nm": torque_drive,
+                      "torque_load_Nm": load_fraction * p.derived.torque_load_Nm, "h_s": 2.0 * math.pi / (n * omega_m1),
+                      "steps_per_call": n, "calls": calls, "outputs": FMU_OUTPUTS})
+    return cases
+
+
+def fmu_agreement(new: list, old: list) -> tuple[int, int, tuple[float, str]]:
+    """(outputs bit-identical, outputs compared, (largest relative difference, its output)) of comparison 4."""
+    identical = total = 0
+    worst = (0.0, "")
+    for run_new, run_old in zip(new, old, strict=True):
+        for step_new, step_old in zip(run_new, run_old, strict=True):
+            if step_new["code"] != step_old["code"]:
+                return identical, total, (math.inf, "blow-up")
+            for name, a in step_new["window"].items():
+                total += 1
+                identical += a == step_old["window"][name]
+                d = relative_difference(float.fromhex(a), float.fromhex(step_old["window"][name]))
+                worst = max(worst, (d, name))
+    return identical, total, worst
+
+
 def perturbed(start: dict) -> dict:
     return dict(start, state=[x * (1.0 + PERTURBATION) for x in start["state"]])
 
@@ -232,7 +304,7 @@ def summary(label: str, members: list[dict], column: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--against", default="3b1581c", help="the commit to compare with (default: %(default)s)")
+    ap.add_argument("--against", default="414d090", help="the commit to compare with (default: %(default)s)")
     ap.add_argument("--omega-h-start", type=float, default=SweepSettings.omega_h_start)
     ap.add_argument("--omega-h-stop", type=float, default=SweepSettings.omega_h_stop)
     ap.add_argument("--omega-h-step", type=float, default=SweepSettings.omega_h_step,
@@ -258,9 +330,10 @@ def main(argv: list[str] | None = None) -> int:
         points += swept
     t_classify = time.perf_counter() - t0
     request = {"settings": grid_settings, "directions": args.directions, "newton_tol": NEWTON_TOL,
-               "starts": [pt["start"] for pt in points], "orbits": [pt["orbit"] for pt in points if pt["orbit"]]}
+               "starts": [pt["start"] for pt in points], "orbits": [pt["orbit"] for pt in points if pt["orbit"]],
+               "fmu_cases": fmu_cases()}
     new = run_library(REPO, request, None)
-    shaken = run_library(REPO, dict(request, directions=[], orbits=[],
+    shaken = run_library(REPO, dict(request, directions=[], orbits=[], fmu_cases=[],
                                     starts=[perturbed(s) for s in request["starts"]]), None)
     t_new = time.perf_counter() - t0 - t_classify
     # a terminated run still removes its worktree (the finally below); SIGTERM would skip it
@@ -299,6 +372,7 @@ def main(argv: list[str] | None = None) -> int:
         entry["sweep_difference"], entry["sweep_difference_metric"] = largest_difference(rows_new[i], rows_old[i])
         entry["point_difference"], entry["point_difference_metric"] = largest_difference(new["points"][i],
                                                                                          old["points"][i])
+        entry["statistics_identical"] = new["statistics"][i] == old["statistics"][i]
         entry["orbit_multiple"] = pt["orbit"]["multiple"] if pt["orbit"] else 0
         entry["orbit_difference"], entry["orbit_difference_metric"], entry["orbit_state_difference"] = (
             math.nan, "not solved" if pt["periodic"] else "", math.nan)
@@ -331,6 +405,11 @@ def main(argv: list[str] | None = None) -> int:
             f"the {rows.index(first)} points before it agree to "
             f"{max((t['sweep_difference'] for t in rows[:rows.index(first)]), default=0):.1e}"))
         print("  2. common starts, " + summary("insensitive points", insensitive, "point_difference"))
+        print(f"  2. common starts, bit for bit: the kernel's statistics at "
+              f"{sum(t['statistics_identical'] for t in insensitive)} of {len(insensitive)} insensitive points "
+              f"({sum(t['statistics_identical'] for t in rows)} of all {len(rows)}), the metrics at "
+              f"{sum(t['point_difference'] == 0.0 for t in insensitive)} of {len(insensitive)} "
+              f"({sum(t['point_difference'] == 0.0 for t in rows)} of {len(rows)})")
         print("  2. common starts, " + summary("sensitive points", [t for t in rows if t["sensitivity"] > INSENSITIVE],
                                                "point_difference"))
         print("  2. common starts, " + summary("periodic points", periodic, "point_difference"))
@@ -342,12 +421,17 @@ def main(argv: list[str] | None = None) -> int:
         for members, column in ((solved, "orbit_difference"), (insensitive, "point_difference")):
             if any(t[column] > AGREEMENT for t in members):
                 failed = True
+    identical, total, worst = fmu_agreement(new["fmu"], old["fmu"])
+    print(f"4. the FMU's communication step, {len(FMU_CASES)} runs of {sum(c[-1] for c in FMU_CASES)} steps: "
+          f"{identical} of {total} outputs bit-identical, largest difference {worst[0]:.2e} ({worst[1] or '-'})")
+    failed = failed or worst[0] > AGREEMENT
     if args.csv is not None:
         with args.csv.open("w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=list(table[0]))
             writer.writeheader()
             writer.writerows(table)
-    print(("FAIL" if failed else "PASS") + f": periodic orbits and insensitive points agree to {AGREEMENT:g}")
+    print(("FAIL" if failed else "PASS") + f": periodic orbits, insensitive points and FMU outputs agree to "
+          f"{AGREEMENT:g}")
     return 1 if failed else 0
 
 

@@ -104,6 +104,10 @@ OUTPUTS: dict[str, tuple[str, type]] = {
                          "overrunning [1]", float),
     "internal_steps": ("Number of internal RK4 steps in the last communication step", int),
     "internal_step_size_s": ("Internal RK4 step size used in the last communication step [s]", float),
+    "back_contact_fraction_12": ("Fraction of internal steps of the last communication step with pair 12 "
+                                 "in back-flank contact, mesh deflection < -half backlash [1]", float),
+    "back_contact_fraction_34": ("Fraction of internal steps of the last communication step with pair 34 "
+                                 "in back-flank contact, mesh deflection < -half backlash [1]", float),
 }
 
 _STATE_KEYS = ("_clock", "_initialized", "torque_drive_Nm", "torque_load_Nm", *OUTPUTS)
@@ -111,20 +115,21 @@ _STATE_KEYS = ("_clock", "_initialized", "torque_drive_Nm", "torque_load_Nm", *O
 #: Real outputs in the layout of the kernel's window vector (twospeed.core.drive.C_*), which the kernel writes in
 #: place.
 _REAL_OUTPUTS: tuple[str, ...] = tuple(name for name, _ in sorted({
-    "mesh_force_12_N": D.C_F1, "mesh_force_34_N": D.C_F2, "dte_12_m": D.C_DTE1, "dte_34_m": D.C_DTE2,
+    "mesh_force_12_N": D.C_F12, "mesh_force_34_N": D.C_F34, "dte_12_m": D.C_DTE12, "dte_34_m": D.C_DTE34,
     "clutch_windup_rad": D.C_WINDUP, "clutch_torque_Nm": D.C_TC,
-    "mesh_force_12_max_N": D.C_F1_MAX, "mesh_force_12_min_N": D.C_F1_MIN,
-    "mesh_force_34_max_N": D.C_F2_MAX, "mesh_force_34_min_N": D.C_F2_MIN,
-    "dte_12_rms_m": D.C_DTE1_RMS, "dte_12_mean_m": D.C_DTE1_MEAN, "dte_34_rms_m": D.C_DTE2_RMS,
-    "dte_34_mean_m": D.C_DTE2_MEAN, "clutch_windup_rms_rad": D.C_WINDUP_RMS, "clutch_windup_mean_rad": D.C_WINDUP_MEAN,
-    "contact_loss_fraction_12": D.C_LOSS_FRACTION1, "contact_loss_fraction_34": D.C_LOSS_FRACTION2,
+    "mesh_force_12_max_N": D.C_F12_MAX, "mesh_force_12_min_N": D.C_F12_MIN,
+    "mesh_force_34_max_N": D.C_F34_MAX, "mesh_force_34_min_N": D.C_F34_MIN,
+    "dte_12_rms_m": D.C_DTE12_RMS, "dte_12_mean_m": D.C_DTE12_MEAN, "dte_34_rms_m": D.C_DTE34_RMS,
+    "dte_34_mean_m": D.C_DTE34_MEAN, "clutch_windup_rms_rad": D.C_WINDUP_RMS, "clutch_windup_mean_rad": D.C_WINDUP_MEAN,
+    "contact_loss_fraction_12": D.C_LOSS_FRACTION12, "contact_loss_fraction_34": D.C_LOSS_FRACTION34,
+    "back_contact_fraction_12": D.C_BACK_FRACTION12, "back_contact_fraction_34": D.C_BACK_FRACTION34,
     "overrun_fraction": D.C_OVERRUN_FRACTION, "omega_1_rad_s": D.C_OMEGA1, "omega_4_rad_s": D.C_OMEGA4,
-    "theta_1_rad": D.C_THETA1, "theta_4_rad": D.C_THETA4, "mesh_frequency_12_rad_s": D.C_MESH_FREQUENCY1,
+    "theta_1_rad": D.C_THETA1, "theta_4_rad": D.C_THETA4, "mesh_frequency_12_rad_s": D.C_MESH_FREQUENCY12,
     "omega_rigid_rad_s": D.C_OMEGA_RIGID, "internal_step_size_s": D.C_STEP_SIZE,
 }.items(), key=lambda item: item[1]))
 assert len(_REAL_OUTPUTS) == D.C_ENGAGED and set(_REAL_OUTPUTS) <= set(OUTPUTS)
 #: The other outputs, read from the window too: flags (1.0/0.0) and the internal step count.
-_WINDOW_FLAGS = {"clutch_engaged": D.C_ENGAGED, "contact_lost_12": D.C_LOSS1, "contact_lost_34": D.C_LOSS2}
+_WINDOW_FLAGS = {"clutch_engaged": D.C_ENGAGED, "contact_lost_12": D.C_LOSS12, "contact_lost_34": D.C_LOSS34}
 _WINDOW_COUNT = ("internal_steps", D.C_STEPS)
 
 #: The slave keeps its Real outputs and inputs in two arrays that the export library reads and writes directly
@@ -375,15 +380,11 @@ class _Model:
             self._derived_cache[key] = (pack(p), highest_frequency_rad_s(p))
         cached_v, self.w_max = self._derived_cache[key]
         self.v = cached_v.copy()  # the sprag law keeps its ratchet in v: one copy per instance
-        self.mesh = D.mesh_array(self.v)
-        self.general = D.clutch_specialization(self.v)
+        self.kept = D.drive_model(self.v)  # v with its mesh constants and speed weights
+        self.buffers = D.drive_buffers()  # holds the state and clutch ratchet before the last doStep (roll-back)
         self.z1 = float(p.teeth_1)
-        self.weights = D.mean_speed_weights(self.v)
         self.state_names = STATE_NAMES
         self._static_state = static_state
-        self.acc = np.zeros(D.S_SIZE)
-        self.out = np.zeros(D.O_SIZE)
-        self.backup = np.zeros(D.BACKUP_SIZE)  # state and clutch ratchet before the last doStep (for a roll-back)
 
     @classmethod
     def build(cls, slave: TwoSpeedTransmission) -> _Model:
@@ -419,14 +420,12 @@ class _Model:
     def advance(self, x: np.ndarray, n: int, h: float, torques: np.ndarray, window: np.ndarray) -> int:
         """Integrate x (the current state) over n internal steps of h s at torques (T_D, T_L in N m); every
         output into window. Returns the kernel code (< 0: blow-up; :meth:`roll_back` restores the start)."""
-        return D.communication_step(x, self.backup, h, n, torques, self.v, self.mesh, self.acc, self.out,
-                                    self.weights, window, self.general)
+        return D.communication_step(x, torques, window, self.kept, self.buffers, h, n)
 
     def roll_back(self, x: np.ndarray) -> None:
         """Restore x and the clutch ratchet (v[P_WINDUP_REF]) to their values before the last advance."""
-        D.roll_back(x, self.backup, self.v)
+        D.roll_back(x, self.kept, self.buffers)
 
     def write_instant(self, x: np.ndarray, window: np.ndarray) -> None:
         """Outputs of state x as a one-sample window (used at initialization)."""
-        D.communication_step(x, self.backup, 0.0, 0, np.zeros(2), self.v, self.mesh, self.acc, self.out,
-                             self.weights, window, self.general)
+        D.communication_step(x, np.zeros(2), window, self.kept, self.buffers, 0.0, 0)

@@ -59,6 +59,8 @@ WINDOW_ARRAYS: dict[str, tuple[str, tuple[str, str]]] = {
                    ("dte_12_mean_m", "dte_34_mean_m")),
     "contact_loss_fraction": ("Fraction of internal steps of the last communication step with pair 12 / pair 34 "
                               "out of contact [1]", ("contact_loss_fraction_12", "contact_loss_fraction_34")),
+    "back_contact_fraction": ("Fraction of internal steps of the last communication step with pair 12 / pair 34 "
+                              "in back-flank contact [1]", ("back_contact_fraction_12", "back_contact_fraction_34")),
 }
 
 TIME_DESCRIPTION = "Simulation time: the expected communication point [s]"

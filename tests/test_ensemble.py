@@ -37,10 +37,12 @@ from twospeed.analysis.point_runner import Carry, StepGrid
 from twospeed.analysis.protocol import SweepSettings
 from twospeed.core import kernels as K
 from twospeed.core.ensemble import LANES, integrate_ensemble, section_count
+from twospeed.core.excitation import excitation_table
 from twospeed.core.metrics import new_statistics, point_metrics
 from twospeed.core.shooting import reduced_state
+from twospeed.core.statistics import S_BACK12, S_BACK34, S_COUNT, S_LOSS12, S_LOSS34, S_OVERRUN, S_SIZE
 from twospeed.model.dofs import N_STATES
-from twospeed.model.equations import P_BOUND1, P_RB3, P_RB4, P_TD, P_TL, pack, static_state
+from twospeed.model.equations import P_BOUND12, P_RB3, P_RB4, P_TD, P_TL, pack, static_state
 
 SKIP_PERIODS, RECORD_PERIODS = 4, 10  # from START_PERIOD across the table's wrap-around (period 16)
 N_MEMBERS = 11
@@ -63,7 +65,7 @@ def _members(p: Parameters) -> np.ndarray:
 def _grid(p: Parameters) -> tuple[np.ndarray, float, float, float]:
     """(excitation table, omega_m1, omega_m2 in rad/s, step h in s) of the test runs."""
     omega_m1 = OMEGA_H * p.derived.omega_n_rad_s
-    tab = K.excitation_table(N_PER_PERIOD, COMMON_PERIODS, MESH_RATIO, pack(p))
+    tab = excitation_table(N_PER_PERIOD, COMMON_PERIODS, MESH_RATIO, pack(p))
     return tab, omega_m1, omega_m1 * MESH_RATIO, 2.0 * math.pi / (N_PER_PERIOD * omega_m1)
 
 
@@ -85,7 +87,8 @@ def _single(p: Parameters, x0: np.ndarray, n_skip: int, n_record: int, *, v: np.
     tab, omega_m1, omega_m2, h = _grid(p)
     x = x0.copy()
     stats = new_statistics()
-    code = K.integrate_point(x, tab, j_start, h, omega_m1, omega_m2, n_skip, n_record, v[P_TD], v[P_TL], v, stats)
+    code = K.integrate_point(x, v, K.ExcitationTable(tab, j_start, omega_m1, omega_m2),
+                             steps=K.Steps(h, n_skip, n_record), statistics=stats)
     return code, x, stats
 
 
@@ -95,7 +98,7 @@ def _ensemble(p: Parameters, x0: np.ndarray, n_skip: int, n_record: int, *, v: n
     v = pack(p) if v is None else v
     tab, omega_m1, omega_m2, h = _grid(p)
     states = x0.copy()
-    stats = np.zeros((len(x0), K.S_SIZE))
+    stats = np.zeros((len(x0), S_SIZE))
     kept = np.empty((sections, len(x0), N_STATES))
     j, codes = integrate_ensemble(states, tab, START_PERIOD * N_PER_PERIOD, h, omega_m1, omega_m2, n_skip, n_record,
                                   v[P_TD], v[P_TL], v, stats=stats, sections=kept)
@@ -125,10 +128,10 @@ def test_every_member_is_the_single_state_kernel(name):
         _assert_close(sections[0, k:k + 1], at_boundary[None, :], v)
 
     # the members visit contact loss and back-flank contact at both meshes, the clutch engaged and overrunning
-    for column in (K.S_LOSS1, K.S_LOSS2, K.S_BACK1, K.S_BACK2):
+    for column in (S_LOSS12, S_LOSS34, S_BACK12, S_BACK34):
         assert stats[:, column].sum() > 0, column
     if _params(name).clutch_law != "locked":
-        assert 0 < stats[:, K.S_OVERRUN].sum() < stats[:, K.S_COUNT].sum()
+        assert 0 < stats[:, S_OVERRUN].sum() < stats[:, S_COUNT].sum()
 
 
 def test_one_step_agrees_to_a_few_ulp():
@@ -150,7 +153,7 @@ def test_a_member_that_blows_up_stops_alone():
     v = pack(p)
     x0 = _members(p)
     n_skip, n_record = SKIP_PERIODS * N_PER_PERIOD, RECORD_PERIODS * N_PER_PERIOD
-    v[P_BOUND1] = 150e-6  # m; the members' largest pair-12 deflections spread over about 100-200 um
+    v[P_BOUND12] = 150e-6  # m; the members' largest pair-12 deflections spread over about 100-200 um
     _, codes, states, stats, sections = _ensemble(p, x0, n_skip, n_record, v=v, sections=1)
     failed = np.flatnonzero(codes < 0)
     assert 0 < len(failed) < N_MEMBERS, codes
@@ -183,7 +186,7 @@ def test_statistics_accumulate_over_calls_and_an_empty_ensemble_runs():
     _, _, whole, whole_stats, _ = _ensemble(p, x0, 0, 2 * half)
     tab, omega_m1, omega_m2, h = _grid(p)
     v = pack(p)
-    states, stats = x0.copy(), np.zeros((N_MEMBERS, K.S_SIZE))
+    states, stats = x0.copy(), np.zeros((N_MEMBERS, S_SIZE))
     j = START_PERIOD * N_PER_PERIOD
     for _ in range(2):
         j, _ = integrate_ensemble(states, tab, j, h, omega_m1, omega_m2, 0, half, v[P_TD], v[P_TL], v, stats=stats)
@@ -203,7 +206,7 @@ def test_bad_arguments_name_themselves():
         integrate_ensemble(states[:, :6].copy(), tab, 0, h, omega_m1, omega_m2, 1, 0, v[P_TD], v[P_TL], v)
     with pytest.raises(ValueError, match="stats must have the shape"):
         integrate_ensemble(states, tab, 0, h, omega_m1, omega_m2, 1, 0, v[P_TD], v[P_TL], v,
-                           stats=np.zeros((K.S_SIZE, N_MEMBERS)))
+                           stats=np.zeros((S_SIZE, N_MEMBERS)))
     with pytest.raises(ValueError, match="clutch_law = 'sprag'"):
         sprag = pack(Parameters(clutch_law="sprag"))
         integrate_ensemble(states, tab, 0, h, omega_m1, omega_m2, 1, 0, v[P_TD], v[P_TL], sprag)
@@ -280,16 +283,17 @@ def test_advance_ensemble_refuses_bad_input(speed):
 _UNCOMPILED = """
 import json, math, numpy as np
 from twospeed import Parameters
-from twospeed.core import kernels as K
 from twospeed.core.ensemble import integrate_ensemble
+from twospeed.core.excitation import excitation_table
+from twospeed.core.statistics import S_SIZE
 from twospeed.model.equations import P_TD, P_TL, pack, static_state
 p = Parameters(torque_drive_Nm=100.0, ste_amplitude_1_m=40e-6, ste_amplitude_2_m=40e-6, clutch_law="{law}")
 v = pack(p)
 omega_m1 = {omega_h} * p.derived.omega_n_rad_s
-tab = K.excitation_table(16, 16, 95.0 / 80.0, v)
+tab = excitation_table(16, 16, 95.0 / 80.0, v)
 states = np.tile(static_state(p), (3, 1))
 states[:, 6:] += np.array([[3.0, -4.0, 6.0, -6.0, 2.0, -3.0]]) * np.array([[0.5], [1.0], [2.0]])
-stats = np.zeros((3, K.S_SIZE))
+stats = np.zeros((3, S_SIZE))
 j, codes = integrate_ensemble(states, tab, 40, 2.0 * math.pi / (16 * omega_m1), omega_m1, omega_m1 * 95.0 / 80.0,
                               32, 32, v[P_TD], v[P_TL], v, stats=stats)
 print(json.dumps([j, codes.tolist(), states.tolist(), stats.tolist()]))

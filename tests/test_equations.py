@@ -12,17 +12,18 @@ import numpy as np
 import pytest
 
 from twospeed import Parameters
-from twospeed.core import kernels as K
+from twospeed.core.chain import clutch_state, rhs
+from twospeed.core.excitation import excitation_12, excitation_34
 from twospeed.model.dofs import N_STATES
 from twospeed.model.equations import (
-    P_A1,
-    P_B1,
-    P_B2,
-    P_EA1,
-    P_EPS1,
-    P_KTP1,
-    P_PHE1,
-    P_PHI1,
+    P_A12,
+    P_B12,
+    P_B34,
+    P_EA12,
+    P_EPS12,
+    P_KTP12,
+    P_PHE12,
+    P_PHI12,
     P_RB1,
     P_RB2,
     P_RB3,
@@ -48,7 +49,7 @@ def _random_states(p: Parameters, rng: np.random.Generator, count: int) -> np.nd
         x[:6] += rng.normal(scale=2e-4, size=6)
         x[6:] = rng.normal(scale=2.0, size=6)
         # move mesh 12 / 34 into a chosen branch: drive, dead zone, back flank
-        for rb_a, rb_b, ia, ib, b in ((P_RB1, P_RB2, 0, 1, P_B1), (P_RB3, P_RB4, 4, 5, P_B2)):
+        for rb_a, rb_b, ia, ib, b in ((P_RB1, P_RB2, 0, 1, P_B12), (P_RB3, P_RB4, 4, 5, P_B34)):
             target = rng.choice([2.0, 0.3, -2.0]) * v[b] + rng.normal(scale=5e-6)
             x[ib] = (v[rb_a] * x[ia] - target) / v[rb_b]
         x[3] = x[2] - rng.normal(scale=6e-3)  # windup of either sign: engaged and overrunning
@@ -69,12 +70,12 @@ def test_compiled_rhs_equals_python_twin(law, exponents):
     seen_branches = set()
     for x in _random_states(p, rng, 300):
         psi1, psi2, wm = rng.uniform(0, 2 * np.pi, 3)
-        e1 = K.excitation_12(psi1, wm * 1e3, v)
-        e2 = K.excitation_34(psi2, wm * 1e3, v)
-        ref1 = excitation_py(psi1, wm * 1e3, v[P_KTP1], v[P_EPS1], v[P_A1:P_A1 + 5], v[P_PHI1:P_PHI1 + 5],
-                             v[P_EA1], v[P_PHE1])
+        e1 = excitation_12(psi1, wm * 1e3, v)
+        e2 = excitation_34(psi2, wm * 1e3, v)
+        ref1 = excitation_py(psi1, wm * 1e3, v[P_KTP12], v[P_EPS12], v[P_A12:P_A12 + 5], v[P_PHI12:P_PHI12 + 5],
+                             v[P_EA12], v[P_PHE12])
         np.testing.assert_allclose(e1, ref1, rtol=1e-12, atol=0)
-        K.rhs(x, *e1, *e2, 1000.0, 1425.0, v, out)
+        rhs(x, (*e1, *e2), (1000.0, 1425.0), v, out)
         ref = rhs_py(x, e1, e2, v, 1000.0, 1425.0)
         # body rates and accelerations come back from the element coordinates by summation along the chain:
         # each a sum of terms up to the largest of the state's rates (accelerations), rounded at 1 ulp
@@ -83,9 +84,9 @@ def test_compiled_rhs_equals_python_twin(law, exponents):
             assert np.max(np.abs(out[half] - ref[half])) <= 1e-13 * np.max(np.abs(ref[half]))
         q12 = v[P_RB1] * x[0] - v[P_RB2] * x[1] - e1[1]
         q34 = v[P_RB3] * x[4] - v[P_RB4] * x[5] - e2[1]
-        seen_branches.add(("12", int(np.sign(q12)) * (abs(q12) > v[P_B1])))
-        seen_branches.add(("34", int(np.sign(q34)) * (abs(q34) > v[P_B2])))
-        seen_branches.add(("clutch", bool(K.clutch_state(x[2] - x[3] - v[P_WINDUP_REF], x[8] - x[9], v)[1])))
+        seen_branches.add(("12", int(np.sign(q12)) * (abs(q12) > v[P_B12])))
+        seen_branches.add(("34", int(np.sign(q34)) * (abs(q34) > v[P_B34])))
+        seen_branches.add(("clutch", bool(clutch_state(x[2] - x[3] - v[P_WINDUP_REF], x[8] - x[9], v)[1])))
     assert len(seen_branches) == 6 + (2 if law != "locked" else 1)
 
 
@@ -99,7 +100,7 @@ def test_stiffness_series_is_the_truncated_fourier_series_of_the_contact_wave(st
     eps = standard.derived.contact_ratio[pair]
     ktp = standard.derived.single_pair_stiffness_N_per_m[pair]
     v = pack(standard)
-    kernel = K.excitation_12 if pair == 0 else K.excitation_34
+    kernel = excitation_12 if pair == 0 else excitation_34
     n = 1 << 16
     psi = 2 * np.pi * np.arange(n) / n
     series = np.array([kernel(s, 1.0, v)[0] for s in psi[:: 64]])

@@ -23,25 +23,26 @@ import pytest
 from twospeed import Parameters
 from twospeed.core import kernels as K
 from twospeed.core import shooting as S
+from twospeed.core.excitation import N_EXC, excitation_12, excitation_34, excitation_table
 from twospeed.core.metrics import new_statistics, point_metrics
 from twospeed.model.equations import (
-    CLUTCH_LAW_CODE,
-    P_A1,
-    P_A2,
-    P_B1,
-    P_B2,
-    P_BOUND1,
-    P_EA1,
-    P_EA2,
-    P_EPS1,
-    P_EPS2,
-    P_KTP1,
-    P_KTP2,
-    P_LAW,
-    P_PHE1,
-    P_PHE2,
-    P_PHI1,
-    P_PHI2,
+    P_A12,
+    P_A34,
+    P_B12,
+    P_B34,
+    P_BOUND12,
+    P_EA12,
+    P_EA34,
+    P_ENGAGEMENT,
+    P_EPS12,
+    P_EPS34,
+    P_KTP12,
+    P_KTP34,
+    P_PHE12,
+    P_PHE34,
+    P_PHI12,
+    P_PHI34,
+    P_RATCHET,
     P_RB1,
     P_RB2,
     P_RB3,
@@ -49,13 +50,14 @@ from twospeed.model.equations import (
     P_TD,
     P_TL,
     P_WINDUP_REF,
+    engaged_py,
     excitation_py,
     forces_py,
     pack,
     rhs_py,
     static_state,
 )
-from twospeed.model.parameters import CLUTCH_LAWS, N_HARMONICS
+from twospeed.model.parameters import ENGAGEMENT_RULES, N_HARMONICS
 
 RTOL = 1e-9
 N_PER_PERIOD = 32
@@ -103,10 +105,10 @@ def _grid(p: Parameters):
 
 
 def _excitation(v, psi1, psi2, omega_m1, omega_m2):
-    amp1, ph1 = v[P_A1:P_A1 + N_HARMONICS], v[P_PHI1:P_PHI1 + N_HARMONICS]
-    amp2, ph2 = v[P_A2:P_A2 + N_HARMONICS], v[P_PHI2:P_PHI2 + N_HARMONICS]
-    exc1 = excitation_py(psi1, omega_m1, v[P_KTP1], v[P_EPS1], amp1, ph1, v[P_EA1], v[P_PHE1])
-    exc2 = excitation_py(psi2, omega_m2, v[P_KTP2], v[P_EPS2], amp2, ph2, v[P_EA2], v[P_PHE2])
+    amp1, ph1 = v[P_A12:P_A12 + N_HARMONICS], v[P_PHI12:P_PHI12 + N_HARMONICS]
+    amp2, ph2 = v[P_A34:P_A34 + N_HARMONICS], v[P_PHI34:P_PHI34 + N_HARMONICS]
+    exc1 = excitation_py(psi1, omega_m1, v[P_KTP12], v[P_EPS12], amp1, ph1, v[P_EA12], v[P_PHE12])
+    exc2 = excitation_py(psi2, omega_m2, v[P_KTP34], v[P_EPS34], amp2, ph2, v[P_EA34], v[P_PHE34])
     return exc1, exc2
 
 
@@ -133,7 +135,7 @@ def _oracle(p: Parameters, x0: np.ndarray, first_step: int, n_steps: int):
         k3 = f(x + 0.5 * h * k2, j + 1)
         k4 = f(x + h * k3, j + 2)
         x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        if v[P_LAW] == CLUTCH_LAW_CODE["sprag"] and x[2] - x[3] < v[P_WINDUP_REF]:
+        if v[P_RATCHET] and x[2] - x[3] < v[P_WINDUP_REF]:
             v[P_WINDUP_REF] = x[2] - x[3]
         states.append(x)
         excitations.append(_excitation(v, dpsi * (j + 2), MESH_RATIO * dpsi * (j + 2), omega_m1, omega_m2))
@@ -168,17 +170,23 @@ def runs():
 
 
 def _table(p: Parameters) -> np.ndarray:
-    return K.excitation_table(N_PER_PERIOD, COMMON_PERIODS, MESH_RATIO, pack(p))
+    return excitation_table(N_PER_PERIOD, COMMON_PERIODS, MESH_RATIO, pack(p))
+
+
+def _excitation_table(p: Parameters) -> K.ExcitationTable:
+    """The kernels' excitation of the runs: the table from the start step on, at the runs' mesh frequencies."""
+    omega_m1, omega_m2, _ = _grid(p)
+    return K.ExcitationTable(_table(p), START_PERIOD * N_PER_PERIOD, omega_m1, omega_m2)
 
 
 def test_excitation_table_equals_direct_evaluation():
     p = _params("displacement")
     v = pack(p)
     tab = _table(p)
-    assert tab.shape == (2 * N_PER_PERIOD * COMMON_PERIODS, K.N_EXC)
+    assert tab.shape == (2 * N_PER_PERIOD * COMMON_PERIODS, N_EXC)
     dpsi = math.pi / N_PER_PERIOD
     direct = np.array([
-        [*K.excitation_12(dpsi * j, 1.0, v), *K.excitation_34(MESH_RATIO * dpsi * j, 1.0, v)]
+        [*excitation_12(dpsi * j, 1.0, v), *excitation_34(MESH_RATIO * dpsi * j, 1.0, v)]
         for j in range(tab.shape[0])
     ])
     _assert_close(tab, direct, rtol=1e-13)
@@ -193,8 +201,7 @@ def test_history_equals_straightforward_rk4(name, runs):
     n_steps = len(states)
     x = _start_state(p)
     out = np.empty((n_steps, 12))
-    code = K.integrate_history(x, _table(p), START_PERIOD * N_PER_PERIOD, h, omega_m1, omega_m2, n_steps,
-                               v[P_TD], v[P_TL], v, out)
+    code = K.integrate_history(x, v, _excitation_table(p), h_s=h, history=out)
     assert code == (START_PERIOD + RUN_PERIODS) % COMMON_PERIODS * N_PER_PERIOD
     np.testing.assert_array_equal(x, out[-1])
     _assert_close(_relative(out, v), _relative(states, v))
@@ -202,10 +209,10 @@ def test_history_equals_straightforward_rk4(name, runs):
     # the run covers every branch of the nonlinearities
     q12 = np.array([v[P_RB1] * s[0] - v[P_RB2] * s[1] - e[0][1] for s, e in zip(states, excitations)])
     q34 = np.array([v[P_RB3] * s[4] - v[P_RB4] * s[5] - e[1][1] for s, e in zip(states, excitations)])
-    for q, b in ((q12, v[P_B1]), (q34, v[P_B2])):
+    for q, b in ((q12, v[P_B12]), (q34, v[P_B34])):
         assert np.any(q > b) and np.any(np.abs(q) <= b) and np.any(q < -b)
     windup, windup_rate = states[:, 2] - states[:, 3] - zeros, states[:, 8] - states[:, 9]
-    law = CLUTCH_LAWS[int(v[P_LAW])]
+    law = p.clutch_law
     if law == "velocity":
         assert np.any(windup_rate > 0) and np.any(windup_rate <= 0)
     else:  # engaged and overrunning (locked: the spring pulls both ways)
@@ -228,8 +235,8 @@ def _oracle_metrics(p: Parameters, states, excitations, zeros):
     q12 = dte1 - np.array([e[0][1] for e in excitations])
     q34 = dte2 - np.array([e[1][1] for e in excitations])
     windup, windup_rate = states[:, 2] - states[:, 3] - zeros, states[:, 8] - states[:, 9]
-    engaged = {"displacement": windup > 0, "velocity": windup_rate > 0, "locked": np.ones(len(states), bool),
-               "sprag": windup > 0}[CLUTCH_LAWS[int(v[P_LAW])]]
+    rule = ENGAGEMENT_RULES[int(v[P_ENGAGEMENT])]
+    engaged = np.array([engaged_py(rule, d, dd) for d, dd in zip(windup, windup_rate)])
     static1, static2 = p.derived.static_force_N
     return {
         "rms_dte1_um": np.sqrt(np.mean(dte1**2)) * 1e6, "odte1_um": np.std(dte1) * 1e6,
@@ -237,8 +244,8 @@ def _oracle_metrics(p: Parameters, states, excitations, zeros):
         "rms_windup_mrad": np.sqrt(np.mean(windup**2)) * 1e3, "osc_windup_mrad": np.std(windup) * 1e3,
         "kv1": f1.max() / static1, "kv2": f2.max() / static2,
         "min_force1_N": f1.min(), "min_force2_N": f2.min(),
-        "contact_loss1": np.mean(np.abs(q12) <= v[P_B1]), "contact_loss2": np.mean(np.abs(q34) <= v[P_B2]),
-        "back_contact1": np.mean(q12 < -v[P_B1]), "back_contact2": np.mean(q34 < -v[P_B2]),
+        "contact_loss1": np.mean(np.abs(q12) <= v[P_B12]), "contact_loss2": np.mean(np.abs(q34) <= v[P_B34]),
+        "back_contact1": np.mean(q12 < -v[P_B12]), "back_contact2": np.mean(q34 < -v[P_B34]),
         "overrun": np.mean(~engaged),
     }
 
@@ -252,8 +259,8 @@ def test_point_statistics_equal_straightforward_rk4(name, runs):
     n_skip = 4 * N_PER_PERIOD
     x = _start_state(p)
     stats = new_statistics()
-    code = K.integrate_point(x, _table(p), START_PERIOD * N_PER_PERIOD, h, omega_m1, omega_m2, n_skip,
-                             len(states) - n_skip, v[P_TD], v[P_TL], v, stats)
+    code = K.integrate_point(x, v, _excitation_table(p), steps=K.Steps(h, n_skip, len(states) - n_skip),
+                             statistics=stats)
     assert code >= 0
     got = point_metrics(stats, p, OMEGA_H)
     expected = _oracle_metrics(p, states[n_skip:], excitations[n_skip:], zeros[n_skip:])
@@ -268,11 +275,11 @@ def test_blow_up_reports_the_step_and_its_state(runs):
     omega_m1, omega_m2, h = _grid(p)
     states, excitations, _ = runs["displacement"]
     q12 = np.abs([v[P_RB1] * s[0] - v[P_RB2] * s[1] - e[0][1] for s, e in zip(states, excitations)])
-    v[P_BOUND1] = 0.5 * q12.max()
-    failing = int(np.argmax(q12 > v[P_BOUND1]))
+    v[P_BOUND12] = 0.5 * q12.max()
+    failing = int(np.argmax(q12 > v[P_BOUND12]))
     x = _start_state(p)
-    code = K.integrate_point(x, _table(p), START_PERIOD * N_PER_PERIOD, h, omega_m1, omega_m2, 0, len(states),
-                             v[P_TD], v[P_TL], v, new_statistics())
+    code = K.integrate_point(x, v, _excitation_table(p), steps=K.Steps(h, 0, len(states)),
+                             statistics=new_statistics())
     assert code == -(1 + failing)
     _assert_close(_relative(x[None, :], v), _relative(states[failing:failing + 1], v))
 
@@ -290,17 +297,16 @@ def test_shooting_map_is_the_oracle_and_its_tangent_the_finite_difference(name, 
     v = pack(p)
     omega_m1, omega_m2, h = _grid(p)
     states, excitations, _ = runs[name]
-    tab = _table(p)
-    first = START_PERIOD * N_PER_PERIOD
     y0 = S.reduced_state(_start_state(p), v)
     y = y0.copy()
-    assert S.chain_period(y, tab, first, len(states), h, omega_m1, omega_m2, v, np.empty((10, 0)), 0) == 0
+    table = _excitation_table(p)
+    assert S.chain_period(y, v, table, h_s=h, n_steps=len(states), sens=np.empty((10, 0)), ncol=0) == 0
     reduced = np.array([S.reduced_state(x, v) for x in states])
     assert np.all(np.abs(y - reduced[-1]) <= RTOL * np.abs(reduced).max(axis=0))
 
     y = y0.copy()
     jac = np.eye(10)
-    assert S.chain_period(y, tab, first, TANGENT_STEPS, h, omega_m1, omega_m2, v, jac, 10) == 0
+    assert S.chain_period(y, v, table, h_s=h, n_steps=TANGENT_STEPS, sens=jac, ncol=10) == 0
     ranges = np.ptp(reduced[:TANGENT_STEPS], axis=0)
     fd = np.empty_like(jac)
     for col in range(10):
@@ -309,7 +315,7 @@ def test_shooting_map_is_the_oracle_and_its_tangent_the_finite_difference(name, 
         ends = []
         for sign in (1.0, -1.0):
             ys = y0 + sign * e
-            assert S.chain_period(ys, tab, first, TANGENT_STEPS, h, omega_m1, omega_m2, v, np.empty((10, 0)), 0) == 0
+            assert S.chain_period(ys, v, table, h_s=h, n_steps=TANGENT_STEPS, sens=np.empty((10, 0)), ncol=0) == 0
             ends.append(ys)
         fd[:, col] = (ends[0] - ends[1]) / (2 * e[col])
     scaled = lambda a: a * ranges[None, :] / ranges[:, None]  # noqa: E731
@@ -317,7 +323,7 @@ def test_shooting_map_is_the_oracle_and_its_tangent_the_finite_difference(name, 
     # the run crosses the switching surfaces whose slopes the tangent carries
     q12 = np.array([v[P_RB1] * s[0] - v[P_RB2] * s[1] - e[0][1] for s, e in zip(states[:TANGENT_STEPS],
                                                                               excitations[:TANGENT_STEPS])])
-    assert np.any(np.abs(q12) > v[P_B1]) and np.any(np.abs(q12) <= v[P_B1])
+    assert np.any(np.abs(q12) > v[P_B12]) and np.any(np.abs(q12) <= v[P_B12])
     column = 7 if CASES[name]["clutch_law"] == "velocity" else 2
     switch = np.concatenate([[y0[column]], reduced[:TANGENT_STEPS, column]])
     assert CASES[name]["clutch_law"] == "locked" or (np.any(switch > 0) and np.any(switch <= 0))
@@ -327,7 +333,8 @@ _UNCOMPILED = """
 import json, math, numpy as np
 from twospeed import Parameters
 from twospeed.core import kernels as K
-from twospeed.model.equations import P_TD, P_TL, pack, static_state
+from twospeed.core.excitation import excitation_table
+from twospeed.model.equations import pack, static_state
 from twospeed.core.metrics import new_statistics
 p = Parameters(torque_drive_Nm=100.0, ste_amplitude_1_m=40e-6, ste_amplitude_2_m=40e-6, clutch_law={law!r})
 v = pack(p)
@@ -335,8 +342,8 @@ x = static_state(p)
 x[6:] += np.array([3.0, -4.0, 6.0, -6.0, 2.0, -3.0])
 om = {omega_h} * p.derived.omega_n_rad_s
 stats = new_statistics()
-code = K.integrate_point(x, K.excitation_table(32, 16, 95 / 80, v), 160, 2 * math.pi / (32 * om), om,
-                         om * 95 / 80, 64, 64, v[P_TD], v[P_TL], v, stats)
+code = K.integrate_point(x, v, K.ExcitationTable(excitation_table(32, 16, 95 / 80, v), 160, om, om * 95 / 80),
+                         steps=K.Steps(2 * math.pi / (32 * om), 64, 64), statistics=stats)
 print(json.dumps([code, list(x), list(stats)]))
 """
 

@@ -21,15 +21,15 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from twospeed import Parameters
-from twospeed.core import kernels as K
 from twospeed.core import shooting as S
+from twospeed.core.chain import _to_absolute, _to_relative
+from twospeed.core.model_constants import mesh_constants, model_constants
 from twospeed.model.dofs import N_STATES
 from twospeed.model.equations import P_TD, P_TL, excitation_py, pack
 from twospeed.model.laws import (
-    DISPLACEMENT,
-    LOCKED,
-    SPRAG,
-    VELOCITY,
+    ALWAYS,
+    WINDUP,
+    WINDUP_RATE,
     clutch_torque,
     dead_zone,
     mesh_excitation,
@@ -46,9 +46,9 @@ CC = STANDARD.derived.clutch_damping_Nms_per_rad
 K_MESH = STANDARD.derived.single_pair_stiffness_N_per_m[0]
 C_MESH = STANDARD.derived.mesh_damping_Ns_per_m[0]
 B_MESH = STANDARD.backlash_half_1_m
-LAW_CODES = (DISPLACEMENT, VELOCITY, LOCKED, SPRAG)
+RULE_CODES = (WINDUP, WINDUP_RATE, ALWAYS)
 
-laws = st.sampled_from(LAW_CODES)
+laws = st.sampled_from(RULE_CODES)
 exponents = st.tuples(st.floats(0.5, 2.0), st.floats(0.5, 2.0), st.floats(0.0, 1.5))
 windups = st.floats(-0.02, 0.02)  # rad: the standard windup is about 6 mrad
 windup_rates = st.floats(-20.0, 20.0)  # rad/s
@@ -58,8 +58,7 @@ deflection_rates = st.floats(-2.0, 2.0)  # m/s
 
 def _clutch(d, dd, law, abc):
     a, b, c = abc
-    general = None if (a, b, c) == (1.0, 1.0, 0.0) else True
-    return clutch_torque(d, dd, law, KC, CC, a, b, c, general)
+    return clutch_torque(d, dd, law, KC, CC, None if (a, b, c) == (1.0, 1.0, 0.0) else (a, b, c))
 
 
 def _close(fd, slope, value, x):
@@ -101,8 +100,8 @@ def test_shaft_torque_is_linear_with_its_constants_as_slopes(s, ds):
 @PROPERTY
 @given(d=windups, dd=windup_rates, law=laws)
 def test_linear_specialisation_equals_the_power_law_at_unit_exponents(d, dd, law):
-    general = clutch_torque(d, dd, law, KC, CC, 1.0, 1.0, 0.0, True)
-    assert clutch_torque(d, dd, law, KC, CC, 1.0, 1.0, 0.0, None) == general
+    power_law = clutch_torque(d, dd, law, KC, CC, (1.0, 1.0, 0.0))
+    assert clutch_torque(d, dd, law, KC, CC, None) == power_law
 
 
 # ---- monotonicity ----
@@ -137,7 +136,7 @@ def test_engaged_clutch_torque_is_monotone_in_windup_rate(d, dd1, dd2, law, abc)
 # ---- continuity and the jumps the model has ----
 
 @PROPERTY
-@given(delta=st.floats(1e-12, 1e-6), law=st.sampled_from((DISPLACEMENT, LOCKED, SPRAG)), abc=exponents)
+@given(delta=st.floats(1e-12, 1e-6), law=st.sampled_from((WINDUP, ALWAYS)), abc=exponents)
 def test_clutch_spring_is_continuous_through_zero_windup(delta, law, abc):
     """At d' = 0 the torque tends to 0 from both sides of d = 0: |T(delta) - T(-delta)| <= 2 K_c delta^a."""
     a = abc[0]
@@ -151,7 +150,7 @@ def test_velocity_law_jumps_by_the_spring_torque_at_zero_rate(d, delta, abc):
     """The printed reading (engaged while d' > 0) switches the whole spring torque K_c d^a on at d' = 0
     (plus the damper's C_c delta^b d^c on the engaged side), and nothing else."""
     a, b, c = abc
-    jump = _clutch(d, delta, VELOCITY, abc)[0] - _clutch(d, -delta, VELOCITY, abc)[0]
+    jump = _clutch(d, delta, WINDUP_RATE, abc)[0] - _clutch(d, -delta, WINDUP_RATE, abc)[0]
     assert jump == pytest.approx(KC * d**a + CC * delta**b * d**c, rel=1e-12)
 
 
@@ -159,7 +158,7 @@ def test_velocity_law_jumps_by_the_spring_torque_at_zero_rate(d, delta, abc):
 @given(psi=st.floats(-1e3, 1e3))
 def test_mesh_excitation_is_the_fourier_series_of_docs_model(psi):
     v = pack(STANDARD)
-    m = K.mesh_constants(v, 0)
+    m = mesh_constants(v, 0)
     d = STANDARD.derived
     amp, phase = np.asarray(d.harmonic_amplitude[0]) * STANDARD.stiffness_variation, d.harmonic_phase_rad[0]
     ref = excitation_py(psi, 1.0, d.single_pair_stiffness_N_per_m[0], d.contact_ratio[0], amp, phase,
@@ -184,11 +183,11 @@ rates = st.floats(-3e3, 3e3)
 def test_absolute_relative_absolute_round_trip(th, om, wref):
     """G and its inverse along the chain: back to the state within a few ulp of its largest angle / rate."""
     v = pack(STANDARD)
-    c = K.model_constants(v, v[P_TD], v[P_TL])
+    c = model_constants(v, v[P_TD], v[P_TL])
     x = np.array(th + om)
-    p, w = K._to_relative(x, wref, c)
+    p, w = _to_relative(x, wref, c)
     back = np.empty(N_STATES)
-    K._to_absolute(p, w, wref, c, back)
+    _to_absolute(p, w, wref, c, back)
     # ten operations along the chain, each rounding at one ulp of a value up to the largest |x| (times r4 ~ 1.4)
     for half in (slice(0, 6), slice(6, 12)):
         assert np.max(np.abs(back[half] - x[half])) <= 40 * np.finfo(float).eps * np.max(np.abs(x[half])) + 1e-300

@@ -12,9 +12,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 MAX_LINES = 600
 SOURCE_SUFFIXES = (".py", ".c", ".cpp", ".h")
-OVER_LIMIT: dict[str, str] = {
-    "twospeed/core/kernels.py": "the compiled core's kernels, being split by issue 21 (kernel interfaces)",
-}
+OVER_LIMIT: dict[str, str] = {}
 """Modules over the limit today, each with the work that splits it."""
 
 

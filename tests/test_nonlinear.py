@@ -34,7 +34,8 @@ from twospeed.analysis.nonlinear import (
 )
 from twospeed.analysis.point_runner import StepGrid
 from twospeed.core import kernels as K
-from twospeed.model.equations import P_TD, P_TL, static_state
+from twospeed.core.statistics import new_statistics
+from twospeed.model.equations import static_state
 
 # ---- constructed sequences -------------------------------------------------------------------------
 
@@ -189,9 +190,8 @@ def test_time_history_is_the_kernel_integration(standard):
     n = grid.steps_per_period(omega_h)
     w1 = omega_h * grid.omega_n
     x = static_state(standard)
-    stats = np.zeros(K.S_SIZE)
-    K.integrate_point(x, grid.table(n), 0, 2 * math.pi / (n * w1), w1, w1 * grid.mesh_ratio, 40 * n, 0,
-                      grid.vector[P_TD], grid.vector[P_TL], grid.vector, stats)
+    K.integrate_point(x, grid.vector, K.ExcitationTable(grid.table(n), 0, w1, w1 * grid.mesh_ratio),
+                      steps=K.Steps(2 * math.pi / (n * w1), 40 * n, 0), statistics=new_statistics())
     hist = time_history(standard, omega_h, periods=40)
     np.testing.assert_allclose(hist.states[-1], x, rtol=1e-12, atol=1e-15)
     assert hist.states.shape == (40 * n, 12) and hist.time_s[-1] == pytest.approx(40 * 2 * math.pi / w1)

@@ -9,7 +9,8 @@ import pytest
 
 from twospeed import Parameters, SweepSettings, modes, sweep
 from twospeed.core import kernels as K
-from twospeed.model.equations import P_TD, P_TL, energy_py, pack, static_state
+from twospeed.core.excitation import excitation_table
+from twospeed.model.equations import energy_py, pack, static_state
 
 UNEXCITED = dict(ste_amplitude_1_m=0.0, ste_amplitude_2_m=0.0, stiffness_variation=0.0)
 UNDAMPED = dict(mesh_damping_ratio=0.0, clutch_damping_ratio=0.0, shaft_damping_ratio=0.0)
@@ -18,9 +19,9 @@ UNDAMPED = dict(mesh_damping_ratio=0.0, clutch_damping_ratio=0.0, shaft_damping_
 def _free_history(p: Parameters, x0: np.ndarray, h: float, n_steps: int) -> np.ndarray:
     """States after each of n_steps RK4 steps of size h (s), constant-stiffness model."""
     v = pack(p)
-    tab = K.excitation_table(64, 1, 1.0, v)
+    excitation = K.ExcitationTable(excitation_table(64, 1, 1.0, v), 0, 1.0, 1.0)
     out = np.empty((n_steps, x0.size))
-    code = K.integrate_history(x0.copy(), tab, 0, h, 1.0, 1.0, n_steps, v[P_TD], v[P_TL], v, out)
+    code = K.integrate_history(x0.copy(), v, excitation, h_s=h, history=out)
     assert code >= 0
     return np.vstack([x0, out])
 

@@ -9,6 +9,7 @@ import numpy as np
 
 from twospeed import Parameters
 from twospeed.core import drive as D
+from twospeed.core.statistics import S_COUNT, S_OVERRUN
 from twospeed.core.step_rule import step_size_s
 from twospeed.model.dofs import N_BODIES
 from twospeed.model.eigen import highest_frequency_rad_s
@@ -33,8 +34,8 @@ def _run() -> np.ndarray:
     for k in range(OVERRUN_STEPS + CATCH_UP_STEPS):
         torques = (0.0, -1500.0) if k < OVERRUN_STEPS else (3000.0, 1500.0)
         n = max(1, math.ceil(COMMUNICATION_STEP_S / step_size_s(p.teeth_1 * x[N_BODIES], w_max)))
-        assert D.advance(x, COMMUNICATION_STEP_S / n, n, *torques, v, acc, out) == 0
-        rows.append((out[D.O_ENGAGED], out[D.O_TC], acc[D.S_OVERRUN] / acc[D.S_COUNT], x[CLUTCH_IN] - x[CLUTCH_OUT]))
+        assert D.advance(x, v, torques, h_s=COMMUNICATION_STEP_S / n, n_steps=n, statistics=acc, instant=out) == 0
+        rows.append((out[D.O_ENGAGED], out[D.O_TC], acc[S_OVERRUN] / acc[S_COUNT], x[CLUTCH_IN] - x[CLUTCH_OUT]))
     return np.array(rows)
 
 

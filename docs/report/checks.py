@@ -9,7 +9,8 @@ import pandas as pd
 
 from twospeed import Parameters, modes, plotting
 from twospeed.core import kernels as K
-from twospeed.model.equations import P_TD, P_TL, energy_py, pack, static_state
+from twospeed.core.excitation import excitation_table
+from twospeed.model.equations import energy_py, pack, static_state
 
 from .common import DATA, P, log, note, rel, savefig, write_table
 
@@ -25,9 +26,9 @@ def run() -> None:
 
     def history(p, x0, h, n):
         v = pack(p)
-        tab = K.excitation_table(64, 1, 1.0, v)
+        excitation = K.ExcitationTable(excitation_table(64, 1, 1.0, v), 0, 1.0, 1.0)
         out = np.empty((n, x0.size))
-        code = K.integrate_history(x0.copy(), tab, 0, h, 1.0, 1.0, n, v[P_TD], v[P_TL], v, out)
+        code = K.integrate_history(x0.copy(), v, excitation, h_s=h, history=out)
         assert code >= 0
         return np.vstack([x0, out])
 

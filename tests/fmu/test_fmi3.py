@@ -38,7 +38,8 @@ EQUAL_OUTPUTS = 1e-12
 ARRAYS = {"mesh_force_max_N": ("mesh_force_12_max_N", "mesh_force_34_max_N"),
           "mesh_force_min_N": ("mesh_force_12_min_N", "mesh_force_34_min_N"),
           "dte_rms_m": ("dte_12_rms_m", "dte_34_rms_m"), "dte_mean_m": ("dte_12_mean_m", "dte_34_mean_m"),
-          "contact_loss_fraction": ("contact_loss_fraction_12", "contact_loss_fraction_34")}
+          "contact_loss_fraction": ("contact_loss_fraction_12", "contact_loss_fraction_34"),
+          "back_contact_fraction": ("back_contact_fraction_12", "back_contact_fraction_34")}
 ERROR = 3  # fmi3Error
 
 

@@ -14,6 +14,7 @@ import pandas as pd
 import pytest
 
 from twospeed import Parameters, SweepSettings, sweep
+from twospeed.core.metrics import METRIC_COLUMNS
 from twospeed.cosim.runner import run_scenario
 
 SWEEP_SCENARIO = """
@@ -61,6 +62,9 @@ def test_fmu_stepped_sweep_reproduces_the_library_sweep(write_scenario, tmp_path
         relative = ((fmu[COMPARED] - lib[COMPARED]) / lib[COMPARED]).abs().to_numpy()
         assert relative.max() < PERIODIC_POINT_AGREEMENT, relative.max(axis=0)
         assert (fmu["omega_rigid_error"].abs() < 1e-9).all()  # the balanced torques hold the set speed
+        assert set(METRIC_COLUMNS) <= set(fmu.columns) & set(lib.columns)  # one table, back-flank contact too
+        np.testing.assert_allclose(fmu[["back_contact1", "back_contact2"]], lib[["back_contact1", "back_contact2"]],
+                                   atol=PERIODIC_POINT_AGREEMENT)
     assert {p.name for p in report.figures} >= {"kv1.png", "rms_dte1_um.png"}
     assert (tmp_path / "out" / "run.json").exists()
 

@@ -3,7 +3,7 @@
 A *point* is one dimensionless mesh frequency omega_h = omega_m1 / omega_n run
 on the step grid of the sweep procedure: an integer number n of RK4 steps per
 pair-12 mesh period (:func:`steps_per_mesh_period`) and the excitation table of
-:func:`twospeed.core.kernels.excitation_table`, which repeats after the *common
+:func:`twospeed.core.excitation.excitation_table`, which repeats after the *common
 period* of both meshes (q pair-12 periods, z_3/z_2 = p/q in lowest terms).
 A :class:`Carry` holds what one point hands the next: the absolute state and
 the pair-12 periods elapsed modulo q, so the mesh phases run on.
@@ -31,12 +31,14 @@ import numpy as np
 from ..core import kernels as K
 from ..core import shooting as S
 from ..core.ensemble import integrate_ensemble, section_count
+from ..core.excitation import excitation_table
 from ..core.metrics import new_statistics, point_metrics
+from ..core.statistics import S_SIZE
 from ..core.step_rule import steps_per_mesh_period
 from ..model.dofs import N_STATES, STATE_NAMES
 from ..model.eigen import highest_frequency_rad_s
 from ..model.equations import P_TD, P_TL, pack, static_state
-from ..model.parameters import Parameters
+from ..model.parameters import CLUTCH_LAW, CLUTCH_LAW_REGISTRY, Parameters
 from .protocol import SweepSettings
 
 __all__ = [
@@ -72,9 +74,10 @@ class StepGrid:
     """Step counts, excitation tables and shooting matrices of one parameter set, cached per steps-per-period n."""
 
     def __init__(self, p: Parameters, settings: SweepSettings):
-        if p.clutch_law == "sprag":
-            raise ValueError("clutch_law = 'sprag' is not supported by constant-speed sweeps; allowed there: "
-                             "displacement, velocity, locked (the sprag ratchet is for torque-driven runs: the FMU)")
+        if not CLUTCH_LAW[p.clutch_law].constant_speed:
+            allowed = ", ".join(law.name for law in CLUTCH_LAW_REGISTRY if law.constant_speed)
+            raise ValueError(f"clutch_law = {p.clutch_law!r} is not supported by constant-speed sweeps; allowed "
+                             f"there: {allowed} (the torque-driven runs of the FMU take it)")
         self.params = p
         self.settings = settings
         self.vector = pack(p)
@@ -99,7 +102,7 @@ class StepGrid:
     def table(self, n: int) -> np.ndarray:
         """The excitation table of n steps per pair-12 period over one common period."""
         if n not in self._tables:
-            self._tables[n] = K.excitation_table(n, self.common_periods, self.mesh_ratio, self.vector)
+            self._tables[n] = excitation_table(n, self.common_periods, self.mesh_ratio, self.vector)
         return self._tables[n]
 
     def at(self, omega_h: float, n: int | None = None) -> ConstantSpeed:
@@ -142,11 +145,14 @@ class ConstantSpeed:
         self.table = grid.table(n)
         self._scratch = new_statistics()
 
+    def excitation(self, first_step: int = 0) -> K.ExcitationTable:
+        """The kernels' excitation at this speed from table step first_step on (it wraps)."""
+        return K.ExcitationTable(self.table, first_step, self.omega_m1, self.omega_m2)
+
     def _integrate(self, carry: Carry, skip_periods: int, record_periods: int, stats: np.ndarray) -> None:
-        v = self.grid.vector
-        code = K.integrate_point(carry.state, self.table, carry.period_index * self.n, self.h, self.omega_m1,
-                                 self.omega_m2, skip_periods * self.n, record_periods * self.n, v[P_TD], v[P_TL],
-                                 v, stats)
+        code = K.integrate_point(carry.state, self.grid.vector, self.excitation(carry.period_index * self.n),
+                                 steps=K.Steps(self.h, skip_periods * self.n, record_periods * self.n),
+                                 statistics=stats)
         self._check(code, carry)
         carry.period_index = (carry.period_index + skip_periods + record_periods) % self.q
 
@@ -182,9 +188,8 @@ class ConstantSpeed:
     def history(self, carry: Carry, periods: int) -> np.ndarray:
         """Integrate whole mesh periods; returns the state after every step, (periods n, 12)."""
         out = np.empty((periods * self.n, N_STATES))
-        v = self.grid.vector
-        code = K.integrate_history(carry.state, self.table, carry.period_index * self.n, self.h, self.omega_m1,
-                                   self.omega_m2, periods * self.n, v[P_TD], v[P_TL], v, out)
+        code = K.integrate_history(carry.state, self.grid.vector, self.excitation(carry.period_index * self.n),
+                                   h_s=self.h, history=out)
         self._check(code, carry)
         carry.period_index = (carry.period_index + periods) % self.q
         return out
@@ -195,13 +200,13 @@ class ConstantSpeed:
         sens (10, ncol): the sensitivity of the first ncol columns is propagated in place (ncol = 0 skips it).
         Returns 0, or -(1 + i) if step i blew up (the caller reports it in its own terms).
         """
-        return S.chain_period(y, self.table, start_step, steps, self.h, self.omega_m1, self.omega_m2,
-                              self.grid.vector, sens, sens.shape[1])
+        return S.chain_period(y, self.grid.vector, self.excitation(start_step), h_s=self.h, n_steps=steps,
+                              sens=sens, ncol=sens.shape[1])
 
     def reduced_segments(self, ys: np.ndarray, steps_per_segment: int, sens: np.ndarray) -> int:
         """Advance every row ys[k] over its own segment k of an orbit (multiple shooting); as :meth:`reduced_map`."""
-        return S.chain_segments(ys, self.table, steps_per_segment, self.h, self.omega_m1, self.omega_m2,
-                                self.grid.vector, sens, sens.shape[2])
+        return S.chain_segments(ys, self.grid.vector, self.excitation(), h_s=self.h,
+                                steps_per_segment=steps_per_segment, sens=sens, ncol=sens.shape[2])
 
     def advance_ensemble(self, states: np.ndarray, periods: int, *, period_index: int = 0,
                          record_periods: int = 0, sections: bool = False) -> EnsembleRun:
@@ -236,7 +241,7 @@ class ConstantSpeed:
         v = self.grid.vector
         n_steps = periods * self.n
         j_start = period_index * self.n
-        stats = np.zeros((states.shape[0], K.S_SIZE)) if record_periods > 0 else None
+        stats = np.zeros((states.shape[0], S_SIZE)) if record_periods > 0 else None
         kept = (np.empty((section_count(j_start, n_steps, self.q * self.n), *states.shape)) if sections else None)
         _, codes = integrate_ensemble(states, self.table, j_start, self.h, self.omega_m1, self.omega_m2,
                                       n_steps - record_periods * self.n, record_periods * self.n, v[P_TD], v[P_TL],

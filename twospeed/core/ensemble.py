@@ -17,15 +17,15 @@ array with compile-time offsets leaves it nothing to check). The step loop
 sits in the same function as the lane loop, so the model constants it
 broadcasts into vector registers are set up once per call, not per step.
 On AVX2 (no AVX-512) every multiply-add of the linear clutch law's loop is
-packed, 4 lanes per instruction; the power-law clutch (``general``) calls
+packed, 4 lanes per instruction; the power-law clutch (``clutch_exponents``) calls
 libm's ``pow`` per lane and stays scalar. benchmarks/bench_ensemble.py
 measures the gain, counts the instructions and says what limits it.
 
 Every member takes exactly the steps of the single-state loop
-:func:`twospeed.core.kernels._integrate`: the same RK4 step
-(:func:`~twospeed.core.kernels._rk4_step`, its stages and element laws), the
-same blow-up test and the same running statistics
-(:func:`~twospeed.core.kernels._recorded`); no physics is written here. The
+(:data:`twospeed.core.kernels.CONSTANT_SPEED_LOOP`): the same RK4 step
+(``twospeed.core.rk4._rk4_step``, its stages and element laws), the same
+blow-up test and the same running statistics
+(``twospeed.core.statistics._recorded``); no physics is written here. The
 per-member control flow becomes masks: a member that blows up keeps the state
 after its failing step, its code records that step, and it is carried along
 unchanged (its lanes compute, their results are discarded) while the others
@@ -36,7 +36,7 @@ per step); a member's results do not depend on the other members.
 Conventions of :mod:`twospeed.core.kernels`: float64 arrays and scalars, no
 Python objects, ``cache=True``, ``fastmath={"contract"}`` only; the same code
 runs under ``NUMBA_DISABLE_JIT=1``. Constant speed only (the sweeps' model):
-the sprag law's ratchet acts in torque-driven runs and is rejected here.
+a ratcheting clutch law (the sprag) acts in torque-driven runs and is rejected here.
 """
 
 from __future__ import annotations
@@ -45,26 +45,15 @@ import numpy as np
 from numba import njit
 
 from ..model.dofs import N_ELEMENTS, N_STATES
-from ..model.equations import P_LAW, P_WINDUP_REF
-from ..model.laws import SPRAG
-from .kernels import (
-    OK,
-    S_SIZE,
-    _blown_up,
-    _mesh_row,
-    _recorded,
-    _rk4_step,
-    _statistics_at,
-    _step_rows,
-    _store_statistics,
-    _table_start,
-    _to_absolute,
-    _to_relative,
-    clutch_specialization,
-    mesh_array,
-    model_constants,
-)
-from .shooting import N_REDUCED, NO_PHASES
+from ..model.equations import P_RATCHET, P_WINDUP_REF
+from ..model.parameters import CLUTCH_LAW_REGISTRY
+from .chain import _blown_up, _to_absolute, _to_relative
+from .excitation import _step_rows, _table_start
+from .kernels import OK
+from .model_constants import clutch_exponents, model_constants
+from .rk4 import _rk4_step
+from .shooting import N_REDUCED, NO_MESH_ROWS, NO_PHASES
+from .statistics import S_SIZE, _recorded, _statistics_at, _store_statistics
 
 __all__ = ["integrate_ensemble", "section_count"]
 
@@ -89,7 +78,7 @@ def _lane_state(work, o):
 
 
 @njit(cache=True, fastmath={"contract"})
-def _run_members(work, tab, j, ex, first_step, n_steps, h, omega_m1, omega_m2, c, general, m12, m34, wref,
+def _run_members(work, tab, j, ex, first_step, n_steps, h, omega_m1, omega_m2, c, exponents, wref,
                  sections, taken, record):
     """Steps first_step .. first_step + n_steps - 1 of every running member of the block array work, in place.
 
@@ -109,7 +98,8 @@ def _run_members(work, tab, j, ex, first_step, n_steps, h, omega_m1, omega_m2, c
             for lane in range(LANES):
                 o = b * BLOCK + lane
                 p, w = _lane_state(work, o)
-                pn, wn, _, _, _ = _rk4_step(p, w, ex, ex_mid, ex_end, NO_PHASES, h, c, general, m12, m34, None)
+                pn, wn, _, _, _ = _rk4_step(p, w, ex, h, c, exponents, (ex_mid, ex_end), NO_PHASES, NO_MESH_ROWS,
+                                            False)
                 code = work[o + R_CODE * LANES]
                 running = code == OK
                 blown = _blown_up(pn, wn, ex_end, c)
@@ -178,22 +168,20 @@ def _from_blocks(work, wref, c, out, dead_value):
 
 
 @njit(cache=True, fastmath={"contract"})
-def _integrate_ensemble(states, v, mesh, torque_drive, torque_load, h, n_skip, n_record, stats, sections, codes,
-                        tab, j_start, omega_m1, omega_m2, general):
-    """The loop of :func:`integrate_ensemble` with the mesh array and the clutch specialisation general."""
+def _integrate_ensemble(states, v, torque_drive, torque_load, h, n_skip, n_record, stats, sections, codes,
+                        tab, j_start, omega_m1, omega_m2, exponents):
+    """The loop of :func:`integrate_ensemble` with the clutch law's exponents (laws.clutch_torque)."""
     c = model_constants(v, torque_drive, torque_load)
-    m12 = _mesh_row(mesh, 0)
-    m34 = _mesh_row(mesh, 1)
     wref = v[P_WINDUP_REF]
     work = _to_blocks(states, stats, wref, c)
     _, j, ex = _table_start(tab, j_start, omega_m1, omega_m2)
     keep_stats = stats.shape[0] == states.shape[0]
     n_plain = n_skip if keep_stats else n_skip + n_record
-    j, ex, taken = _run_members(work, tab, j, ex, 0, n_plain, h, omega_m1, omega_m2, c, general, m12, m34, wref,
+    j, ex, taken = _run_members(work, tab, j, ex, 0, n_plain, h, omega_m1, omega_m2, c, exponents, wref,
                                 sections, 0, None)
     if keep_stats:
-        j, ex, taken = _run_members(work, tab, j, ex, n_skip, n_record, h, omega_m1, omega_m2, c, general, m12,
-                                    m34, wref, sections, taken, True)
+        j, ex, taken = _run_members(work, tab, j, ex, n_skip, n_record, h, omega_m1, omega_m2, c, exponents,
+                                    wref, sections, taken, True)
     _from_blocks(work, wref, c, states, None)
     for k in range(states.shape[0]):
         o = (k // LANES) * BLOCK + k % LANES
@@ -236,9 +224,11 @@ def integrate_ensemble(states: np.ndarray, tab: np.ndarray, j_start: int, h: flo
     then holds the state right after that step, its statistics the steps
     before it).
     """
-    if v[P_LAW] == SPRAG:
-        raise ValueError("clutch_law = 'sprag' is not supported by the constant-speed ensemble; allowed: "
-                         "displacement, velocity, locked (the sprag ratchet acts in torque-driven runs)")
+    if v[P_RATCHET]:
+        ratcheting = " or ".join(repr(law.name) for law in CLUTCH_LAW_REGISTRY if law.ratchet)
+        allowed = ", ".join(law.name for law in CLUTCH_LAW_REGISTRY if law.constant_speed)
+        raise ValueError(f"clutch_law = {ratcheting} is not supported by the constant-speed ensemble; allowed: "
+                         f"{allowed} (its ratchet acts in torque-driven runs)")
     if states.ndim != 2 or states.shape[1] not in (N_STATES, N_REDUCED) or states.dtype != np.float64:
         raise ValueError(f"states must be a float64 array (members, {N_STATES}) or (members, {N_REDUCED}), got "
                          f"{states.dtype} {states.shape}")
@@ -252,6 +242,6 @@ def integrate_ensemble(states: np.ndarray, tab: np.ndarray, j_start: int, h: flo
     elif sections.shape[1:] != (n_members, dim):
         raise ValueError(f"sections must have the shape (n, {n_members}, {dim}), got {sections.shape}")
     codes = np.zeros(n_members, dtype=np.int64)
-    j = _integrate_ensemble(states, v, mesh_array(v), torque_drive, torque_load, h, n_skip, n_record, stats,
-                            sections, codes, tab, j_start, omega_m1, omega_m2, clutch_specialization(v))
+    j = _integrate_ensemble(states, v, torque_drive, torque_load, h, n_skip, n_record, stats,
+                            sections, codes, tab, j_start, omega_m1, omega_m2, clutch_exponents(v))
     return j, codes

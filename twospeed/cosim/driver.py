@@ -9,10 +9,12 @@ clutch, a few piecewise-constant pieces, each one doStep; its size comes from
 the speed the FMU reports, which corrects any drift), the rest of the transient
 of docs/model.md section 7.5 is one doStep, and the recorded periods are one
 doStep whose per-communication-step statistics (max/min force, RMS and mean of
-DTE and windup, loss fractions, over every internal step) are the point's
-metrics. The FMU state runs on from point to point. A window that needs more
-internal steps than the FMU's ``max_internal_steps`` is split into as few
-doSteps as fit. A run-up applies a constant torque surplus instead.
+DTE and windup, contact-loss, back-flank and overrun fractions, over every
+internal step) merged back into statistics give the point's metrics, by the
+library's rule and with the library's columns (twospeed.core.metrics). The
+FMU state runs on from point to point. A window that needs more internal
+steps than the FMU's ``max_internal_steps`` is split into as few doSteps as
+fit. A run-up applies a constant torque surplus instead.
 
 Every finished point is appended to a CSV and the FMU state (serialized) and
 the clock are saved beside it, so an interrupted run resumes where it stopped
@@ -33,23 +35,30 @@ from typing import Any
 import numpy as np
 
 from ..core.drive import effective_inertia_kgm2
-from ..core.metrics import METRIC_COLUMNS
+from ..core.metrics import METRIC_COLUMNS, WINDOW_FIELDS, merge_window, new_statistics, point_metrics
 from ..core.step_rule import step_size_s
 from ..model.equations import pack
 from ..model.parameters import Parameters
 from .fmu import FmuInstance, RealReader, RealWriter, steps_covering
 
-__all__ = ["Checkpoint", "start_values", "stepped_sweep", "runup", "STAT_OUTPUTS", "RUNUP_COLUMNS"]
+__all__ = ["Checkpoint", "start_values", "stepped_sweep", "runup", "STAT_OUTPUTS", "RUNUP_COLUMNS", "SWEEP_COLUMNS"]
 
+#: FMU window outputs (one per field of twospeed.core.metrics.WINDOW_FIELDS) -> that field: the statistics of
+#: the last communication step's internal steps, merged into a point's metrics by merge_window.
+WINDOW_OUTPUTS: dict[str, str] = {
+    "mesh_force_12_max_N": "max_force12_N", "mesh_force_12_min_N": "min_force12_N",
+    "mesh_force_34_max_N": "max_force34_N", "mesh_force_34_min_N": "min_force34_N",
+    "dte_12_rms_m": "rms_dte12_m", "dte_12_mean_m": "mean_dte12_m",
+    "dte_34_rms_m": "rms_dte34_m", "dte_34_mean_m": "mean_dte34_m",
+    "clutch_windup_rms_rad": "rms_windup_rad", "clutch_windup_mean_rad": "mean_windup_rad",
+    "contact_loss_fraction_12": "contact_loss12", "contact_loss_fraction_34": "contact_loss34",
+    "back_contact_fraction_12": "back_contact12", "back_contact_fraction_34": "back_contact34",
+    "overrun_fraction": "overrun",
+}
+assert sorted(WINDOW_OUTPUTS.values()) == sorted(WINDOW_FIELDS)
 #: FMU outputs read after every communication step (one fmi2GetReal): the window statistics, the internal
 #: step size (the window's weight is the step count h / internal_step_size_s) and the rigid-body speed.
-STAT_OUTPUTS = (
-    "mesh_force_12_max_N", "mesh_force_12_min_N", "mesh_force_34_max_N", "mesh_force_34_min_N",
-    "dte_12_rms_m", "dte_12_mean_m", "dte_34_rms_m", "dte_34_mean_m",
-    "clutch_windup_rms_rad", "clutch_windup_mean_rad",
-    "contact_loss_fraction_12", "contact_loss_fraction_34", "overrun_fraction", "internal_step_size_s",
-    "omega_rigid_rad_s",
-)
+STAT_OUTPUTS = (*WINDOW_OUTPUTS, "internal_step_size_s", "omega_rigid_rad_s")
 _OMEGA_RIGID_SLOT = STAT_OUTPUTS.index("omega_rigid_rad_s")
 RUNUP_OUTPUTS = (
     "omega_1_rad_s", "omega_4_rad_s", "omega_rigid_rad_s", "mesh_force_12_N", "mesh_force_34_N",
@@ -164,53 +173,21 @@ def _restore(fmu: FmuInstance, state: dict[str, Any]) -> None:
 
 
 class _Window:
-    """Combines the FMU's per-step statistics into point metrics (weights: internal steps)."""
+    """Merges the FMU's per-step statistics into point metrics (weights: internal steps)."""
 
     def __init__(self) -> None:
-        self.n = 0.0
-        self.sums: dict[str, float] = {}
-        self.f_max = [-math.inf, -math.inf]
-        self.f_min = [math.inf, math.inf]
+        self.stats = new_statistics()
 
     def add(self, s: dict[str, float], h: float) -> None:
         """Add the statistics s of one communication step of h (s); h is a whole number of internal steps."""
-        w = float(round(h / s["internal_step_size_s"]))
-        self.n += w
-        for key in ("dte_12", "dte_34", "clutch_windup"):
-            unit = "rad" if key == "clutch_windup" else "m"
-            self.sums[f"{key}_sq"] = self.sums.get(f"{key}_sq", 0.0) + w * s[f"{key}_rms_{unit}"] ** 2
-            self.sums[f"{key}_mean"] = self.sums.get(f"{key}_mean", 0.0) + w * s[f"{key}_mean_{unit}"]
-        for key in ("contact_loss_fraction_12", "contact_loss_fraction_34", "overrun_fraction"):
-            self.sums[key] = self.sums.get(key, 0.0) + w * s[key]
-        self.f_max = [max(self.f_max[0], s["mesh_force_12_max_N"]), max(self.f_max[1], s["mesh_force_34_max_N"])]
-        self.f_min = [min(self.f_min[0], s["mesh_force_12_min_N"]), min(self.f_min[1], s["mesh_force_34_min_N"])]
+        merge_window(self.stats, {field: s[name] for name, field in WINDOW_OUTPUTS.items()},
+                     float(round(h / s["internal_step_size_s"])))
 
     def metrics(self, omega_h: float, p: Parameters) -> dict[str, float]:
-        def rms_osc_mean(key: str) -> tuple[float, float, float]:
-            ms = self.sums[f"{key}_sq"] / self.n
-            mean = self.sums[f"{key}_mean"] / self.n
-            return math.sqrt(ms), math.sqrt(max(ms - mean**2, 0.0)), mean
-
-        r1, o1, m1 = rms_osc_mean("dte_12")
-        r2, o2, m2 = rms_osc_mean("dte_34")
-        rw, ow, mw = rms_osc_mean("clutch_windup")
-        f1, f2 = p.derived.static_force_N
-        row = {
-            "omega_h": omega_h,
-            "rms_dte1_um": r1 * 1e6, "odte1_um": o1 * 1e6, "kv1": self.f_max[0] / f1,
-            "contact_loss1": self.sums["contact_loss_fraction_12"] / self.n,
-            "rms_dte2_um": r2 * 1e6, "odte2_um": o2 * 1e6, "kv2": self.f_max[1] / f2,
-            "contact_loss2": self.sums["contact_loss_fraction_34"] / self.n,
-            "rms_windup_mrad": rw * 1e3, "osc_windup_mrad": ow * 1e3,
-            "overrun": self.sums["overrun_fraction"] / self.n,
-            "mean_dte1_um": m1 * 1e6, "mean_dte2_um": m2 * 1e6, "mean_windup_mrad": mw * 1e3,
-            "min_force1_N": self.f_min[0], "max_force1_N": self.f_max[0],
-            "min_force2_N": self.f_min[1], "max_force2_N": self.f_max[1],
-        }
-        return row
+        return point_metrics(self.stats, p, omega_h)
 
 
-SWEEP_COLUMNS = tuple(c for c in METRIC_COLUMNS if not c.startswith("back_contact")) + ("omega_rigid_error",)
+SWEEP_COLUMNS = (*METRIC_COLUMNS, "omega_rigid_error")
 
 
 def _split_inertias_kgm2(p: Parameters) -> tuple[float, float]:

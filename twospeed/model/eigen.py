@@ -13,18 +13,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dofs import BODIES, ELEMENTS, N_BODIES, incidence_matrix
+from .equations import static_windup_rad
+from .laws import ALWAYS, clutch_torque
 from .parameters import Parameters
 
 __all__ = ["ELEMENTS", "Mode", "Modes", "linear_matrices", "modes", "highest_frequency_rad_s"]
 
 def _element_coefficients(p: Parameters) -> tuple[np.ndarray, np.ndarray]:
-    """Linearized stiffness and damping of each element at the static state."""
+    """Linearized stiffness and damping of each element at the static state (the clutch engaged, at rest)."""
     d = p.derived
-    windup = p.derived.clutch_torque_static_Nm / p.clutch_stiffness_Nm_per_rad
-    if p.clutch_exponent_a != 1.0:
-        windup = windup ** (1.0 / p.clutch_exponent_a)
-    k_clutch = p.clutch_stiffness_Nm_per_rad * p.clutch_exponent_a * windup ** (p.clutch_exponent_a - 1.0)
-    c_clutch = d.clutch_damping_Nms_per_rad * windup**p.clutch_exponent_c if p.clutch_exponent_b == 1.0 else 0.0
+    windup = static_windup_rad(p, d.clutch_torque_static_Nm)
+    exponents = (p.clutch_exponent_a, p.clutch_exponent_b, p.clutch_exponent_c)
+    _, k_clutch, c_clutch = clutch_torque(windup, 0.0, ALWAYS, p.clutch_stiffness_Nm_per_rad,
+                                          d.clutch_damping_Nms_per_rad, exponents)
     k = np.array([d.mean_stiffness_N_per_m[0], d.shaft_stiffness_Nm_per_rad[0], k_clutch,
                   d.shaft_stiffness_Nm_per_rad[1], d.mean_stiffness_N_per_m[1]])
     c = np.array([d.mesh_damping_Ns_per_m[0], d.shaft_damping_Nms_per_rad[0], c_clutch,

@@ -32,27 +32,28 @@ import math
 import numpy as np
 
 from .dofs import N_BODIES, N_ELEMENTS, N_STATES, incidence_matrix
-from .parameters import CLUTCH_LAWS, N_HARMONICS, Parameters
+from .parameters import CLUTCH_LAW, ENGAGEMENT_RULES, N_HARMONICS, Parameters
 
-__all__ = ["pack", "static_state", "excitation_py", "forces_py", "rhs_py", "energy_py", "CLUTCH_LAW_CODE"]
+__all__ = ["pack", "static_state", "static_windup_rad", "excitation_py", "engaged_py", "forces_py", "rhs_py",
+           "energy_py", "ENGAGEMENT_CODE"]
 
 # ---- layout of the packed parameter vector -------------------------------------------------
 (
     P_RB1, P_RB2, P_RB3, P_RB4,
     P_I1, P_I2, P_IC1, P_IC2, P_I3, P_I4,
     P_KA1, P_CA1, P_KA2, P_CA2,
-    P_KC, P_CC, P_EXP_A, P_EXP_B, P_EXP_C, P_LAW,
-    P_C12, P_C34, P_B1, P_B2,
-    P_KTP1, P_EPS1, P_KTP2, P_EPS2,
-    P_EA1, P_PHE1, P_EA2, P_PHE2,
+    P_KC, P_CC, P_EXP_A, P_EXP_B, P_EXP_C, P_ENGAGEMENT, P_RATCHET,
+    P_C12, P_C34, P_B12, P_B34,
+    P_KTP12, P_EPS12, P_KTP34, P_EPS34,
+    P_EA12, P_PHE12, P_EA34, P_PHE34,
     P_TD, P_TL, P_Z1, P_Z3,
-    P_BOUND1, P_BOUND2, P_BOUND_WINDUP,
+    P_BOUND12, P_BOUND34, P_BOUND_WINDUP,
     P_HARM,
-) = range(40)
-P_A1 = P_HARM
-P_PHI1 = P_HARM + N_HARMONICS
-P_A2 = P_HARM + 2 * N_HARMONICS
-P_PHI2 = P_HARM + 3 * N_HARMONICS
+) = range(41)
+P_A12 = P_HARM
+P_PHI12 = P_HARM + N_HARMONICS
+P_A34 = P_HARM + 2 * N_HARMONICS
+P_PHI34 = P_HARM + 3 * N_HARMONICS
 P_WINDUP_REF = P_HARM + 4 * N_HARMONICS
 """Zero of the clutch spring (rad): 0, except that the sprag law ratchets it down while overrunning."""
 # the chain's incidence matrix (dofs.incidence_matrix): element e's deflection is
@@ -61,7 +62,9 @@ P_G_OWN = P_WINDUP_REF + 1
 P_G_NEXT = P_G_OWN + N_ELEMENTS
 P_SIZE = P_G_NEXT + N_ELEMENTS
 
-CLUTCH_LAW_CODE = {name: float(i) for i, name in enumerate(CLUTCH_LAWS)}
+#: Code of each engagement rule (parameters.ENGAGEMENT_RULES) in v[P_ENGAGEMENT]; v[P_RATCHET] is 1.0 for a law
+#: that ratchets (parameters.ClutchLawInfo).
+ENGAGEMENT_CODE = {rule: float(i) for i, rule in enumerate(ENGAGEMENT_RULES)}
 #: Largest positive windup (rad) before the integration counts as blown up.
 WINDUP_BOUND_RAD = math.pi
 
@@ -77,21 +80,23 @@ def pack(p: Parameters) -> np.ndarray:
     v[P_KC] = p.clutch_stiffness_Nm_per_rad
     v[P_CC] = d.clutch_damping_Nms_per_rad
     v[P_EXP_A], v[P_EXP_B], v[P_EXP_C] = p.clutch_exponent_a, p.clutch_exponent_b, p.clutch_exponent_c
-    v[P_LAW] = CLUTCH_LAW_CODE[p.clutch_law]
+    law = CLUTCH_LAW[p.clutch_law]
+    v[P_ENGAGEMENT] = ENGAGEMENT_CODE[law.engaged_when]
+    v[P_RATCHET] = 1.0 if law.ratchet else 0.0
     v[P_C12], v[P_C34] = d.mesh_damping_Ns_per_m
-    v[P_B1], v[P_B2] = p.backlash_half_1_m, p.backlash_half_2_m
-    v[P_KTP1], v[P_KTP2] = d.single_pair_stiffness_N_per_m
-    v[P_EPS1], v[P_EPS2] = d.contact_ratio
-    v[P_EA1], v[P_PHE1] = p.ste_amplitude_1_m, p.ste_phase_1_rad
-    v[P_EA2], v[P_PHE2] = p.ste_amplitude_2_m, p.ste_phase_2_rad
+    v[P_B12], v[P_B34] = p.backlash_half_1_m, p.backlash_half_2_m
+    v[P_KTP12], v[P_KTP34] = d.single_pair_stiffness_N_per_m
+    v[P_EPS12], v[P_EPS34] = d.contact_ratio
+    v[P_EA12], v[P_PHE12] = p.ste_amplitude_1_m, p.ste_phase_1_rad
+    v[P_EA34], v[P_PHE34] = p.ste_amplitude_2_m, p.ste_phase_2_rad
     v[P_TD], v[P_TL] = p.torque_drive_Nm, d.torque_load_Nm
     v[P_Z1], v[P_Z3] = p.teeth_1, p.teeth_3
-    v[P_BOUND1], v[P_BOUND2] = d.mesh_deflection_bound_m
+    v[P_BOUND12], v[P_BOUND34] = d.mesh_deflection_bound_m
     v[P_BOUND_WINDUP] = WINDUP_BOUND_RAD
-    v[P_A1:P_A1 + N_HARMONICS] = np.asarray(d.harmonic_amplitude[0]) * p.stiffness_variation
-    v[P_PHI1:P_PHI1 + N_HARMONICS] = d.harmonic_phase_rad[0]
-    v[P_A2:P_A2 + N_HARMONICS] = np.asarray(d.harmonic_amplitude[1]) * p.stiffness_variation
-    v[P_PHI2:P_PHI2 + N_HARMONICS] = d.harmonic_phase_rad[1]
+    v[P_A12:P_A12 + N_HARMONICS] = np.asarray(d.harmonic_amplitude[0]) * p.stiffness_variation
+    v[P_PHI12:P_PHI12 + N_HARMONICS] = d.harmonic_phase_rad[0]
+    v[P_A34:P_A34 + N_HARMONICS] = np.asarray(d.harmonic_amplitude[1]) * p.stiffness_variation
+    v[P_PHI34:P_PHI34 + N_HARMONICS] = d.harmonic_phase_rad[1]
     g = incidence_matrix(d.base_radius_m)
     v[P_G_OWN:P_G_OWN + N_ELEMENTS] = np.diag(g)
     v[P_G_NEXT:P_G_NEXT + N_ELEMENTS] = np.diag(g, 1)
@@ -116,17 +121,19 @@ def static_state(p: Parameters, torque_drive_Nm: float | None = None) -> np.ndar
     dte1 = p.ste_amplitude_1_m * math.cos(p.ste_phase_1_rad) + math.copysign(p.backlash_half_1_m, f12) + f12 / k01
     x[1] = (rb1 * x[0] - dte1) / rb2
     x[2] = x[1] - t_shaft / d.shaft_stiffness_Nm_per_rad[0]
-    x[3] = x[2] - _static_windup(p, t_shaft)
+    x[3] = x[2] - static_windup_rad(p, t_shaft)
     x[4] = x[3] - t_shaft / d.shaft_stiffness_Nm_per_rad[1]
     dte2 = p.ste_amplitude_2_m * math.cos(p.ste_phase_2_rad) + math.copysign(p.backlash_half_2_m, f34) + f34 / k02
     x[5] = (rb3 * x[4] - dte2) / rb4
     return x
 
 
-def _static_windup(p: Parameters, torque_Nm: float) -> float:
-    """Windup (rad) at which the clutch spring carries torque_Nm: K_c d^a = T."""
+def static_windup_rad(p: Parameters, torque_Nm: float) -> float:
+    """Windup (rad) at which the clutch spring carries torque_Nm (N m): K_c d^a = T; a clutch that engages
+    only forwards carries no negative torque (windup 0)."""
     if torque_Nm <= 0.0:
-        return 0.0 if p.clutch_law != "locked" else torque_Nm / p.clutch_stiffness_Nm_per_rad
+        two_way = CLUTCH_LAW[p.clutch_law].engaged_when == "always"
+        return torque_Nm / p.clutch_stiffness_Nm_per_rad if two_way else 0.0
     return (torque_Nm / p.clutch_stiffness_Nm_per_rad) ** (1.0 / p.clutch_exponent_a)
 
 
@@ -146,10 +153,14 @@ def _backlash_py(q: float, b: float) -> float:
     return 0.0
 
 
+def engaged_py(rule: str, d: float, dd: float) -> bool:
+    """Whether a clutch of engagement rule (parameters.ENGAGEMENT_RULES) transmits torque at windup d (rad) and
+    windup rate dd (rad/s)."""
+    return {"windup": d > 0.0, "windup_rate": dd > 0.0, "always": True}[rule]
+
+
 def _clutch_torque_py(d: float, dd: float, v: np.ndarray) -> float:
-    law = CLUTCH_LAWS[int(v[P_LAW])]
-    engaged = {"displacement": d > 0.0, "velocity": dd > 0.0, "locked": True, "sprag": d > 0.0}[law]
-    if not engaged:
+    if not engaged_py(ENGAGEMENT_RULES[int(v[P_ENGAGEMENT])], d, dd):
         return 0.0
     a, b, c = v[P_EXP_A], v[P_EXP_B], v[P_EXP_C]
     spring = v[P_KC] * math.copysign(abs(d) ** a, d)
@@ -167,8 +178,8 @@ def forces_py(x, exc1, exc2, v: np.ndarray):
     dq12 = v[P_RB1] * w[0] - v[P_RB2] * w[1] - de1
     q34 = v[P_RB3] * th[4] - v[P_RB4] * th[5] - e2
     dq34 = v[P_RB3] * w[4] - v[P_RB4] * w[5] - de2
-    f12 = k1 * _backlash_py(q12, v[P_B1]) + v[P_C12] * dq12
-    f34 = k2 * _backlash_py(q34, v[P_B2]) + v[P_C34] * dq34
+    f12 = k1 * _backlash_py(q12, v[P_B12]) + v[P_C12] * dq12
+    f34 = k2 * _backlash_py(q34, v[P_B34]) + v[P_C34] * dq34
     ts1 = v[P_KA1] * (th[1] - th[2]) + v[P_CA1] * (w[1] - w[2])
     ts2 = v[P_KA2] * (th[3] - th[4]) + v[P_CA2] * (w[3] - w[4])
     tc = _clutch_torque_py(th[2] - th[3] - v[P_WINDUP_REF], w[2] - w[3], v)
@@ -199,8 +210,8 @@ def energy_py(x, v: np.ndarray, k1: float, k2: float) -> float:
     w = x[N_BODIES:]
     inertia = v[P_I1:P_I4 + 1]
     kinetic = 0.5 * float(np.sum(inertia * w * w))
-    q12 = _backlash_py(v[P_RB1] * th[0] - v[P_RB2] * th[1], v[P_B1])
-    q34 = _backlash_py(v[P_RB3] * th[4] - v[P_RB4] * th[5], v[P_B2])
+    q12 = _backlash_py(v[P_RB1] * th[0] - v[P_RB2] * th[1], v[P_B12])
+    q34 = _backlash_py(v[P_RB3] * th[4] - v[P_RB4] * th[5], v[P_B34])
     springs = 0.5 * (
         k1 * q12**2 + k2 * q34**2
         + v[P_KA1] * (th[1] - th[2]) ** 2 + v[P_KA2] * (th[3] - th[4]) ** 2 + v[P_KC] * (th[2] - th[3]) ** 2

@@ -23,20 +23,20 @@ import math
 
 from numba import njit
 
-from .equations import CLUTCH_LAW_CODE
+from .equations import ENGAGEMENT_CODE
 from .parameters import N_HARMONICS
 
 __all__ = [
-    "DISPLACEMENT", "VELOCITY", "LOCKED", "SPRAG",
+    "WINDUP", "WINDUP_RATE", "ALWAYS",
     "dead_zone", "mesh_force", "mesh_excitation", "mesh_excitation_cs", "shaft_torque", "clutch_engaged",
     "clutch_torque",
 ]
 
-#: Clutch law codes (CLUTCH_LAW_CODE), as module constants numba folds into the code.
-DISPLACEMENT = CLUTCH_LAW_CODE["displacement"]
-VELOCITY = CLUTCH_LAW_CODE["velocity"]
-LOCKED = CLUTCH_LAW_CODE["locked"]
-SPRAG = CLUTCH_LAW_CODE["sprag"]
+#: Engagement rule codes (equations.ENGAGEMENT_CODE; which law follows which rule is parameters'
+#: CLUTCH_LAW_REGISTRY), as module constants numba folds into the code.
+WINDUP = ENGAGEMENT_CODE["windup"]
+WINDUP_RATE = ENGAGEMENT_CODE["windup_rate"]
+ALWAYS = ENGAGEMENT_CODE["always"]
 
 assert N_HARMONICS == 5, "mesh_excitation_cs spells out the polynomials of five harmonics"
 
@@ -97,16 +97,13 @@ def shaft_torque(s, ds, k, c):
 
 
 @njit(cache=True, inline="always")
-def clutch_engaged(d, dd, law):
-    """Whether the one-way clutch transmits torque at windup d (rad), windup rate dd (rad/s).
-
-    displacement: d > 0 (docs/model.md); velocity: d' > 0 (the printed
-    reading); locked: always; sprag: d > 0 on the ratcheted windup (the
-    displacement law; the loop moves the spring's zero while overrunning).
-    """
-    if law == VELOCITY:
+def clutch_engaged(d, dd, rule):
+    """Whether the one-way clutch transmits torque at windup d (rad), windup rate dd (rad/s) under the
+    engagement rule code rule: WINDUP d > 0, WINDUP_RATE d' > 0, ALWAYS (a ratcheting law applies its rule to
+    the ratcheted windup; the loop moves the spring's zero while overrunning)."""
+    if rule == WINDUP_RATE:
         return dd > 0.0
-    if law == LOCKED:
+    if rule == ALWAYS:
         return True
     return d > 0.0
 
@@ -132,18 +129,21 @@ def _power_slope(x, e):
 
 
 @njit(cache=True, inline="always")
-def clutch_torque(d, dd, law, kc, cc, exp_a, exp_b, exp_c, general):
+def clutch_torque(d, dd, rule, kc, cc, exponents):
     """Clutch torque T_C (N m) and its slopes dT/dd (N m/rad), dT/dd' (N m s/rad).
 
-    While engaged (:func:`clutch_engaged`) T_C = K_c sign(d)|d|^a +
-    C_c sign(d')|d'|^b |d|^c, else 0. general is None for the linear law
-    (a = b = 1, c = 0): that specialisation compiles to a branch-free select;
-    any other value evaluates the power law.
+    While engaged (:func:`clutch_engaged` under rule) T_C = K_c sign(d)|d|^a +
+    C_c sign(d')|d'|^b |d|^c, else 0 (K_c in N m/rad, C_c in N m s/rad).
+    exponents = (a, b, c), or None for the linear law a = b = 1, c = 0, which
+    compiles to a branch-free select: numba compiles one specialisation per
+    argument type and, for a None argument, drops the power law's code
+    before typing (see :mod:`twospeed.core.kernels`).
     """
-    if general is None:
-        on = clutch_engaged(d, dd, law)
+    if exponents is None:
+        on = clutch_engaged(d, dd, rule)
         return (kc * d + cc * dd if on else 0.0), (kc if on else 0.0), (cc if on else 0.0)
-    if not clutch_engaged(d, dd, law):
+    exp_a, exp_b, exp_c = exponents
+    if not clutch_engaged(d, dd, rule):
         return 0.0, 0.0, 0.0
     ad = abs(d)
     add = abs(dd)

@@ -18,13 +18,17 @@ from dataclasses import dataclass, field, fields
 from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 
 __all__ = [
     "ClutchLaw",
+    "ClutchLawInfo",
+    "CLUTCH_LAW",
+    "CLUTCH_LAW_REGISTRY",
     "CLUTCH_LAWS",
+    "ENGAGEMENT_RULES",
     "Parameters",
     "Derived",
     "FIELD_NAMES",
@@ -36,15 +40,42 @@ __all__ = [
     "undercut_limit_teeth",
 ]
 
-ClutchLaw = Literal["displacement", "velocity", "locked", "sprag"]
-#: displacement: engaged while the windup d > 0 (the default, docs/model.md);
-#: velocity: the seed's printed reading, engaged while d' > 0;
-#: locked: a two-way coupling (no overrunning), for linear checks;
-#: sprag: the displacement law with a ratchet - while overrunning, the spring's
-#: zero follows the relative rotation, so the clutch re-engages at the first
-#: speed reversal instead of first winding back every overrun revolution
-#: (torque-driven runs, i.e. the FMU; sweeps reject it).
-CLUTCH_LAWS: tuple[str, ...] = ("displacement", "velocity", "locked", "sprag")
+EngagementRule = Literal["windup", "windup_rate", "always"]
+"""When a clutch law transmits torque: windup d > 0, windup rate d' > 0, or always (two-way)."""
+#: The engagement rules in the order of their codes in the packed vector (model.equations.P_ENGAGEMENT).
+ENGAGEMENT_RULES: tuple[str, ...] = get_args(EngagementRule)
+
+
+@dataclass(frozen=True)
+class ClutchLawInfo:
+    """One clutch law of :data:`CLUTCH_LAW_REGISTRY`: what it means and the rules the kernels apply for it."""
+
+    name: str
+    description: str
+    """What a user chooses it for (the parameter's description lists these)."""
+    engaged_when: EngagementRule
+    ratchet: bool = False
+    """While the clutch overruns, the spring's zero follows the windup down (the sprags slip), so it re-engages
+    at the first speed reversal; a torque-driven feature (the FMU)."""
+    constant_speed: bool = True
+    """Whether the constant-speed sweeps accept it (the ratchet needs the rigid-body speed to follow the torques)."""
+
+
+#: The clutch laws, each declared once: a new law is one entry here (its rules) and its test; the parameter's
+#: choices and description, the packed vector, the kernels' engagement test and ratchet, the oracle and the
+#: sweeps' check read it.
+CLUTCH_LAW_REGISTRY: tuple[ClutchLawInfo, ...] = (
+    ClutchLawInfo("displacement", "engaged while windup > 0; the default, docs/model.md", "windup"),
+    ClutchLawInfo("velocity", "engaged while the windup rate > 0, the seed paper's printed reading", "windup_rate"),
+    ClutchLawInfo("locked", "two-way, no overrunning; for linear checks", "always"),
+    ClutchLawInfo("sprag", "displacement with a ratchet: re-engages at the first speed reversal after an overrun; "
+                  "torque-driven runs, the FMU", "windup", ratchet=True, constant_speed=False),
+)
+CLUTCH_LAWS: tuple[str, ...] = tuple(law.name for law in CLUTCH_LAW_REGISTRY)
+#: Each law's entry by name.
+CLUTCH_LAW: Mapping[str, ClutchLawInfo] = MappingProxyType({law.name: law for law in CLUTCH_LAW_REGISTRY})
+ClutchLaw = str
+"""A name of :data:`CLUTCH_LAWS` (checked when a :class:`Parameters` is made)."""
 
 N_HARMONICS = 5
 
@@ -174,10 +205,8 @@ class Parameters:
     clutch_stiffness_Nm_per_rad: float = _real(2.0e5, "Clutch torsional stiffness K_c", "N.m/rad", 1e3, 1e8)
     clutch_damping_ratio: float = _real(0.026, "Clutch damping ratio z_c", "1", 0.0, RATIO_MAX)
     clutch_law: ClutchLaw = field(default="displacement", metadata={_INFO: ParameterInfo(
-        "", "One-way clutch law: displacement (engaged while windup > 0), velocity (engaged while the windup "
-        "rate > 0, the seed paper's printed reading), locked (two-way, no overrunning) or sprag (displacement "
-        "with a ratchet: re-engages at the first speed reversal after an overrun)", "", str,
-        choices=CLUTCH_LAWS)})
+        "", "One-way clutch law: " + "; ".join(f"{law.name} ({law.description})" for law in CLUTCH_LAW_REGISTRY),
+        "", str, choices=CLUTCH_LAWS)})
     clutch_exponent_a: float = _real(1.0, "Clutch spring exponent a in K_c d^a", "1", 0.5, 3.0)
     clutch_exponent_b: float = _real(1.0, "Clutch damper exponent b in C_c |d'|^b", "1", 0.5, 3.0)
     clutch_exponent_c: float = _real(0.0, "Clutch damper windup exponent c in d^c", "1", 0.0, 3.0)

@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from ...core import kernels as K
 from ...core import shooting as S
+from ...core.excitation import X_E12, X_E34
 from ...model.dofs import E_CLUTCH, E_MESH12, E_MESH34, ELEMENT_STATE_NAMES, ELEMENTS, N_BODIES, incidence_matrix
 from ...model.equations import static_state
 from ...model.parameters import FIELD_NAMES, Parameters
@@ -217,7 +217,7 @@ class TransmissionProblem:
         rows = (2 * np.arange(1, hist.shape[0] + 1)) % table.shape[0]
         values: dict[tuple[str, str], np.ndarray] = {}
         units: dict[tuple[str, str], str] = {}
-        for e, column, b in ((E_MESH12, K.X_E1, p.backlash_half_1_m), (E_MESH34, K.X_E2, p.backlash_half_2_m)):
+        for e, column, b in ((E_MESH12, X_E12, p.backlash_half_1_m), (E_MESH34, X_E34, p.backlash_half_2_m)):
             element = ELEMENTS[e]
             q = deflection[:, e] - table[rows, column]
             values[(element, "contact_loss")] = b - np.abs(q)
