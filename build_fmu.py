@@ -79,42 +79,60 @@ DEFAULT_EXPERIMENT = {"startTime": "0", "stopTime": "0.1", "stepSize": "0.001"}
 
 def build_one(name: str, dest: Path) -> Path:
     """Run pythonfmu's builder on fmu_src/<name>.py; returns the .fmu path."""
+    import pythonfmu
     from pythonfmu import FmuBuilder
 
     with tempfile.TemporaryDirectory() as tmp:
-        stage = _stage_library(Path(tmp), name)
+        stage, renames = _stage_payload(Path(tmp), {name: FMU_SRC / f"{name}.py"}, [pythonfmu], slave=name)
         fmu = FmuBuilder.build_FMU(
             FMU_SRC / f"{name}.py",
             dest=dest,
-            project_files=[stage, SUPPORT_MODULE],
+            project_files=_project_files(stage, renames),
             needsExecutionTool=False,
             canHandleVariableCommunicationStepSize=True,
             canGetAndSetFMUstate=True,
             canSerializeFMUstate=True,
         )
+    _adopt_isolated_modules(Path(fmu), renames, slave=name)
     return Path(fmu)
 
 
-#: kernels compiled by this process, per slave: a second FMU of the same slave (FMI 2.0 and 3.0) copies them
-_COMPILED_KERNELS: dict[str, Path] = {}
-
-
-def _stage_library(tmp: Path, name: str) -> Path:
-    """A copy of twospeed/ for the FMU's resources (with the slave's compiled kernels if it ships them)."""
-    from twospeed.core.numba_cache import SHIPPED_DIRNAME
-
+def _stage_payload(tmp: Path, slaves: dict[str, Path], bases: list[Any], *, slave: str) -> tuple[Path, dict[str, str]]:
+    """The FMU's Python payload under its own module names (buildtools/module_isolation.py), in ``tmp/stage``:
+    the slave modules, the support module, pythonfmu's (and pythonfmu3's) Python side and a copy of twospeed/,
+    with the slave's compiled kernels if it ships them. Returns the stage and the renames."""
+    clean = tmp / "clean"
     # the FMU carries the library's sources only: no bytecode or numba caches of this machine
-    stage = tmp / "twospeed"
-    shutil.copytree(ROOT / "twospeed", stage, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-    if name in SHIPS_KERNELS:
-        if name in _COMPILED_KERNELS:  # the same sources: the cache is keyed by them, not by the folder
-            shutil.copytree(_COMPILED_KERNELS[name], stage / SHIPPED_DIRNAME)
-        else:
-            ship_kernels(name, stage)
-            kept = Path(tempfile.mkdtemp(prefix=f"{name}-kernels-"))
-            shutil.copytree(stage / SHIPPED_DIRNAME, kept / SHIPPED_DIRNAME)
-            _COMPILED_KERNELS[name] = kept / SHIPPED_DIRNAME
-    return stage
+    shutil.copytree(ROOT / "twospeed", clean / "twospeed", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    modules: dict[str, Path] = {"twospeed": clean / "twospeed", "twospeed_fmi_support": SUPPORT_MODULE, **slaves}
+    for base in bases:  # pythonfmu's Python side: the slaves' base classes (its builder adds its own, dropped later)
+        package = clean / base.__name__
+        package.mkdir()
+        for source in Path(base.__file__).parent.glob("*.py"):
+            shutil.copy2(source, package)
+        modules[base.__name__] = package
+    stage = tmp / "stage"
+    renames = _load_module(ROOT / "buildtools" / "module_isolation.py").stage_isolated(modules, stage)
+    if slave in SHIPS_KERNELS:
+        ship_kernels(slave, stage, renames)
+    return stage, renames
+
+
+def _project_files(stage: Path, renames: dict[str, str]) -> list[Path]:
+    """The staged modules as pythonfmu's project files (copied into resources/)."""
+    return [stage / (new + ".py") if (stage / (new + ".py")).is_file() else stage / new for new in renames.values()]
+
+
+def _adopt_isolated_modules(fmu: Path, renames: dict[str, str], *, slave: str) -> None:
+    """Drop the copies pythonfmu's builder adds under the shared names (the slave script, its own Python side)
+    and point resources/slavemodule.txt at the slave's own module name."""
+    from twospeed.cosim.fmu_archive import rewrite_archive
+
+    shared = [f"resources/{name}" for name in renames]
+    with zipfile.ZipFile(fmu) as zf:
+        dropped = [n for n in zf.namelist() if any(n == f"{s}.py" or n.startswith(f"{s}/") for s in shared)]
+    rewrite_archive(fmu, {**dict.fromkeys(dropped), "resources/slavemodule.txt": (renames[slave].encode(), 0o644)},
+                    file_mode=FMU_FILE_MODE)
 
 
 #: The FMI 3.0 export of fmu_src/<FMI3_SLAVE>.py wraps the FMI 2.0 slave of fmu_src/<FMI3_CORE>.py.
@@ -127,26 +145,25 @@ def build_fmi3(dest: Path) -> Path:
 
     The resources carry what the adapter imports: the FMI 2.0 slave and its
     support module, the library (with the compiled kernels) and pythonfmu's
-    Python side (the FMI 2.0 slave's base class; pythonfmu3 adds its own).
+    Python side (the FMI 2.0 slave's base class) besides pythonfmu3's, all under the FMU's own names.
     """
     import pythonfmu
+    import pythonfmu3
     from pythonfmu3 import FmuBuilder
 
     with tempfile.TemporaryDirectory() as tmp:
-        stage = _stage_library(Path(tmp), FMI3_CORE)
-        pythonfmu_stage = Path(tmp) / "pythonfmu"
-        pythonfmu_stage.mkdir()
-        for source in Path(pythonfmu.__file__).parent.glob("*.py"):
-            shutil.copy2(source, pythonfmu_stage)
+        slaves = {FMI3_SLAVE: FMU_SRC / f"{FMI3_SLAVE}.py", FMI3_CORE: FMU_SRC / f"{FMI3_CORE}.py"}
+        stage, renames = _stage_payload(Path(tmp), slaves, [pythonfmu, pythonfmu3], slave=FMI3_CORE)
         fmu = FmuBuilder.build_FMU(
             FMU_SRC / f"{FMI3_SLAVE}.py",
             dest=dest,
-            project_files=[stage, pythonfmu_stage, SUPPORT_MODULE, FMU_SRC / f"{FMI3_CORE}.py"],
+            project_files=_project_files(stage, renames),
             needsExecutionTool=False,
             canHandleVariableCommunicationStepSize=True,
             canGetAndSetFMUState=True,
             canSerializeFMUState=True,
         )
+    _adopt_isolated_modules(Path(fmu), renames, slave=FMI3_SLAVE)
     return Path(fmu)
 
 
@@ -157,14 +174,12 @@ _WARM_UP_RUNS = tuple({"clutch_law": law, "clutch_exponent_a": a, "clutch_expone
                       for law in ("displacement", "velocity", "locked", "sprag")
                       for a, b, c in ((1.0, 1.0, 0.0), (1.5, 0.7, 0.5)))
 _WARM_UP_SCRIPT = r"""
-import importlib.util, json, sys
-stage, slave_file, name, runs = sys.argv[1], sys.argv[2], sys.argv[3], json.loads(sys.argv[4])
-sys.path[:0] = [stage, str(__import__("pathlib").Path(slave_file).parent)]  # the FMU's copy, then the slave's helpers
-import twospeed
-assert twospeed.__file__.startswith(stage), f"warm-up imported {twospeed.__file__}, not the FMU's copy"
-spec = importlib.util.spec_from_file_location(name + "_warm_up", slave_file)
-module = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(module)
+import importlib, json, sys
+stage, package, slave_module, name, runs = sys.argv[1:5] + [json.loads(sys.argv[5])]
+sys.path.insert(0, stage)  # the FMU's payload under its own names: the kernels compile under the names they run by
+module = importlib.import_module(slave_module)
+assert sys.modules[package].__file__.startswith(stage), f"warm-up imported {sys.modules[package].__file__}"
+assert "twospeed" not in sys.modules and "pythonfmu" not in sys.modules, "the payload imported a shared name"
 for run in runs:
     slave = getattr(module, name)(instance_name="warm-up")
     for key, value in run.items():
@@ -176,21 +191,22 @@ for run in runs:
 """
 
 
-def ship_kernels(name: str, stage: Path) -> None:
+def ship_kernels(name: str, stage: Path, renames: dict[str, str]) -> None:
     """Compile the slave's numba kernels into the staged package copy (see twospeed/core/numba_cache.py).
 
-    A fresh interpreter imports the staged copy with NUMBA_CACHE_DIR in it and runs
+    A fresh interpreter imports the staged payload with NUMBA_CACHE_DIR in it and runs
     the slave once per entry of _WARM_UP_RUNS; the FMU then starts without compiling.
     """
     from twospeed.core.numba_cache import SHIPPED_DIRNAME, record_shipped_digest
 
-    shipped = stage / SHIPPED_DIRNAME
+    package = stage / renames["twospeed"]
+    shipped = package / SHIPPED_DIRNAME
     env = {**os.environ, "NUMBA_CACHE_DIR": str(shipped)}
-    subprocess.run([sys.executable, "-c", _WARM_UP_SCRIPT, str(stage.parent), str(FMU_SRC / f"{name}.py"), name,
+    subprocess.run([sys.executable, "-c", _WARM_UP_SCRIPT, str(stage), renames["twospeed"], renames[name], name,
                     json.dumps(_WARM_UP_RUNS)], env=env, check=True)
     if not any(shipped.rglob("*.nbi")):
         raise RuntimeError(f"the warm-up of {name} left no compiled kernels in {shipped}")
-    record_shipped_digest(stage)
+    record_shipped_digest(package)
 
 
 @functools.cache
@@ -319,7 +335,7 @@ def install_fixed_library(fmu: Path, *, fmi_version: int = 2) -> list[str]:
 
 #: modules the FMUs import at run time (pythonfmu travels in resources/): the bootstrap checks them at
 #: fmi2Instantiate / fmi3InstantiateCoSimulation and names the missing one
-REQUIRED_MODULES = ("numpy", "numba")
+REQUIRED_MODULES = ("numpy", "numba", "scipy")
 
 
 def install_bootstrap(fmu: Path) -> list[str]:
@@ -384,8 +400,6 @@ def main(argv: list[str] | None = None) -> int:
         if args.variables_table and fmi_version == 2:
             print(f"### {name}\n\n{variables_table(fmu)}")
         problems += found
-    for kernels in _COMPILED_KERNELS.values():
-        shutil.rmtree(kernels.parent, ignore_errors=True)
     return len(problems)
 
 

@@ -185,19 +185,23 @@ def md_start(md, name: str) -> float:
     return float(next(v.start for v in md.modelVariables if v.name == name))
 
 
-def _kernel_step_ns(n_periods: int = 100) -> tuple[float, int]:
+def _kernel_step_ns(package: str, n_periods: int = 100) -> tuple[float, int]:
     """The FMU's kernel alone, one call per mesh period at OMEGA_H: (best ns per RK4 step, RK4 steps per period).
 
-    Times the twospeed package first on sys.path: run with an FMU's resources/ there (``--kernel``), it times
-    that FMU's own copy, whichever version of the kernel's call it has.
+    Times the package of that name: run with an FMU's resources/ first on sys.path (``--kernel``), it times that
+    FMU's own copy (``twospeed_<digest>``, or ``twospeed`` in FMUs built before), whichever version of the
+    kernel's call it has.
     """
+    import importlib
+
     import numpy as np
 
-    from twospeed import Parameters
-    from twospeed.core import drive as D
-    from twospeed.core.step_rule import step_size_s
-    from twospeed.model.eigen import highest_frequency_rad_s
-    from twospeed.model.equations import pack, static_state
+    Parameters = importlib.import_module(package).Parameters
+    D = importlib.import_module(f"{package}.core.drive")
+    step_size_s = importlib.import_module(f"{package}.core.step_rule").step_size_s
+    highest_frequency_rad_s = importlib.import_module(f"{package}.model.eigen").highest_frequency_rad_s
+    equations = importlib.import_module(f"{package}.model.equations")
+    pack, static_state = equations.pack, equations.static_state
 
     p = Parameters()
     v0 = pack(p)
@@ -277,8 +281,10 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--kernel", metavar="UNZIP", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.kernel:
-        sys.path.insert(0, str(Path(args.kernel) / "resources"))
-        kernel_ns, n_period = _kernel_step_ns()
+        resources = Path(args.kernel) / "resources"
+        sys.path.insert(0, str(resources))
+        package = min(p.parent.name for p in resources.glob("twospeed*/__init__.py"))
+        kernel_ns, n_period = _kernel_step_ns(package)
         print(json.dumps({"kernel_ns": kernel_ns, "kernel_steps_per_period": float(n_period)}))
         return 0
     if args.per_call:

@@ -11,8 +11,9 @@
  *   2. otherwise reads the FMU's record of its Python environment, resources/python_environment.txt (written by
  *      build_fmu.py, rewritten by `twospeed fmu configure FMU --python PATH`), or, when the environment variable
  *      TWOSPEED_FMU_PYTHON names an interpreter, asks that interpreter for its record
- *      (resources/twospeed/cosim/fmu_environment.py prints it), loads its libpython globally (extension modules
- *      resolve against it), and initializes the interpreter with the recorded home and module search path;
+ *      (resources/python_environment.py, a copy of twospeed/cosim/fmu_environment.py, prints it), loads its
+ *      libpython globally (extension modules resolve against it), and initializes the interpreter with the
+ *      recorded home and module search path;
  *   3. imports the modules the record requires (numpy, numba, pythonfmu, ...);
  *   4. loads the export library and resolves its fmi2 (fmi3) functions.
  *
@@ -51,7 +52,7 @@
 
 #define EXPORT __attribute__((visibility("default")))
 #define RECORD_NAME "python_environment.txt"
-#define RECORD_SCRIPT "twospeed/cosim/fmu_environment.py"
+#define RECORD_SCRIPT "python_environment.py"
 #define OVERRIDE_VARIABLE "TWOSPEED_FMU_PYTHON"
 #define EXPORT_SUFFIX "_pythonfmu.so"
 #define FIX_HINT "install the FMU's Python dependencies (pip install 'twospeed[fmu]') or point the FMU at a Python " \

@@ -126,8 +126,8 @@ def install_bootstrap(fmu_path: Path, record: str, library: Path | None = None) 
     comes from the model description; ``library`` (a bootstrap binary of that version) defaults to
     :func:`bootstrap_library`'s.
     """
+    from twospeed.cosim import fmu_environment
     from twospeed.cosim.fmu_archive import rewrite_archive
-    from twospeed.cosim.fmu_environment import RECORD_ARCNAME
 
     with zipfile.ZipFile(fmu_path) as zin:
         names = zin.namelist()
@@ -142,7 +142,9 @@ def install_bootstrap(fmu_path: Path, record: str, library: Path | None = None) 
         export = zin.read(export_arcname) if export_arcname in names else zin.read(arcname)
     boot = (library or bootstrap_library(fmi_version=fmi_version)).read_bytes()
     rewrite_archive(fmu_path, {arcname: (boot, 0o755), export_arcname: (export, 0o755),
-                               RECORD_ARCNAME: (record.encode(), 0o644)})
+                               fmu_environment.RECORD_ARCNAME: (record.encode(), 0o644),
+                               fmu_environment.RECORD_SCRIPT_ARCNAME: (Path(fmu_environment.__file__).read_bytes(),
+                                                                       0o644)})
 
 if __name__ == "__main__":
     print(bootstrap_library())

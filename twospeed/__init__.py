@@ -8,19 +8,21 @@ continuation, metrics, linear eigen-analysis and plots.
 
 from __future__ import annotations
 
+import importlib
 from typing import Any
 
-from .core.numba_cache import use_package_cache
+from .core.numba_cache import package_cache
 
-use_package_cache()  # numba's cache keyed by the kernels' sources, wherever they sit (an FMU's copy included)
-
-# after the cache is set: these modules compile (or load) their numba kernels
-from .analysis.point_runner import IntegrationError  # noqa: E402
-from .analysis.protocol import SweepSettings  # noqa: E402
-from .analysis.results import StudyResult, SweepResult, library_version  # noqa: E402
-from .analysis.sweep import study, sweep, sweep_both  # noqa: E402
-from .model.eigen import Modes, modes  # noqa: E402
-from .model.parameters import Derived, Parameters, load_toml, save_toml  # noqa: E402
+# every module with kernels is first imported here, where numba files them in the package's own cache (keyed by
+# the kernels' sources, wherever they sit: an FMU's copy included)
+with package_cache():
+    from .analysis.point_runner import IntegrationError
+    from .analysis.protocol import SweepSettings
+    from .analysis.results import StudyResult, SweepResult, library_version
+    from .analysis.sweep import study, sweep, sweep_both
+    importlib.import_module(".core.drive", __name__)  # the FMU kernel
+    from .model.eigen import Modes, modes
+    from .model.parameters import Derived, Parameters, load_toml, save_toml
 
 
 def __getattr__(name: str) -> Any:

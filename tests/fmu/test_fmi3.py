@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import re
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -90,7 +91,7 @@ def test_fmi3_fmu_validates_and_carries_our_library(fmu_dist: Path, fmu3: dict[s
     with zipfile.ZipFile(fmu3["fmu"]) as zf:
         names = zf.namelist()
     assert not [n for n in names if n.startswith("sources/")]  # pythonfmu3's stock C++ is not shipped
-    assert any(n.startswith("resources/twospeed/_numba_cache/") for n in names)  # kernels compiled in
+    assert any(re.match(r"resources/twospeed_[0-9a-f]{12}/_numba_cache/", n) for n in names)  # kernels compiled in
 
 
 def test_fmi3_variables_are_the_fmi2_variables(fmu_build: dict[str, Any], fmu3: dict[str, str]) -> None:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import re
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -82,7 +83,11 @@ def test_model_description_units_descriptions_and_capabilities(fmu_build):
     for name in ("mesh_force_12_N", "dte_34_m", "clutch_engaged", "contact_lost_12", "mesh_force_12_max_N",
                  "dte_12_rms_m", "clutch_windup_rms_rad", "mesh_frequency_12_rad_s", "theta_4_rad"):
         assert causality[name] == "output"
-    assert "resources/twospeed/core/drive.py" in names and "resources/twospeed/core/kernels.py" in names
+    package = next(n.split("/")[1] for n in names if re.match(r"resources/twospeed_[0-9a-f]{12}/__init__.py$", n))
+    assert {f"resources/{package}/core/drive.py", f"resources/{package}/core/kernels.py"} <= set(names)
+    slave = zipfile.ZipFile(fmu_build["fmu"]).read("resources/slavemodule.txt").decode()
+    assert slave == "TwoSpeedTransmission" + package.removeprefix("twospeed")  # one digest for the whole payload
+    assert not [n for n in names if re.match(r"resources/(twospeed|pythonfmu|TwoSpeedTransmission)[/.]", n)]
 
 
 def test_build_counts_problems():

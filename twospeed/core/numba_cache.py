@@ -3,34 +3,50 @@
 numba keys a cached kernel on its source file's content, but files its cache
 under a hash of the file's absolute folder, so a copy of the package in a new
 folder (an FMU extracted by a host to a fresh temporary folder) never finds
-the kernels compiled before. :func:`use_package_cache` points numba at
-``~/.cache/twospeed/numba/<hash of the kernels' sources>/`` and files the
-kernels there by their folder *inside* the package: every copy of the same
-sources shares one cache, and a change to a kernel module or to a package
-module it imports (numba inlines and freezes those) starts a new one.
+the kernels compiled before. The kernels decorated inside :func:`package_cache`
+are filed in ``~/.cache/twospeed/numba/<hash of the kernels' sources>/`` by
+their folder *inside* the package: every copy of the same sources shares one
+cache, and a change to a kernel module or to a package module it imports
+(numba inlines and freezes those) starts a new one.
+
+Only our functions: numba's public API has one cache location for the whole
+process (``NUMBA_CACHE_DIR`` / ``numba.config.CACHE_DIR``, read by every
+``cache=True`` function) and a locator list that replaces numba's own for
+every function (``NUMBA_CACHE_LOCATOR_CLASSES``); neither is per function. So
+:func:`package_cache` puts :class:`PackageCacheLocator`, which claims the files
+of this package copy only, at the head of numba's locator list while the
+package's kernel modules are decorated (numba picks a function's locator once,
+at decoration), and takes it out again: ``numba.config`` is never written, a
+host's own ``cache=True`` functions keep their locations, and numba's list is
+as it was. If a numba release changes that list, the kernels fall back to
+numba's own locators (a warning, no failure); ``tests/fmu`` checks the
+locations either way.
 
 An FMU ships its kernels: ``build_fmu.py`` compiles them into the package
 copy's :data:`SHIPPED_DIRNAME` folder, and the first process that imports that
 copy seeds the per-user cache from it (read-only extraction folders included).
 A host whose CPU differs from the build machine's misses those entries and
 compiles into the per-user cache once. A user-set ``NUMBA_CACHE_DIR`` is used
-as is (no hash folder, no seeding).
+as the folder (no hash folder, no seeding).
 """
 
 from __future__ import annotations
 
 import ast
+import contextlib
 import hashlib
 import os
 import re
 import shutil
 import tempfile
+import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
 from numba.core import caching, config
 
 __all__ = ["SHIPPED_DIRNAME", "DIGEST_FILENAME", "PACKAGE_ROOT", "kernel_sources", "sources_digest",
-           "record_shipped_digest", "use_package_cache"]
+           "record_shipped_digest", "PackageCacheLocator", "package_cache"]
 
 #: folder inside the package that holds the kernels compiled at FMU build time
 SHIPPED_DIRNAME = "_numba_cache"
@@ -94,7 +110,14 @@ def _package_digest(shipped: Path) -> str:
 
 
 class PackageCacheLocator(caching.UserProvidedCacheLocator):
-    """numba's cache locator for the package's kernels: ``CACHE_DIR/<folder relative to the package's parent>``."""
+    """numba's cache locator for this package copy's kernels: ``<folder>/<source folder relative to the package's
+    parent>``, where :func:`package_cache` chose the folder; any other file is not ours (None: numba's own)."""
+
+    folder: Path | None = None
+
+    def __init__(self, py_func, py_file):
+        super().__init__(py_func, py_file)
+        self._cache_path = os.path.join(self.folder, self.get_suitable_cache_subpath(py_file))
 
     @classmethod
     def get_suitable_cache_subpath(cls, py_file: str) -> str:
@@ -102,9 +125,14 @@ class PackageCacheLocator(caching.UserProvidedCacheLocator):
 
     @classmethod
     def from_function(cls, py_func, py_file):
-        if PACKAGE_ROOT not in Path(py_file).resolve().parents:
-            return None  # not one of ours: numba's own locators
-        return super().from_function(py_func, py_file)
+        if cls.folder is None or PACKAGE_ROOT not in Path(py_file).resolve().parents:
+            return None
+        locator = cls(py_func, py_file)
+        try:
+            locator.ensure_cache_path()
+        except OSError:
+            return None
+        return locator
 
 
 def _writable_folder(candidates: list[Path]) -> Path:
@@ -139,14 +167,9 @@ def _seed(cache: Path, shipped: Path) -> None:
     marker.touch()
 
 
-def use_package_cache() -> Path:
-    """Install the locator and choose (and seed) the cache folder; call before any kernel module is imported.
-
-    Returns the cache folder. Harmless when called again.
-    """
-    if PackageCacheLocator not in caching.CacheImpl._locator_classes:
-        caching.CacheImpl._locator_classes.insert(0, PackageCacheLocator)
-    if os.environ.get("NUMBA_CACHE_DIR"):
+def _cache_folder() -> Path:
+    """A user-set NUMBA_CACHE_DIR, else the per-user folder of these sources, seeded from the shipped kernels."""
+    if config.CACHE_DIR:
         return Path(config.CACHE_DIR)
     shipped = PACKAGE_ROOT / SHIPPED_DIRNAME
     digest = _package_digest(shipped)
@@ -154,5 +177,23 @@ def use_package_cache() -> Path:
                               Path(tempfile.gettempdir()) / f"twospeed-numba-{os.getuid()}" / digest])
     if shipped.is_dir():
         _seed(cache, shipped)
-    config.CACHE_DIR = str(cache)
     return cache
+
+
+@contextlib.contextmanager
+def package_cache() -> Iterator[Path]:
+    """Import the package's kernel modules inside this block: their ``cache=True`` kernels are filed in the
+    folder it yields (chosen, and seeded, on first use). numba's locator list is restored on the way out."""
+    if PackageCacheLocator.folder is None:
+        PackageCacheLocator.folder = _cache_folder()
+    locators = getattr(getattr(caching, "CacheImpl", None), "_locator_classes", None)
+    if not isinstance(locators, list):
+        warnings.warn("numba has no CacheImpl._locator_classes list: twospeed's kernels use numba's own cache "
+                      "locations", RuntimeWarning, stacklevel=3)
+        yield PackageCacheLocator.folder
+        return
+    locators.insert(0, PackageCacheLocator)
+    try:
+        yield PackageCacheLocator.folder
+    finally:
+        locators.remove(PackageCacheLocator)

@@ -24,11 +24,14 @@ import sysconfig
 import zipfile
 from pathlib import Path
 
-__all__ = ["RECORD_ARCNAME", "OVERRIDE_VARIABLE", "describe_interpreter", "record_of", "configure_fmu",
-           "read_record"]
+__all__ = ["RECORD_ARCNAME", "RECORD_SCRIPT_ARCNAME", "OVERRIDE_VARIABLE", "describe_interpreter", "record_of",
+           "configure_fmu", "read_record"]
 
 #: where the record sits inside an FMU
 RECORD_ARCNAME = "resources/python_environment.txt"
+#: where a copy of this file sits inside an FMU (the bootstrap runs it for the override; the package copy has a
+#: name of its own per FMU)
+RECORD_SCRIPT_ARCNAME = "resources/python_environment.py"
 #: environment variable naming an interpreter that overrides the record at run time
 OVERRIDE_VARIABLE = "TWOSPEED_FMU_PYTHON"
 _HEADER = ("# Python environment of this FMU, read by its binary when the host is not a Python process.\n"

@@ -27,6 +27,31 @@ std::string getline(const std::filesystem::path& fileName)
     return line;
 }
 
+// The slave module, imported with the resources folder first on sys.path only for that import: the host's
+// sys.path stays as it was (the FMU's modules have names of their own, so nothing later looks there).
+// New reference, or nullptr with the Python error set.
+PyObject* importFromResources(const std::string& resources, const std::string& moduleName)
+{
+    PyObject* sysPath = PySys_GetObject("path"); // borrowed
+    PyObject* entry = PyUnicode_FromString(resources.c_str());
+    if (sysPath == nullptr || entry == nullptr || PyList_Insert(sysPath, 0, entry) != 0) {
+        Py_XDECREF(entry);
+        return nullptr;
+    }
+    PyObject* pModule = PyImport_ImportModule(moduleName.c_str());
+    PyObject *type, *value, *traceback;
+    PyErr_Fetch(&type, &value, &traceback);
+    for (Py_ssize_t i = 0; i < PyList_Size(sysPath); ++i) {
+        if (PyList_GetItem(sysPath, i) == entry) { // by identity: the import may have moved it
+            PySequence_DelItem(sysPath, i);
+            break;
+        }
+    }
+    PyErr_Restore(type, value, traceback);
+    Py_DECREF(entry);
+    return pModule;
+}
+
 PyObject* findClass(const std::string& resources, const std::string& moduleName)
 {
     // Initialize the Python interpreter
@@ -50,7 +75,7 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
     }
 
     // Compile python code so classes are added to the namespace
-    PyObject* pyModule = PyImport_ImportModule(moduleName.c_str());
+    PyObject* pyModule = importFromResources(resources, moduleName);
 
     if (pyModule == nullptr) {
         return nullptr;
@@ -132,23 +157,6 @@ public:
         : data_(std::move(data))
     {
         py_safe_run([this](PyGILState_STATE gilState) {
-            // Append resources path to python sys path
-            PyObject* sys_module = PyImport_ImportModule("sys");
-            if (sys_module == nullptr) {
-                handle_py_exception("[ctor] PyImport_ImportModule", gilState);
-            }
-            PyObject* sys_path = PyObject_GetAttrString(sys_module, "path");
-            Py_DECREF(sys_module);
-            if (sys_path == nullptr) {
-                handle_py_exception("[ctor] PyObject_GetAttrString", gilState);
-            }
-            int success = PyList_Insert(sys_path, 0, PyUnicode_FromString(resourceLocation().c_str()));
-
-            Py_DECREF(sys_path);
-            if (success != 0) {
-                handle_py_exception("[ctor] PyList_Insert", gilState);
-            }
-
             std::string moduleName = getline(resourceLocation() + "/slavemodule.txt");
 
             pClass_ = findClass(resourceLocation(), moduleName);
