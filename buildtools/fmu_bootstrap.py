@@ -40,7 +40,11 @@ FMI3_OWN = ("fmi3GetVersion", "fmi3InstantiateCoSimulation", "fmi3InstantiateMod
             "fmi3InstantiateScheduledExecution")
 #: a function type of fmi3FunctionTypes.h: return type, name, parameter list
 _FMI3_TYPEDEF = re.compile(r"typedef\s+([\w\s\*]+?)\s*\b(fmi3\w+)TYPE\s*\(([^;]*?)\);", re.S)
-DEFAULT_CACHE_DIR = HERE.parent / "build" / "fmu-bootstrap"
+#: build caches: build/ in a checkout, the per-user cache where the package is installed (site-packages may be
+#: read-only)
+BUILD_ROOT = (HERE.parent / "build" if (HERE.parent / "pyproject.toml").is_file()
+              else Path.home() / ".cache" / "twospeed" / "build")
+DEFAULT_CACHE_DIR = BUILD_ROOT / "fmu-bootstrap"
 #: the export library's name beside the bootstrap: <modelIdentifier> + this (fmu_bootstrap.c: EXPORT_SUFFIX)
 EXPORT_SUFFIX = "_pythonfmu.so"
 _LIB_NAME = "fmu-bootstrap.so"

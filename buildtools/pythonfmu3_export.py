@@ -30,7 +30,11 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 SOURCE_DIR = HERE / "pythonfmu3-export"
-DEFAULT_CACHE_DIR = HERE.parent / "build" / "pythonfmu3-export"
+#: build caches: build/ in a checkout, the per-user cache where the package is installed (site-packages may be
+#: read-only)
+BUILD_ROOT = (HERE.parent / "build" if (HERE.parent / "pyproject.toml").is_file()
+              else Path.home() / ".cache" / "twospeed" / "build")
+DEFAULT_CACHE_DIR = BUILD_ROOT / "pythonfmu3-export"
 #: pythonfmu3 version whose Python side (Fmi3Slave) the FMUs embed.
 PYTHONFMU3_VERSION = "0.3.4"
 #: FMI 3.0's name of the one platform we build.

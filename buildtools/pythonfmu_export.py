@@ -79,7 +79,13 @@ __all__ = [
 HERE = Path(__file__).resolve().parent
 REPO_ROOT = HERE.parent
 SOURCE_DIR = HERE / "pythonfmu-export"
-DEFAULT_CACHE_DIR = REPO_ROOT / "build" / "pythonfmu-export"
+#: our code that both export libraries include (on their include path; not part of either upstream tree)
+SHARED_DIR = HERE / "shared"
+#: build caches: build/ in a checkout, the per-user cache where the package is installed (site-packages may be
+#: read-only)
+BUILD_ROOT = (REPO_ROOT / "build" if (REPO_ROOT / "pyproject.toml").is_file()
+              else Path.home() / ".cache" / "twospeed" / "build")
+DEFAULT_CACHE_DIR = BUILD_ROOT / "pythonfmu-export"
 
 #: pythonfmu version whose Python side (Fmi2Slave) the FMUs embed.
 PYTHONFMU_VERSION = "0.7.0"
@@ -119,9 +125,12 @@ def _source_files(source_dir: Path = SOURCE_DIR) -> list[Path]:
 
 
 def _sources_sha256(source_dir: Path = SOURCE_DIR) -> str:
+    """sha256 over the library's sources and the shared ones it includes (SHARED_DIR), by relative path."""
     h = hashlib.sha256()
-    for path in _source_files(source_dir):
-        h.update(path.relative_to(source_dir).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    shared = sorted(p for p in SHARED_DIR.rglob("*") if p.is_file())
+    for root, path in [(source_dir, p) for p in _source_files(source_dir)] + [(SHARED_DIR, p) for p in shared]:
+        name = f"{root.name}/{path.relative_to(root).as_posix()}"
+        h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()
 
 

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from .cosim.fmu_build import add_build_options
 from .model.parameters import FIELD_NAMES, Parameters, load_toml, parameter_field
 
 __all__ = ["main"]
@@ -25,7 +26,7 @@ __all__ = ["main"]
 MODULE_RANGE_MM = tuple(1e3 * x for x in (Parameters.field_info()["module_m"].minimum,
                                           Parameters.field_info()["module_m"].maximum))
 #: The README's way to build the FMUs, named in hints.
-BUILD_FMU_COMMAND = ".venv/bin/python build_fmu.py"
+BUILD_FMU_COMMAND = "twospeed fmu build"
 
 
 class CliError(Exception):
@@ -292,6 +293,17 @@ def _elapsed(label: str, enabled: bool):
             bar.close()
 
 
+def _cmd_fmu_build(args: argparse.Namespace) -> int:
+    from .cosim.fmu_build import build_fmus, missing_build_tools
+
+    missing = missing_build_tools(stock_library=args.stock_library)
+    if missing:
+        raise CliError("; ".join(missing))
+    problems = build_fmus(args.out, fmi=args.fmi, stock_library=args.stock_library,
+                          print_variables=args.variables_table)
+    return 1 if problems else 0
+
+
 def _cmd_fmu_configure(args: argparse.Namespace) -> int:
     from .cosim.fmu_environment import configure_fmu, read_record
 
@@ -537,8 +549,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_out_option(p, "results/attractors", "the tables, figures and the resume file")
     p.set_defaults(func=_cmd_attractors)
 
-    fmu = sub.add_parser("fmu", help="tools for a built FMU").add_subparsers(
-        dest="fmu_command", required=True, help="what to do with the FMU")
+    fmu = sub.add_parser("fmu", help="build the FMUs, or configure a built one").add_subparsers(
+        dest="fmu_command", required=True, help="what to do")
+    p = fmu.add_parser("build", help="build and validate the FMUs from the installed package (needs cmake and C/C++ "
+                                     "compilers); exit code 1 if any FMU has a problem")
+    add_build_options(p)
+    p.set_defaults(func=_cmd_fmu_build)
     p = fmu.add_parser("configure", help="record the Python the FMU loads in hosts that are not Python processes "
                                          "(resources/python_environment.txt)")
     p.add_argument("fmu", metavar="FMU")

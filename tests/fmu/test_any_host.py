@@ -106,6 +106,6 @@ def test_configure_records_the_given_python_and_keeps_the_requirements(fmu_build
     with zipfile.ZipFile(fmu) as zf:
         assert read_record(zf.read(RECORD_ARCNAME).decode()) == record
         assert zf.testzip() is None
-    assert record["requires"] == before["requires"] == ["numpy", "numba"]
+    assert record["requires"] == before["requires"] == ["numpy", "numba", "scipy"]
     assert record["executable"] == [sys.executable]
     assert any(Path(p).name == "site-packages" for p in record["path"])

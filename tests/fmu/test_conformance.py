@@ -88,7 +88,7 @@ def test_instantiate_refuses_with_null_and_one_message(unzipped, tmp_path, case)
 def test_instantiate_refuses_a_slave_whose_package_is_missing(unzipped, tmp_path):
     folder = tmp_path / "broken"
     shutil.copytree(unzipped["TurboshaftEngine"], folder)
-    slave = folder / "resources" / "TurboshaftEngine.py"
+    slave = folder / "resources" / ((folder / "resources" / "slavemodule.txt").read_text().strip() + ".py")
     slave.write_text(slave.read_text() + "\nimport twospeed_no_such_package  # noqa\n")  # after the __future__ import
     r = _run(folder, [["instantiate"]])[0]
     assert r["status"] == NULL and len(r["log"]) == 1 and "twospeed_no_such_package" in messages(r), r
@@ -348,10 +348,7 @@ def test_fmpy_validate_and_fmutool_check_are_clean(fmu_dist, name):
 
 @pytest.mark.parametrize("name", FMUS)
 def test_readme_variable_tables_match_the_build(fmu_dist, name):
-    import importlib.util
+    from twospeed.cosim import fmu_build as build
 
-    spec = importlib.util.spec_from_file_location("twospeed_build_fmu_tables", HERE.parents[1] / "build_fmu.py")
-    build = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(build)
     readme = (HERE.parents[1] / "fmu_src" / "README.md").read_text()
     assert f"### {name}\n\n{build.variables_table(fmu_dist / f'{name}.fmu')}" in readme

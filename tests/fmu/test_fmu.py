@@ -5,7 +5,6 @@ Every FMU run happens in a fresh process (see conftest.py) whose exit code must 
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import re
 import subprocess
@@ -25,13 +24,6 @@ STANDARD = Parameters()
 OMEGA_N = STANDARD.derived.omega_n_rad_s
 Z1 = STANDARD.teeth_1
 BALANCED_LOAD = STANDARD.derived.torque_load_Nm
-
-
-def _load_build_module():
-    spec = importlib.util.spec_from_file_location("twospeed_build_fmu", REPO_ROOT / "build_fmu.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def effective_inertia() -> tuple[float, float]:
@@ -91,7 +83,8 @@ def test_model_description_units_descriptions_and_capabilities(fmu_build):
 
 
 def test_build_counts_problems():
-    build = _load_build_module()
+    from twospeed.cosim import fmu_build as build
+
     xml = (b'<?xml version="1.0"?><fmiModelDescription fmiVersion="2.0"><CoSimulation modelIdentifier="X"/>'
            b'<ModelVariables><ScalarVariable name="a" description="no unit"><Real/></ScalarVariable>'
            b'<ScalarVariable name="b" description="bad [furlong]"><Real/></ScalarVariable>'

@@ -68,16 +68,15 @@ def variant_fmu(fmu_dist: Path, tmp_path_factory: pytest.TempPathFactory) -> Pat
     """The transmission built from a changed package: the step rule's 32 steps per period of the highest mode
     become 48 (twospeed/core/step_rule.py), so the variant takes more internal steps per communication step."""
     tree = tmp_path_factory.mktemp("variant_tree")
-    for name in ("twospeed", "fmu_src", "buildtools"):
-        shutil.copytree(REPO_ROOT / name, tree / name, ignore=shutil.ignore_patterns("__pycache__", "_numba_cache"))
-    shutil.copy2(REPO_ROOT / "build_fmu.py", tree)
+    # the package with its FMU sources and build tools (twospeed/_fmu_build: the links are copied as folders)
+    shutil.copytree(REPO_ROOT / "twospeed", tree / "twospeed", ignore=shutil.ignore_patterns("__pycache__"))
     rule = tree / "twospeed" / "core" / "step_rule.py"
     text = rule.read_text()
     assert text.count("steps_per_wmax: float = 32.0") == 1
     rule.write_text(text.replace("steps_per_wmax: float = 32.0", "steps_per_wmax: float = 48.0"))
     dest = tmp_path_factory.mktemp("variant_dist")
-    proc = subprocess.run([sys.executable, str(tree / "build_fmu.py"), "--fmi", "2", "--dest", str(dest)], cwd=tree,
-                          capture_output=True, text=True, timeout=900)
+    proc = subprocess.run([sys.executable, "-m", "twospeed", "fmu", "build", "--fmi", "2", "--out", str(dest)],
+                          cwd=tree, capture_output=True, text=True, timeout=900)  # -m: the tree's package first
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return dest / "TwoSpeedTransmission.fmu"
 

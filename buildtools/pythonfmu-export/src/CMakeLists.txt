@@ -20,7 +20,8 @@ set(sources
 add_library(pythonfmu-export ${sources} ${headers})
 target_compile_features(pythonfmu-export PUBLIC "cxx_std_17")
 
-target_include_directories(pythonfmu-export PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+# our code shared by both export libraries (buildtools/shared/: FastReals.hpp)
+target_include_directories(pythonfmu-export PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}/../../shared")
 
 target_link_libraries (pythonfmu-export PRIVATE Python3::Module)
 

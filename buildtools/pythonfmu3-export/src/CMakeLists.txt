@@ -24,6 +24,7 @@ target_include_directories(pythonfmu-export
         PRIVATE
         "${Python3_INCLUDE_DIRS}"
         "${CMAKE_CURRENT_SOURCE_DIR}"
+        "${CMAKE_CURRENT_SOURCE_DIR}/../../shared" # our code shared by both export libraries (FastReals.hpp)
         )
 
 if (WIN32)

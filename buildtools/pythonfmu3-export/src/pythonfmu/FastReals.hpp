@@ -1,1 +1,0 @@
-../../../pythonfmu-export/src/pythonfmu/FastReals.hpp
