@@ -68,7 +68,7 @@ def variant_fmu(fmu_dist: Path, tmp_path_factory: pytest.TempPathFactory) -> Pat
     """The transmission built from a changed package: the step rule's 32 steps per period of the highest mode
     become 48 (twospeed/core/step_rule.py), so the variant takes more internal steps per communication step."""
     tree = tmp_path_factory.mktemp("variant_tree")
-    # the package with its FMU sources and build tools (twospeed/_fmu_build: the links are copied as folders)
+    # the package with its FMU sources and build tools (twospeed/cosim/fmu_build_data: the links are copied as folders)
     shutil.copytree(REPO_ROOT / "twospeed", tree / "twospeed", ignore=shutil.ignore_patterns("__pycache__"))
     rule = tree / "twospeed" / "core" / "step_rule.py"
     text = rule.read_text()
@@ -91,6 +91,14 @@ def test_transmissions_of_two_package_versions_in_one_process(fmu_dist: Path, va
     main = str(fmu_dist / "TwoSpeedTransmission.fmu")
     results = _host("fmpy_sequence", {"fmus": [main, str(variant_fmu), main, str(variant_fmu)]})["results"]
     assert results == [alone["TwoSpeedTransmission"], variant_alone] * 2
+    # a host with its own twospeed (the checkout's, not the variant's) runs the variant's code all the same
+    report = _host("host_state", {"fmus": [str(variant_fmu), main]})
+    assert report["results"] == [variant_alone, alone["TwoSpeedTransmission"]] and report["twospeed_is_host"]
+    # and libcosim, one execution after the other
+    fmus = [main, str(variant_fmu), main]
+    mixed = _host("libcosim_sequence", {"fmus": fmus})["results"]
+    assert mixed == [_host("libcosim_sequence", {"fmus": [fmu]})["results"][0] for fmu in fmus]
+    assert mixed[0] != mixed[1]
 
 
 @pytest.mark.slow

@@ -1,9 +1,10 @@
 """`pip install twospeed[fmu]`, then `twospeed fmu build` from any folder: the FMU sources and build tools ship
-in the wheel (pyproject.toml package data, twospeed/_fmu_build/), and an FMU built from the installed package
+in the wheel (pyproject.toml package data, twospeed/cosim/fmu_build_data/), and an FMU built from the installed package
 runs and gives the checkout's FMU's results."""
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -28,15 +29,21 @@ def _run(cmd: list[str], cwd: Path, timeout: float = 900) -> str:
 
 @pytest.mark.slow
 def test_fmu_built_from_the_installed_wheel_in_a_fresh_venv(tmp_path: Path, fmu_dist: Path) -> None:
+    # the wheel of a copy of the checkout's sources (setuptools' build/ of the checkout may hold stale files)
+    source = tmp_path / "source"
+    shutil.copytree(REPO_ROOT, source, symlinks=True, ignore=shutil.ignore_patterns(
+        ".git", ".venv", "build", "dist", "*.egg-info", "__pycache__", ".hypothesis", ".*_cache", "results"))
     wheels = tmp_path / "wheels"
     _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels),
-          str(REPO_ROOT)], cwd=tmp_path)
+          str(source)], cwd=tmp_path)
     wheel = next(wheels.glob("twospeed-*.whl"))
     with zipfile.ZipFile(wheel) as zf:
         names = set(zf.namelist())
-    assert {"twospeed/_fmu_build/fmu_src/TwoSpeedTransmission.py", "twospeed/_fmu_build/buildtools/fmu_bootstrap.c",
-            "twospeed/_fmu_build/buildtools/pythonfmu-export/src/pythonfmu/fmi2.cpp",
-            "twospeed/_fmu_build/buildtools/pythonfmu3-export/src/cppfmu/fmi_functions.cpp"} <= names
+    data = "twospeed/cosim/fmu_build_data"
+    assert {f"{data}/fmu_src/TwoSpeedTransmission.py", f"{data}/buildtools/fmu_bootstrap.c",
+            f"{data}/buildtools/pythonfmu-export/src/pythonfmu/fmi2.cpp",
+            f"{data}/buildtools/shared/pythonfmu/FastReals.hpp",
+            f"{data}/buildtools/pythonfmu3-export/src/cppfmu/fmi_functions.cpp"} <= names
     # a fresh environment with the wheel; its dependencies are this environment's (no index is needed)
     fresh = tmp_path / "fresh"
     venv.create(fresh, with_pip=False)

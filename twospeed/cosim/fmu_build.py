@@ -4,7 +4,7 @@
     python build_fmu.py ...            # the same, from a checkout
 
 It works from any folder with the installed package: the FMU sources and the
-build tools ship inside it (``twospeed/_fmu_build/``: in a checkout, links to
+build tools ship inside it (``twospeed/cosim/fmu_build_data/``: in a checkout, links to
 ``fmu_src/`` and ``buildtools/``; in a wheel, copies). The C and C++ compilers
 and cmake are checked before anything is built (:func:`missing_build_tools`).
 
@@ -56,7 +56,7 @@ from typing import Any
 #: the package whose copy every FMU carries (this module sits in its ``cosim/``)
 PACKAGE = Path(__file__).resolve().parents[1]
 #: the FMU sources and build tools shipped with the package (links into the checkout, copies in a wheel)
-BUILD_DATA = PACKAGE / "_fmu_build"
+BUILD_DATA = Path(__file__).resolve().parent / "fmu_build_data"
 FMU_SRC = BUILD_DATA / "fmu_src"
 BUILDTOOLS = BUILD_DATA / "buildtools"
 #: Carried in every FMU's resources next to the slave (ranges, log categories).
@@ -93,21 +93,21 @@ DEFAULT_EXPERIMENT = {"startTime": "0", "stopTime": "0.1", "stepSize": "0.001"}
 def build_one(name: str, dest: Path) -> Path:
     """Run pythonfmu's builder on fmu_src/<name>.py; returns the .fmu path."""
     import pythonfmu
-    from pythonfmu import FmuBuilder
 
+    return _build_isolated(pythonfmu.FmuBuilder, name, {name: FMU_SRC / f"{name}.py"}, [pythonfmu], dest,
+                           kernels_of=name, canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+
+
+def _build_isolated(builder: Any, slave: str, slaves: dict[str, Path], bases: list[Any], dest: Path, *,
+                    kernels_of: str, **flags: bool) -> Path:
+    """pythonfmu's (pythonfmu3's) ``builder`` on ``slaves[slave]``, the FMU's payload staged under its own module
+    names; ``flags`` are the builder's state capabilities (FMI 2.0 and 3.0 spell them differently)."""
     with tempfile.TemporaryDirectory() as tmp:
-        stage, renames = _stage_payload(Path(tmp), {name: FMU_SRC / f"{name}.py"}, [pythonfmu], slave=name)
-        fmu = FmuBuilder.build_FMU(
-            FMU_SRC / f"{name}.py",
-            dest=dest,
-            project_files=_project_files(stage, renames),
-            needsExecutionTool=False,
-            canHandleVariableCommunicationStepSize=True,
-            canGetAndSetFMUstate=True,
-            canSerializeFMUstate=True,
-        )
-    _adopt_isolated_modules(Path(fmu), renames, slave=name)
-    return Path(fmu)
+        stage, renames = _stage_payload(Path(tmp), slaves, bases, slave=kernels_of)
+        fmu = Path(builder.build_FMU(slaves[slave], dest=dest, project_files=_project_files(stage, renames),
+                                     needsExecutionTool=False, canHandleVariableCommunicationStepSize=True, **flags))
+    _adopt_isolated_modules(fmu, renames, slave=slave)
+    return fmu
 
 
 def _stage_payload(tmp: Path, slaves: dict[str, Path], bases: list[Any], *, slave: str) -> tuple[Path, dict[str, str]]:
@@ -163,22 +163,10 @@ def build_fmi3(dest: Path) -> Path:
     """
     import pythonfmu
     import pythonfmu3
-    from pythonfmu3 import FmuBuilder
 
-    with tempfile.TemporaryDirectory() as tmp:
-        slaves = {FMI3_SLAVE: FMU_SRC / f"{FMI3_SLAVE}.py", FMI3_CORE: FMU_SRC / f"{FMI3_CORE}.py"}
-        stage, renames = _stage_payload(Path(tmp), slaves, [pythonfmu, pythonfmu3], slave=FMI3_CORE)
-        fmu = FmuBuilder.build_FMU(
-            FMU_SRC / f"{FMI3_SLAVE}.py",
-            dest=dest,
-            project_files=_project_files(stage, renames),
-            needsExecutionTool=False,
-            canHandleVariableCommunicationStepSize=True,
-            canGetAndSetFMUState=True,
-            canSerializeFMUState=True,
-        )
-    _adopt_isolated_modules(Path(fmu), renames, slave=FMI3_SLAVE)
-    return Path(fmu)
+    slaves = {FMI3_SLAVE: FMU_SRC / f"{FMI3_SLAVE}.py", FMI3_CORE: FMU_SRC / f"{FMI3_CORE}.py"}
+    return _build_isolated(pythonfmu3.FmuBuilder, FMI3_SLAVE, slaves, [pythonfmu, pythonfmu3], dest,
+                           kernels_of=FMI3_CORE, canGetAndSetFMUState=True, canSerializeFMUState=True)
 
 
 #: slaves whose FMU carries its compiled kernels (twospeed.core.numba_cache), and the runs that compile them:
