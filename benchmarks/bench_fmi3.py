@@ -1,13 +1,13 @@
 """The FMI 3.0 transmission FMU against the FMI 2.0 one under fmpy: per-call times, printed, nothing asserted.
 
-    python benchmarks/bench_fmi3.py DIST    # DIST holds TwoSpeedTransmission.fmu and TwoSpeedTransmission3.fmu
+    python benchmarks/bench_fmi3.py DIST [--before OLD_DIST]  # each holds TwoSpeedTransmission(3).fmu
 
-Each FMU is measured in a process of its own (both carry the slave module
-``TwoSpeedTransmission``), through twospeed.cosim.fmu's preallocated ctypes
+Each FMU is measured in a process of its own, through twospeed.cosim.fmu's preallocated ctypes
 readers and writers (as a C host calls them; best of several rounds): a get
 of every Real (Float64) scalar output and of one, a set of the two inputs,
 a doStep of 1 ms, and fmpy.simulate_fmu of the default 0.1 s experiment
-(fmpy extracts the FMU to a new folder). The last column is FMI 3.0 / FMI 2.0.
+(fmpy extracts the FMU to a new folder). The last column is FMI 3.0 / FMI 2.0;
+with ``--before``, a second table gives each call's time over the older build's, measured in the same run.
 """
 
 from __future__ import annotations
@@ -60,23 +60,37 @@ def measure(fmu: str) -> dict[str, float]:
     return result
 
 
+def _measured(fmu: Path, dist: Path) -> dict[str, float]:
+    """measure(fmu) in a process of its own."""
+    proc = subprocess.run([sys.executable, __file__, str(dist), "--one", str(fmu)], capture_output=True, text=True,
+                          check=True)
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("dist", type=Path, help="folder with both FMUs (python build_fmu.py --fmi both)")
+    parser.add_argument("dist", type=Path, help="folder with both FMUs (twospeed fmu build --fmi both)")
+    parser.add_argument("--before", type=Path, default=None,
+                        help="a folder with older builds of both FMUs, measured in the same run (after / before)")
     parser.add_argument("--one", help=argparse.SUPPRESS)  # internal: measure this FMU and print JSON
     args = parser.parse_args(argv)
     if args.one:
         print(json.dumps(measure(args.one)))
         return 0
-    results = {}
-    for label, name in FMUS.items():
-        proc = subprocess.run([sys.executable, __file__, str(args.dist), "--one", str(args.dist / name)],
-                              capture_output=True, text=True, check=True)
-        results[label] = json.loads(proc.stdout.strip().splitlines()[-1])
+    results, before = {}, {}
+    for label, name in FMUS.items():  # old and new alternate, so a change of load hits both
+        if args.before is not None:
+            before[label] = _measured(args.before / name, args.before)
+        results[label] = _measured(args.dist / name, args.dist)
     print(f"{'call':<24}{'FMI 2.0 (us)':>14}{'FMI 3.0 (us)':>14}{'3.0 / 2.0':>11}")
     for key, fmi2 in results["FMI 2.0"].items():
         fmi3 = results["FMI 3.0"][key]
         print(f"{key:<24}{fmi2:>14.1f}{fmi3:>14.1f}{fmi3 / fmi2:>11.2f}")
+    if before:
+        print(f"\n{'after / before':<24}{'FMI 2.0':>14}{'FMI 3.0':>14}")
+        for key in results["FMI 2.0"]:
+            ratios = [results[label][key] / before[label][key] for label in FMUS]
+            print(f"{key:<24}{ratios[0]:>14.2f}{ratios[1]:>14.2f}")
     return 0
 
 

@@ -2,10 +2,9 @@
 
 Run as ``python fmu_runner.py <scenario> <json-args>``; the last stdout line is
 the scenario's JSON result. The tests start a fresh process per scenario so
-that pythonfmu's module-name cache (a second FMU whose slave module has the
-same name runs the first one's cached code) never mixes builds, and so that
-each process's exit code shows whether unloading the FMU is clean (the
-process exits normally, never through os._exit).
+that each process's exit code shows whether unloading the FMU is clean (the
+process exits normally, never through os._exit); FMUs of different builds in
+one process are host_runner.py's subject.
 """
 
 from __future__ import annotations

@@ -4,6 +4,7 @@ runs and gives the checkout's FMU's results."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -21,8 +22,12 @@ PROBE = ("import json, sys; from fmpy import simulate_fmu; "
          "print(json.dumps({n: r[n].tolist() for n in r.dtype.names}))")
 
 
+#: the fresh environment's own path only: a PYTHONPATH of this process must not bring the checkout back
+ENV = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+
+
 def _run(cmd: list[str], cwd: Path, timeout: float = 900) -> str:
-    proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout, env=ENV)
     assert proc.returncode == 0, f"{cmd}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     return proc.stdout
 

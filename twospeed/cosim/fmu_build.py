@@ -402,7 +402,8 @@ def build_fmus(dest: Path, *, fmi: str = "2", stock_library: bool = False, print
     problems: list[str] = []
     builds = [(name, 2) for name in SLAVES] if fmi in ("2", "both") else []
     builds += [(FMI3_SLAVE, 3)] if fmi in ("3", "both") else []
-    for name, fmi_version in builds:
+    for index, (name, fmi_version) in enumerate(builds, start=1):
+        print(f"[{index}/{len(builds)}] building {name} (FMI {fmi_version}.0) ...", flush=True)
         fmu = build_one(name, dest.resolve()) if fmi_version == 2 else build_fmi3(dest.resolve())
         found = rewrite_model_description(fmu, fmi_version=fmi_version)
         if not stock_library:
