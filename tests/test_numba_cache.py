@@ -29,7 +29,8 @@ _PROBE = textwrap.dedent("""
     import host_after
     after = {"cache_dir": config.CACHE_DIR, "locators": [c.__qualname__ for c in caching.CacheImpl._locator_classes]}
     print(json.dumps({"before": before, "after": after,
-                      "ours": [kernels.mesh_array._cache.cache_path, drive.communication_step._cache.cache_path],
+                      "ours": [next(getattr(m, n) for n in sorted(dir(m)) if hasattr(getattr(m, n), "_cache")
+                                    )._cache.cache_path for m in (kernels, drive)],
                       "host": [host_before.f._cache.cache_path, host_after.f._cache.cache_path],
                       "imported": imported}))
 """)
