@@ -63,7 +63,9 @@ class AttractorSettings:
     lyapunov_periods: int = 256
     """Periods the largest Lyapunov exponent is averaged over (after 32 of alignment)."""
     metric_periods: int = 256
-    """Periods the metrics of a non-periodic attractor are recorded over."""
+    """Periods the metrics of a non-periodic attractor are recorded over (after the budget: settled). Kv is the
+    largest mesh force of the record, so on a chaotic attractor it grows with the record's length: 5.38 at
+    omega_h 1.14 over these 4,096 mesh periods, where shorter records of others read about 5.26."""
     basin_threshold: float = 0.01
     """Design chart: attractors with a basin fraction below this count only when a sweep or the start
     from rest reaches them."""
