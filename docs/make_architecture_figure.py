@@ -61,8 +61,10 @@ BOXES: dict[str, Box] = {
     "frequency_response": Box("frequency_response", 6.6, 5.55, ("twospeed/analysis/frequency_response.py",), 2.3),
     "attractors": Box("attractors/, atlas", 9.0, 5.55, ("twospeed/analysis/attractors",
                                                           "twospeed/analysis/atlas.py"), 1.9),
-    "claims": Box("claims", 10.8, 5.55, ("twospeed/analysis/claims.py",), 1.2),
-    "protocol": Box("protocol (settings)", 12.8, 5.55, ("twospeed/analysis/protocol.py",), 2.2),
+    "claims": Box("claims, claim_relations", 11.4, 5.55,
+                  ("twospeed/analysis/claims.py", "twospeed/analysis/claim_relations.py"), 2.7),
+    "protocol": Box("protocol (settings)", 14.2, 5.55, ("twospeed/analysis/protocol.py",), 2.2),
+    "jumps": Box("jumps", 12.4, 4.65, ("twospeed/analysis/jumps.py",), 1.1),
     "point_runner": Box("point_runner", 1.5, 4.65, ("twospeed/analysis/point_runner.py",), 1.9),
     "settled": Box("settled", 3.95, 4.65, ("twospeed/analysis/settled.py",), 1.3),
     "continuation": Box("continuation/", 6.6, 4.65, ("twospeed/analysis/continuation",), 1.9),
@@ -75,11 +77,15 @@ BOXES: dict[str, Box] = {
                       ("fmu_src/TurboshaftEngine.py", "fmu_src/MainRotor.py"), 2.6),
     # core
     "metrics": Box("metrics", 1.2, 3.5, ("twospeed/core/metrics.py",), 1.3),
-    "kernels": Box("kernels: stage, RK4 step, loops", 3.6, 2.6, ("twospeed/core/kernels.py",), 3.6),
+    "kernels": Box("kernels: the time-stepping loop; rk4: the step and its tangent;\n"
+                   "chain: the stage (incidence matrix); excitation; statistics; model_constants", 6.6, 2.68,
+                   tuple(f"twospeed/core/{m}.py" for m in ("kernels", "rk4", "chain", "excitation", "statistics",
+                                                          "model_constants")), 7.4),
     "shooting": Box("shooting (map, tangent)", 6.6, 3.5, ("twospeed/core/shooting.py",), 2.5),
     "step_rule": Box("step_rule", 9.3, 3.5, ("twospeed/core/step_rule.py",), 1.4),
     "numba_cache": Box("numba_cache", 11.2, 3.5, ("twospeed/core/numba_cache.py",), 1.7),
-    "drive": Box("drive (FMU step)", 17.2, 3.5, ("twospeed/core/drive.py",), 2.1),
+    "ensemble": Box("ensemble (many starts)", 14.0, 3.5, ("twospeed/core/ensemble.py",), 2.4),
+    "drive": Box("drive (FMU step)", 17.2, 2.68, ("twospeed/core/drive.py",), 2.1),
     # model
     "parameters": Box("parameters", 1.6, 1.55, ("twospeed/model/parameters.py",)),
     "dofs": Box("dofs (topology)", 4.0, 1.55, ("twospeed/model/dofs.py",), 2.0),
@@ -91,22 +97,22 @@ BOXES: dict[str, Box] = {
 
 #: The four data flows: (colour, legend text, the boxes each arrow joins, optionally with its bend).
 FLOWS: tuple[tuple[str, str, tuple[tuple, ...]], ...] = (
-    ("C0", "twospeed sweep / study: sweep() -> point_runner.sweep_loop -> kernels (RK4 loop) -> metrics "
-           "-> results -> plotting",
+    ("C0", "twospeed sweep / study: sweep() -> point_runner.sweep_loop -> core.kernels.integrate_point (the loop) "
+           "-> metrics -> results -> plotting",
      (("user", "cli"), ("cli", "sweep"), ("sweep", "point_runner"), ("point_runner", "kernels"),
       ("point_runner", "metrics"), ("sweep", "results"), ("cli", "plotting"))),
     ("C2", "twospeed continue: frequency_response.continue_response -> continuation/ (Newton shooting, branches) "
-           "-> core.shooting -> kernels' stage",
+           "-> core.shooting (RK4 map, tangent); attractors/ settles many starts at once in core.ensemble",
      (("cli", "frequency_response"), ("frequency_response", "continuation"), ("continuation", "shooting"),
-      ("shooting", "kernels"))),
+      ("shooting", "kernels"), ("attractors", "ensemble"), ("ensemble", "kernels"))),
     ("C1", "twospeed run SCENARIO.toml: cosim.runner -> driver (stepped sweep, run-up) or system (master) "
            "-> cosim.fmu (fmpy) -> the FMU",
      (("toml", "scenario"), ("cli", "runner"), ("runner", "driver"), ("runner", "system"), ("driver", "fmu"),
       ("system", "fmu"), ("fmu", "bootstrap"))),
     ("C3", "an FMU call from any importer: fmi2DoStep -> fmu_bootstrap.c -> pythonfmu export -> fmu_src slave "
-           "-> core.drive -> kernels' RK4 step",
+           "-> core.drive -> the same time-stepping loop",
      (("importer", "bootstrap"), ("bootstrap", "slave"), ("slave3", "slave"), ("slave", "drive"),
-      ("drive", "kernels", -0.06))),
+      ("drive", "kernels", 0.0))),
 )
 
 BOX_HEIGHT = 0.5
