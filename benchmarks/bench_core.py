@@ -49,30 +49,17 @@ from twospeed.analysis.sweep import clutch_stiffness_variants, module_variants
 from twospeed.core import kernels as K
 from twospeed.core.metrics import new_statistics, point_metrics
 from twospeed.model.equations import (
-    P_A12,
-    P_A34,
-    P_EA12,
-    P_EA34,
-    P_EPS12,
-    P_EPS34,
-    P_KTP12,
-    P_KTP34,
-    P_PHE12,
-    P_PHE34,
-    P_PHI12,
-    P_PHI34,
     P_RB1,
     P_RB2,
     P_RB3,
     P_RB4,
     P_TD,
     P_TL,
-    excitation_py,
     forces_py,
+    pair_excitation_py,
     rhs_py,
     static_state,
 )
-from twospeed.model.parameters import N_HARMONICS
 
 POINTS = (0.1, 1.0, 2.0)
 IVP_TRANSIENT, IVP_RECORD = 100, 50  # the standard point of a sweep (after its first)
@@ -121,12 +108,8 @@ def ivp_point(grid: StepGrid, omega_h: float):
     omega_m1 = omega_h * grid.omega_n
     omega_m2 = omega_m1 * grid.mesh_ratio
     h = 2.0 * math.pi / (n * omega_m1)
-    amp1, ph1 = v[P_A12:P_A12 + N_HARMONICS], v[P_PHI12:P_PHI12 + N_HARMONICS]
-    amp2, ph2 = v[P_A34:P_A34 + N_HARMONICS], v[P_PHI34:P_PHI34 + N_HARMONICS]
-
     def excitation(t):
-        return (excitation_py(omega_m1 * t, omega_m1, v[P_KTP12], v[P_EPS12], amp1, ph1, v[P_EA12], v[P_PHE12]),
-                excitation_py(omega_m2 * t, omega_m2, v[P_KTP34], v[P_EPS34], amp2, ph2, v[P_EA34], v[P_PHE34]))
+        return pair_excitation_py(v, 0, omega_m1 * t, omega_m1), pair_excitation_py(v, 1, omega_m2 * t, omega_m2)
 
     def f(t, x):
         e1, e2 = excitation(t)

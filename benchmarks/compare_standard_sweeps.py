@@ -100,13 +100,14 @@ AGREEMENT = 1e-9
 #: torques (N m, the load torque as a fraction of the balanced one), omega_h of the start and communication steps
 #: of one pair-12 mesh period each. The standard set balanced, power loss with the sprag ratchet, the power-law
 #: sprag clutch at resonance with a large transmission error, and the velocity law.
-FMU_CASES = (
-    ({}, 1000.0, 1.0, 1.0, 150),
-    ({"clutch_law": "sprag"}, -3000.0, 0.0, 1.0, 60),
-    ({"clutch_law": "sprag", "clutch_exponent_a": 1.5, "clutch_exponent_b": 0.7, "clutch_exponent_c": 0.5,
-      "stiffness_variation": 1.0, "ste_amplitude_1_m": 3e-5, "ste_amplitude_2_m": 3e-5}, 200.0, 0.2, 0.9, 60),
-    ({"clutch_law": "velocity", "clutch_exponent_c": 1.0}, 200.0, 0.5, 1.0, 60),
-)
+FMU_CASES = {
+    "standard": ({}, 1000.0, 1.0, 1.0, 150),
+    "sprag power loss": ({"clutch_law": "sprag"}, -3000.0, 0.0, 1.0, 60),
+    "power-law sprag, resonant": ({"clutch_law": "sprag", "clutch_exponent_a": 1.5, "clutch_exponent_b": 0.7,
+                                   "clutch_exponent_c": 0.5, "stiffness_variation": 1.0, "ste_amplitude_1_m": 3e-5,
+                                   "ste_amplitude_2_m": 3e-5}, 200.0, 0.2, 0.9, 60),
+    "velocity law": ({"clutch_law": "velocity", "clutch_exponent_c": 1.0}, 200.0, 0.5, 1.0, 60),
+}
 #: FMU output -> its slot in the kernel's window, by name in either checkout (twospeed.core.drive.C_*).
 FMU_OUTPUTS = {
     "mesh_force_12_N": ("C_F12", "C_F1"), "mesh_force_34_N": ("C_F34", "C_F2"), "dte_12_m": ("C_DTE12", "C_DTE1"),
@@ -264,7 +265,7 @@ def fmu_cases() -> list[dict]:
     from twospeed.model.eigen import highest_frequency_rad_s
 
     cases = []
-    for changes, torque_drive, load_fraction, omega_h, calls in FMU_CASES:
+    for changes, torque_drive, load_fraction, omega_h, calls in FMU_CASES.values():
         p = Parameters().replace(**changes)
         omega_m1 = omega_h * p.derived.omega_n_rad_s
         n = math.ceil(2.0 * math.pi / omega_m1 / step_size_s(omega_m1, highest_frequency_rad_s(p)) * (1 - 1e-12))
@@ -274,19 +275,19 @@ def fmu_cases() -> list[dict]:
     return cases
 
 
-def fmu_agreement(new: list, old: list) -> tuple[int, int, tuple[float, str]]:
-    """(outputs bit-identical, outputs compared, (largest relative difference, its output)) of comparison 4."""
+def fmu_agreement(run_new: list, run_old: list) -> tuple[int, int, tuple[float, str]]:
+    """(outputs bit-identical, outputs compared, (largest relative difference, its output)) of one run of
+    comparison 4."""
     identical = total = 0
     worst = (0.0, "")
-    for run_new, run_old in zip(new, old, strict=True):
-        for step_new, step_old in zip(run_new, run_old, strict=True):
-            if step_new["code"] != step_old["code"]:
-                return identical, total, (math.inf, "blow-up")
-            for name, a in step_new["window"].items():
-                total += 1
-                identical += a == step_old["window"][name]
-                d = relative_difference(float.fromhex(a), float.fromhex(step_old["window"][name]))
-                worst = max(worst, (d, name))
+    for step_new, step_old in zip(run_new, run_old, strict=True):
+        if step_new["code"] != step_old["code"]:
+            return identical, total, (math.inf, "blow-up")
+        for name, a in step_new["window"].items():
+            total += 1
+            identical += a == step_old["window"][name]
+            d = relative_difference(float.fromhex(a), float.fromhex(step_old["window"][name]))
+            worst = max(worst, (d, name))
     return identical, total, worst
 
 
@@ -421,10 +422,12 @@ def main(argv: list[str] | None = None) -> int:
         for members, column in ((solved, "orbit_difference"), (insensitive, "point_difference")):
             if any(t[column] > AGREEMENT for t in members):
                 failed = True
-    identical, total, worst = fmu_agreement(new["fmu"], old["fmu"])
-    print(f"4. the FMU's communication step, {len(FMU_CASES)} runs of {sum(c[-1] for c in FMU_CASES)} steps: "
-          f"{identical} of {total} outputs bit-identical, largest difference {worst[0]:.2e} ({worst[1] or '-'})")
-    failed = failed or worst[0] > AGREEMENT
+    print("4. the FMU's communication step, outputs of every step:")
+    for label, run_new, run_old in zip(FMU_CASES, new["fmu"], old["fmu"], strict=True):
+        identical, total, worst = fmu_agreement(run_new, run_old)
+        print(f"  {label}, {FMU_CASES[label][-1]} steps: {identical} of {total} outputs bit-identical, largest "
+              f"difference {worst[0]:.2e} ({worst[1] or '-'})")
+        failed = failed or worst[0] > AGREEMENT
     if args.csv is not None:
         with args.csv.open("w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=list(table[0]))

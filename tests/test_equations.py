@@ -16,21 +16,15 @@ from twospeed.core.chain import clutch_state, rhs
 from twospeed.core.excitation import excitation_12, excitation_34
 from twospeed.model.dofs import N_STATES
 from twospeed.model.equations import (
-    P_A12,
     P_B12,
     P_B34,
-    P_EA12,
-    P_EPS12,
-    P_KTP12,
-    P_PHE12,
-    P_PHI12,
     P_RB1,
     P_RB2,
     P_RB3,
     P_RB4,
     P_WINDUP_REF,
-    excitation_py,
     pack,
+    pair_excitation_py,
     rhs_py,
     static_state,
 )
@@ -72,8 +66,7 @@ def test_compiled_rhs_equals_python_twin(law, exponents):
         psi1, psi2, wm = rng.uniform(0, 2 * np.pi, 3)
         e1 = excitation_12(psi1, wm * 1e3, v)
         e2 = excitation_34(psi2, wm * 1e3, v)
-        ref1 = excitation_py(psi1, wm * 1e3, v[P_KTP12], v[P_EPS12], v[P_A12:P_A12 + 5], v[P_PHI12:P_PHI12 + 5],
-                             v[P_EA12], v[P_PHE12])
+        ref1 = pair_excitation_py(v, 0, psi1, wm * 1e3)
         np.testing.assert_allclose(e1, ref1, rtol=1e-12, atol=0)
         rhs(x, (*e1, *e2), (1000.0, 1425.0), v, out)
         ref = rhs_py(x, e1, e2, v, 1000.0, 1425.0)

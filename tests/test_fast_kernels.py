@@ -2,7 +2,7 @@
 
 The oracle steps the absolute six-body state with classical RK4, calling the
 plain-Python right-hand side :func:`twospeed.model.equations.rhs_py` with the
-excitation evaluated directly by :func:`twospeed.model.equations.excitation_py` at
+excitation evaluated directly by :func:`twospeed.model.equations.pair_excitation_py` at
 each stage's phase - no table, no relative coordinates, no specialised clutch
 law. The kernels must agree with it to 1e-9 relative over short runs (a few
 hundred steps, too short for any sensitivity to rounding to grow) in which
@@ -26,22 +26,10 @@ from twospeed.core import shooting as S
 from twospeed.core.excitation import N_EXC, excitation_12, excitation_34, excitation_table
 from twospeed.core.metrics import new_statistics, point_metrics
 from twospeed.model.equations import (
-    P_A12,
-    P_A34,
     P_B12,
     P_B34,
     P_BOUND12,
-    P_EA12,
-    P_EA34,
     P_ENGAGEMENT,
-    P_EPS12,
-    P_EPS34,
-    P_KTP12,
-    P_KTP34,
-    P_PHE12,
-    P_PHE34,
-    P_PHI12,
-    P_PHI34,
     P_RATCHET,
     P_RB1,
     P_RB2,
@@ -51,13 +39,13 @@ from twospeed.model.equations import (
     P_TL,
     P_WINDUP_REF,
     engaged_py,
-    excitation_py,
     forces_py,
     pack,
+    pair_excitation_py,
     rhs_py,
     static_state,
 )
-from twospeed.model.parameters import ENGAGEMENT_RULES, N_HARMONICS
+from twospeed.model.parameters import ENGAGEMENT_RULES
 
 RTOL = 1e-9
 N_PER_PERIOD = 32
@@ -105,11 +93,7 @@ def _grid(p: Parameters):
 
 
 def _excitation(v, psi1, psi2, omega_m1, omega_m2):
-    amp1, ph1 = v[P_A12:P_A12 + N_HARMONICS], v[P_PHI12:P_PHI12 + N_HARMONICS]
-    amp2, ph2 = v[P_A34:P_A34 + N_HARMONICS], v[P_PHI34:P_PHI34 + N_HARMONICS]
-    exc1 = excitation_py(psi1, omega_m1, v[P_KTP12], v[P_EPS12], amp1, ph1, v[P_EA12], v[P_PHE12])
-    exc2 = excitation_py(psi2, omega_m2, v[P_KTP34], v[P_EPS34], amp2, ph2, v[P_EA34], v[P_PHE34])
-    return exc1, exc2
+    return pair_excitation_py(v, 0, psi1, omega_m1), pair_excitation_py(v, 1, psi2, omega_m2)
 
 
 def _oracle(p: Parameters, x0: np.ndarray, first_step: int, n_steps: int):

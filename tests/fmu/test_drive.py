@@ -24,24 +24,12 @@ from twospeed.core.statistics import rms_oscillating_mean
 from twospeed.core.step_rule import step_size_s
 from twospeed.model.eigen import highest_frequency_rad_s
 from twospeed.model.equations import (
-    P_A12,
-    P_A34,
     P_B12,
     P_B34,
     P_BOUND12,
     P_BOUND34,
     P_BOUND_WINDUP,
-    P_EA12,
-    P_EA34,
     P_ENGAGEMENT,
-    P_EPS12,
-    P_EPS34,
-    P_KTP12,
-    P_KTP34,
-    P_PHE12,
-    P_PHE34,
-    P_PHI12,
-    P_PHI34,
     P_RATCHET,
     P_RB1,
     P_RB2,
@@ -51,24 +39,20 @@ from twospeed.model.equations import (
     P_Z1,
     P_Z3,
     engaged_py,
-    excitation_py,
     forces_py,
     pack,
+    pair_excitation_py,
     rhs_py,
     static_state,
 )
-from twospeed.model.parameters import CLUTCH_LAWS, ENGAGEMENT_RULES, N_HARMONICS
+from twospeed.model.parameters import CLUTCH_LAWS, ENGAGEMENT_RULES
 
 N_BODIES_PER_HALF = 6  # the state is six angles, then six speeds
 
 
 def _excitations_py(x, v):
     z1, z3 = v[P_Z1], v[P_Z3]
-    exc1 = excitation_py(z1 * x[0], z1 * x[6], v[P_KTP12], v[P_EPS12], v[P_A12:P_A12 + N_HARMONICS],
-                         v[P_PHI12:P_PHI12 + N_HARMONICS], v[P_EA12], v[P_PHE12])
-    exc2 = excitation_py(z3 * x[4], z3 * x[10], v[P_KTP34], v[P_EPS34], v[P_A34:P_A34 + N_HARMONICS],
-                         v[P_PHI34:P_PHI34 + N_HARMONICS], v[P_EA34], v[P_PHE34])
-    return exc1, exc2
+    return pair_excitation_py(v, 0, z1 * x[0], z1 * x[6]), pair_excitation_py(v, 1, z3 * x[4], z3 * x[10])
 
 
 def _rhs_absolute_py(x, v, td, tl):

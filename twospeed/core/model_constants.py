@@ -26,8 +26,6 @@ from numpy.polynomial import chebyshev, polynomial
 
 from ..model.dofs import N_ELEMENTS
 from ..model.equations import (
-    P_A12,
-    P_A34,
     P_B12,
     P_B34,
     P_BOUND12,
@@ -38,11 +36,7 @@ from ..model.equations import (
     P_CA1,
     P_CA2,
     P_CC,
-    P_EA12,
-    P_EA34,
     P_ENGAGEMENT,
-    P_EPS12,
-    P_EPS34,
     P_EXP_A,
     P_EXP_B,
     P_EXP_C,
@@ -52,14 +46,9 @@ from ..model.equations import (
     P_KA1,
     P_KA2,
     P_KC,
-    P_KTP12,
-    P_KTP34,
-    P_PHE12,
-    P_PHE34,
-    P_PHI12,
-    P_PHI34,
     P_Z1,
     P_Z3,
+    PAIR_EXCITATION,
 )
 from ..model.parameters import N_HARMONICS
 
@@ -129,8 +118,7 @@ def mesh_constants(v, pair):
     k_tp (eps + sum_i A_i cos(i psi - phi_i)) with cos(i psi - phi_i) = cos(i psi) cos phi_i +
     sin(i psi) sin phi_i, written as polynomials in cos psi (:data:`COS_MULTIPLE`, :data:`SIN_MULTIPLE`).
     """
-    ktp, eps, amp, phase, ea, phe = ((P_KTP12, P_EPS12, P_A12, P_PHI12, P_EA12, P_PHE12) if pair == 0
-                                     else (P_KTP34, P_EPS34, P_A34, P_PHI34, P_EA34, P_PHE34))
+    ktp, eps, amp, phase, ea, phe = PAIR_EXCITATION[pair]
     on_cos = np.zeros(N_HARMONICS + 1)
     on_sin = np.zeros(N_HARMONICS)
     on_cos[0] = v[eps]

@@ -34,8 +34,8 @@ import numpy as np
 from .dofs import N_BODIES, N_ELEMENTS, N_STATES, incidence_matrix
 from .parameters import CLUTCH_LAW, ENGAGEMENT_RULES, N_HARMONICS, Parameters
 
-__all__ = ["pack", "static_state", "static_windup_rad", "excitation_py", "engaged_py", "forces_py", "rhs_py",
-           "energy_py", "ENGAGEMENT_CODE"]
+__all__ = ["pack", "static_state", "static_windup_rad", "excitation_py", "pair_excitation_py", "engaged_py",
+           "forces_py", "rhs_py", "energy_py", "ENGAGEMENT_CODE", "PAIR_EXCITATION"]
 
 # ---- layout of the packed parameter vector -------------------------------------------------
 (
@@ -55,7 +55,11 @@ P_PHI12 = P_HARM + N_HARMONICS
 P_A34 = P_HARM + 2 * N_HARMONICS
 P_PHI34 = P_HARM + 3 * N_HARMONICS
 P_WINDUP_REF = P_HARM + 4 * N_HARMONICS
-"""Zero of the clutch spring (rad): 0, except that the sprag law ratchets it down while overrunning."""
+"""Zero of the clutch spring (rad): 0, except that a ratcheting law (the sprag) moves it down while overrunning."""
+#: The indices of each mesh pair's excitation in v, pair 12 then pair 34: k_tp, eps, the first of the harmonic
+#: amplitudes A_i and of their phases phi_i, e_a, phi_e (docs/model.md, "Excitation").
+PAIR_EXCITATION = ((P_KTP12, P_EPS12, P_A12, P_PHI12, P_EA12, P_PHE12),
+                   (P_KTP34, P_EPS34, P_A34, P_PHI34, P_EA34, P_PHE34))
 # the chain's incidence matrix (dofs.incidence_matrix): element e's deflection is
 # v[P_G_OWN + e] theta_e + v[P_G_NEXT + e] theta_(e+1)
 P_G_OWN = P_WINDUP_REF + 1
@@ -143,6 +147,13 @@ def excitation_py(psi: float, omega_m: float, ktp: float, eps: float, amp, phase
     """Mesh stiffness k (N/m), STE e (m) and its rate de/dt (m/s) at mesh phase psi (rad)."""
     k = ktp * (eps + sum(amp[i] * math.cos((i + 1) * psi - phase[i]) for i in range(len(amp))))
     return k, ea * math.cos(psi + phe), -ea * math.sin(psi + phe) * omega_m
+
+
+def pair_excitation_py(v: np.ndarray, pair: int, psi: float, omega_m: float):
+    """:func:`excitation_py` of mesh pair 0 (gears 1-2) or 1 (gears 3-4) with the constants of v."""
+    ktp, eps, amp, phase, ea, phe = PAIR_EXCITATION[pair]
+    return excitation_py(psi, omega_m, v[ktp], v[eps], v[amp:amp + N_HARMONICS], v[phase:phase + N_HARMONICS],
+                         v[ea], v[phe])
 
 
 def _backlash_py(q: float, b: float) -> float:
