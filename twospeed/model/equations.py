@@ -143,13 +143,14 @@ def static_windup_rad(p: Parameters, torque_Nm: float) -> float:
 
 # ---- plain-Python oracle ---------------------------------------------------------------------
 
-def excitation_py(psi: float, omega_m: float, ktp: float, eps: float, amp, phase, ea: float, phe: float):
+def excitation_py(psi: float, omega_m: float, ktp: float, eps: float, amp, phase, ea: float,
+                  phe: float) -> tuple[float, float, float]:
     """Mesh stiffness k (N/m), STE e (m) and its rate de/dt (m/s) at mesh phase psi (rad)."""
     k = ktp * (eps + sum(amp[i] * math.cos((i + 1) * psi - phase[i]) for i in range(len(amp))))
     return k, ea * math.cos(psi + phe), -ea * math.sin(psi + phe) * omega_m
 
 
-def pair_excitation_py(v: np.ndarray, pair: int, psi: float, omega_m: float):
+def pair_excitation_py(v: np.ndarray, pair: int, psi: float, omega_m: float) -> tuple[float, float, float]:
     """:func:`excitation_py` of mesh pair 0 (gears 1-2) or 1 (gears 3-4) with the constants of v."""
     ktp, eps, amp, phase, ea, phe = PAIR_EXCITATION[pair]
     return excitation_py(psi, omega_m, v[ktp], v[eps], v[amp:amp + N_HARMONICS], v[phase:phase + N_HARMONICS],
