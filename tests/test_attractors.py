@@ -13,8 +13,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from twospeed.analysis.atlas import CHECKPOINT_FILE, UNSTABLE_PERTURBATION, atlas_starts, attractor_atlas
+from twospeed.analysis.atlas import CHECKPOINT_FILE, UNSTABLE_PERTURBATION, atlas_starts, attractor_atlas, model_hooks
 from twospeed.analysis.attractors import (
+    PAIR34_COORDINATES,
     AtlasResult,
     AttractorSettings,
     OscillatorAtlas,
@@ -208,6 +209,32 @@ def test_transmission_at_1_9_is_chaotic_with_the_settled_kv1(standard):
     assert max(a.metrics["odte1_um"] for a in chaotic) == pytest.approx(10.5, abs=0.3)
 
 
+@pytest.mark.slow
+def test_the_large_response_at_1_5_comes_as_phase_copies_one_mesh_period_apart(standard):
+    """Two stable large orbits with basins of their own, the same pair-12 motion one pair-12 mesh period
+    apart: distinct attractors, one response (one family, its copies counted, basins summed)."""
+    model = TransmissionAtlas(standard)
+    found = atlas_point(model, 1.5, settings=AttractorSettings(states=32))
+    result = AtlasResult(table=pd.DataFrame(found.rows()), **model_hooks(model))
+    table = result.table
+    large = table[table.odte1_um > 2 * SMALL_ODTE1_MAX_UM]
+    small = table[table.odte1_um < SMALL_ODTE1_MAX_UM]
+    assert len(large) == 2 and len(small) == 1
+    assert (large.box_count > 0).all()  # each copy has a basin: distinct attractors
+    a, b = (np.array([r[f"poincare_{n}"] for n in model.state_names]) / model.base.scale()
+            for _, r in large.iterrows())
+    assert np.max(np.abs(a - b)) > 0.1  # different states at the same excitation phase
+    shifted = model.phase_states(a * model.base.scale(), 1.5, 1)
+    keep = [i for i in range(len(a)) if i not in PAIR34_COORDINATES]
+    gaps = np.max(np.abs(shifted - b[keep]), axis=1)
+    assert gaps.min() < 0.01 < gaps[0] and int(np.argmin(gaps)) % 2 == 1  # an odd number of mesh periods on
+    assert set(large.copy_of) == {int(large.attractor.iloc[0])} and (large.copies == 2).all()
+    assert small.copies.item() == 1 and small.copy_of.item() == small.attractor.item()
+    assert large.response_basin_fraction.iloc[0] == pytest.approx(large.basin_fraction.sum())
+    assert large.kv1.max() / large.kv1.min() - 1 < 1e-4  # the same pair-12 response
+    assert len(set(large.family)) == 1 and result.families[large.family.iloc[0]].copies == 2
+
+
 # ---- families and the danger band on a constructed table -------------------------------------------
 
 def _row(w, i, kind, k, frac, kv1, c, *, reached="", mu_plus=math.nan, mu_minus=math.nan):
@@ -238,6 +265,32 @@ def test_families_match_by_centroid_and_name_their_transitions():
     # without the period-2 orbit, the end is named from its multiplier: a fold
     labels, families = match_families(table[table.period_multiple != 2].reset_index(drop=True))
     assert families[labels[1]].death == "fold"
+
+
+def test_phase_copies_are_one_family_whichever_copy_leads():
+    """Two copies (the same two-phase orbit, started one phase apart) at three omega_h, the one with the
+    larger basin changing; a third orbit that is no copy. The copies are one family, counted twice."""
+    orbit = {0: np.array([[0.0, 0.0], [1.0, 0.5]]), 1: np.array([[1.0, 0.5], [0.0, 0.0]]),
+             2: np.array([[3.0, 0.0], [3.2, 0.1]])}
+    rows = []
+    for j, w in enumerate([1.0, 1.01, 1.02]):
+        first = 0.25 if j == 1 else 0.5  # the other copy leads at 1.01
+        rows += [_row(w, 0, "periodic", 1, first, 4.0, 0.2 + 0.01 * j), _row(w, 1, "periodic", 1, 0.75 - first,
+                                                                             4.0, 0.8 + 0.01 * j),
+                 _row(w, 2, "periodic", 1, 0.25, 2.0, 3.1, reached="sweep_up")]
+    table = pd.DataFrame(rows)
+    table["box_count"] = (table.basin_fraction * 64).astype(int)
+    result = AtlasResult(table=table, phase_states=lambda r: orbit[int(r["attractor"])])
+    t = result.table
+    assert list(t.copies) == [2, 2, 1] * 3
+    assert list(t.copy_of) == [0, 0, 2, 1, 1, 2, 0, 0, 2]  # the copy with the larger basin leads
+    assert list(t.response_basin_fraction) == [0.75, 0.75, 0.25] * 3
+    copies = t[t.attractor < 2]
+    assert copies.family.nunique() == 1 and t[t.attractor == 2].family.nunique() == 1
+    families = {f.family: f for f in result.families}
+    assert len(families) == 2 and families[copies.family.iloc[0]].copies == 2
+    assert families[copies.family.iloc[0]].max_basin_fraction == 0.75
+    assert result.chart.responses.tolist() == [2, 2, 2]
 
 
 def test_danger_band_edges_and_worst_values():

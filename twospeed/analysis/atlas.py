@@ -34,8 +34,8 @@ from .frequency_response import continue_response, sweep_states
 from .protocol import SweepSettings
 from .results import library_version, write_table
 
-__all__ = ["attractor_atlas", "attractor_plane", "PlaneResult", "atlas_starts", "omega_h_grid", "CHECKPOINT_FILE",
-           "SWEEP_RANGE", "UNSTABLE_PERTURBATION"]
+__all__ = ["attractor_atlas", "attractor_plane", "PlaneResult", "atlas_starts", "omega_h_grid", "model_hooks",
+           "CHECKPOINT_FILE", "SWEEP_RANGE", "UNSTABLE_PERTURBATION"]
 
 CHECKPOINT_FILE = "attractors.points.jsonl"
 SWEEP_RANGE = (0.1, 2.5)
@@ -115,17 +115,36 @@ def atlas_starts(p: Parameters, points: Sequence[float], step: float, grid: Swee
 _MODELS: dict[tuple[Parameters, SweepSettings], TransmissionAtlas] = {}
 
 
+def _row_state(model: TransmissionAtlas, row: Any) -> np.ndarray:
+    """A periodic atlas row's orbit state at excitation phase 0 (its poincare_* columns)."""
+    return np.array([row[f"poincare_{n}"] for n in model.state_names], dtype=float)
+
+
 def _signatures(model: TransmissionAtlas) -> Callable[[Any], EventSignature | None]:
     """signature(row): the event signature of a periodic atlas row's orbit (from its phase-0 state)."""
-    names = [f"poincare_{n}" for n in model.state_names]
-
     def signature(row: Any) -> EventSignature | None:
         if row["kind"] != "periodic":
             return None
-        y = np.array([row[n] for n in names], dtype=float)
-        return event_signature(model.problem(int(row["period_multiple"])).switching(y, float(row["omega_h"])))
+        return event_signature(model.problem(int(row["period_multiple"])).switching(_row_state(model, row),
+                                                                                    float(row["omega_h"])))
 
     return signature
+
+
+def _phase_states(model: TransmissionAtlas) -> Callable[[Any], np.ndarray | None]:
+    """phase_states(row): a periodic atlas row's orbit at its mesh-period boundaries (its phase copies)."""
+    def phase_states(row: Any) -> np.ndarray | None:
+        y = _row_state(model, row)
+        if row["kind"] != "periodic" or not np.isfinite(y).all():
+            return None
+        return model.phase_states(y, float(row["omega_h"]), int(row["period_multiple"]))
+
+    return phase_states
+
+
+def model_hooks(model: TransmissionAtlas) -> dict[str, Any]:
+    """The AtlasResult arguments a model supplies: the event signatures and the phase states of its rows."""
+    return {"signature": _signatures(model), "phase_states": _phase_states(model)}
 
 
 def _point_job(p: Parameters, grid: SweepSettings, settings: AttractorSettings, omega_h: float,
@@ -279,7 +298,7 @@ def attractor_atlas(
             "points_resumed": len(points) - len(todo), **_cost(store, list(keys.values())),
             "extra_starts_per_point": {str(w): len(starts[w]) for w in points}}
     return AtlasResult(table=pd.DataFrame(rows), metadata=meta, bifurcations=bifurcations,
-                       threshold=s.basin_threshold, signature=_signatures(TransmissionAtlas(p, grid=grid)))
+                       threshold=s.basin_threshold, **model_hooks(TransmissionAtlas(p, grid=grid)))
 
 
 @dataclass
@@ -377,7 +396,7 @@ def attractor_plane(
                 for row in store.done[keys[(v, w)]]["rows"]]
         if rows:
             atlases[v] = AtlasResult(table=pd.DataFrame(rows), threshold=s.basin_threshold,
-                                     signature=_signatures(TransmissionAtlas(variants[v], grid=grid)))
+                                     **model_hooks(TransmissionAtlas(variants[v], grid=grid)))
     meta = {**header, "seed": s.seed, "workers": workers, "scheduler": scheduler,
             "wall_time_s": time.perf_counter() - t0, "points_resumed": len(keys) - len(todo),
             **_cost(store, list(keys.values()))}

@@ -44,24 +44,39 @@ def _finish(ax: Axes, result: AtlasResult, ylabel: str) -> None:
     ax.legend(**_LEGEND)
 
 
+def _responses(table):
+    """One row per response: the phase-copy leaders, their copies' basins summed (tables without the copy
+    columns: every row)."""
+    if "copy_of" not in table:
+        return table.assign(response_basin_fraction=table["basin_fraction"], copies=1)
+    return table[table["copy_of"] == table["attractor"]]
+
+
 def plot_atlas(result: AtlasResult, metric: str = "kv1", *, title: str = "") -> Figure:
-    """Every attractor against omega_h: colour by kind, marker area by basin fraction (open markers: reached
-    only by a sweep, the start from rest or a continued orbit), families joined by thin lines, the main branch
-    (the up sweep's attractor) and the danger band."""
+    """Every response against omega_h: colour by kind, marker area by basin fraction (phase copies drawn once
+    with their basins summed and ringed; open markers: reached only by a sweep, the start from rest or a
+    continued orbit), families joined by thin lines, the main branch (the up sweep's attractor) and the
+    danger band."""
     fig = _figure(figsize=(9.5, 5.2))
     ax = fig.subplots()
-    table = result.table[result.table["family"] >= 0]  # the attractors: unresolved starts belong to no family
+    table = _responses(result.table[result.table["family"] >= 0])  # unresolved starts belong to no family
     for _, fam in table.sort_values("omega_h").groupby("family"):
         ax.plot(fam["omega_h"], fam[metric], "-", color="0.75", lw=0.6, zorder=1)
     low, high = BASIN_AREA
     for kind, rows in table.groupby("kind"):
         name, color = kind.replace("_", "-"), _kind_color(kind)
-        boxed, others = rows[rows["basin_fraction"] > 0], rows[rows["basin_fraction"] <= 0]
-        ax.scatter(boxed["omega_h"], boxed[metric], s=low + high * boxed["basin_fraction"], color=color, alpha=0.7,
-                   edgecolors="none", label=name, zorder=3)
+        basin = rows["response_basin_fraction"]
+        boxed, others = rows[basin > 0], rows[basin <= 0]
+        ax.scatter(boxed["omega_h"], boxed[metric], s=low + high * boxed["response_basin_fraction"], color=color,
+                   alpha=0.7, edgecolors="none", label=name, zorder=3)
         if len(others):
             ax.scatter(others["omega_h"], others[metric], s=14, facecolors="none", edgecolors=color, zorder=3,
                        label=f"{name}, not reached from the box")
+    copied = table[table["copies"] > 1]
+    if len(copied):
+        ax.scatter(copied["omega_h"], copied[metric], s=low + high * copied["response_basin_fraction"],
+                   facecolors="none", edgecolors="k", linewidths=0.6, zorder=4,
+                   label="ringed: 2 or more phase copies (basins summed)")
     ax.plot(result.chart["omega_h"], result.chart[f"main_{metric}"], "k-", lw=0.9, label="main branch (up sweep)")
     for fraction in (0.05, 0.25, 1.0):
         ax.scatter([], [], s=low + high * fraction, color="0.6", alpha=0.7, edgecolors="none",

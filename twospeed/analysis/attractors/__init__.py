@@ -26,14 +26,16 @@ worst attainable response per omega_h and the ranges where it is clearly above t
 
 Modules: :mod:`.settings`, :mod:`.models` (what the atlas needs of a model, its ensemble integration among it: the
 transmission on the compiled ensemble kernel, the backlash oscillator), :mod:`.settle` (where each start settles),
-:mod:`.point` (one parameter value), :mod:`.families`, :mod:`.design`, :mod:`.results` (tables and files),
-:mod:`.seeds` (seeds of the continuation). The run over omega_h with its starts from the sweeps and the
-continuation, workers and checkpoint is :mod:`twospeed.analysis.atlas`.
+:mod:`.point` (one parameter value), :mod:`.copies` (one response found in several phases), :mod:`.families`,
+:mod:`.design`, :mod:`.results` (tables and files), :mod:`.seeds` (seeds of the continuation). The run over
+omega_h with its starts from the sweeps and the continuation, workers and checkpoint is
+:mod:`twospeed.analysis.atlas`.
 """
 
+from .copies import COPY_TOL, phase_copies
 from .design import DESIGN_METRICS, DangerBand, danger_bands, design_chart
 from .families import TRANSITIONS, Family, match_families
-from .models import MESH_COORDINATES, AtlasModel, OscillatorAtlas, TransmissionAtlas
+from .models import MESH_COORDINATES, PAIR34_COORDINATES, AtlasModel, OscillatorAtlas, TransmissionAtlas
 from .point import ATTRACTOR_KINDS, AtlasPoint, Attractor, atlas_point, box_starts
 from .results import AtlasResult, read_danger_band
 from .seeds import DEFAULT_SEED_GRID_STEP, attractor_seeds, default_seed_grid
@@ -46,6 +48,9 @@ __all__ = [
     "TransmissionAtlas",
     "OscillatorAtlas",
     "MESH_COORDINATES",
+    "PAIR34_COORDINATES",
+    "phase_copies",
+    "COPY_TOL",
     "ATTRACTOR_KINDS",
     "Attractor",
     "AtlasPoint",

@@ -1,7 +1,8 @@
 """The design chart and the danger band: the worst response a gearbox can settle in, per omega_h.
 
 *Attainable* attractors at an omega_h are those with a basin fraction of at least ``threshold`` of the box
-(default 1 %) and those a sweep or the start from rest reaches, whatever their share of the box: the
+(default 1 %; phase copies of one response count together: ``response_basin_fraction`` when the table has
+it) and those a sweep or the start from rest reaches, whatever their share of the box: the
 operating history leads there. Unresolved starts are not attractors; their share is given beside.
 The *main branch* is the attractor the up sweep from rest reaches (the start from rest where no sweep
 state was given). The *danger band* is the set of omega_h where an attainable attractor carries a
@@ -44,9 +45,12 @@ def design_chart(table, *, threshold: float = 0.01, margin: float = DANGER_MARGI
     for lam, rows in table.groupby(parameter, sort=True):
         resolved = rows[rows["kind"] != "unresolved"]
         reached = resolved["reached_from"].fillna("").astype(str) != ""
-        attainable = resolved[(resolved["basin_fraction"] >= threshold) | reached]
+        basin = resolved["response_basin_fraction" if "response_basin_fraction" in resolved else "basin_fraction"]
+        attainable = resolved[(basin >= threshold) | reached]
         main = _main_row(resolved)
         row: dict[str, object] = {parameter: float(lam), "attractors": len(resolved),
+                                  "responses": int(resolved["copy_of"].nunique()) if "copy_of" in resolved
+                                  else len(resolved),
                                   "attainable": len(attainable),
                                   "unresolved_fraction": float(rows.loc[rows["kind"] == "unresolved",
                                                                         "basin_fraction"].sum())}
@@ -56,7 +60,7 @@ def design_chart(table, *, threshold: float = 0.01, margin: float = DANGER_MARGI
         if len(attainable):
             worst = attainable.loc[attainable["kv1"].idxmax()]
             row.update(worst_kv1_attractor=int(worst["attractor"]), worst_kv1_kind=str(worst["kind"]),
-                       worst_kv1_basin_fraction=float(worst["basin_fraction"]))
+                       worst_kv1_basin_fraction=float(basin[worst.name]))
         else:
             row.update(worst_kv1_attractor=-1, worst_kv1_kind="", worst_kv1_basin_fraction=math.nan)
         higher = [(row[f"worst_{m}"] >= (1.0 + margin) * row[f"main_{m}"]) for m in ("kv1", "kv2")

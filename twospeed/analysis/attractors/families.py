@@ -4,7 +4,10 @@ Between two neighbouring parameter values the attractors of the same class (peri
 multiple, or non-periodic: chaotic and quasi-periodic together) are paired by the distance of their
 Poincare centroids (scaled max-norm; an optimal assignment, :func:`scipy.optimize.linear_sum_assignment`),
 pairs farther apart than ``match_tol`` left unpaired (Attractors.jl's matching by state-space distance).
-A chain of pairs is a family. Where a family ends inside the range, the transition is named from, in turn:
+A chain of pairs is a family. Phase copies of one response (:mod:`.copies`: the same orbit shifted by whole
+mesh periods, distinct attractors with the same pair-12 motion) are one node of the matching, paired by their
+nearest members, so a family holds each response once; it counts its copies and sums their basins. Where a
+family ends inside the range, the transition is named from, in turn:
 
 1. a bifurcation of the continuation (``bifurcations``: kind, parameter, metrics) between the two values
    whose orbit's metrics match the family's end within ``metric_tol``: its kind (fold, period_doubling,
@@ -60,7 +63,10 @@ class Family:
     birth_events: str
     """Switching events (grazing, clutch switching) extrapolated to lie between the birth and the first orbit."""
     death_events: str
+    copies: int
+    """Most phase copies of the response at one parameter value (1: no copies)."""
     max_basin_fraction: float
+    """Largest basin fraction over the family's points, its copies' basins summed."""
     max_kv1: float
     max_kv2: float
 
@@ -142,66 +148,87 @@ def _named_end(row, neighbours, parameter: str, lam_next: float, centroid: list[
     return "boundary_crisis", midway
 
 
+def _distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Scaled max-norm distance of every centroid of a (rows) to every centroid of b."""
+    return np.max(np.abs(a[:, None, :] - b[None, :, :]), axis=2)
+
+
+def _pairs(prev, rows, members, table, centroid: list[str], match_tol: float) -> list[tuple[int, int]]:
+    """(previous node, node) pairs of one parameter step: same class, nearest members within match_tol,
+    an optimal assignment over the nodes."""
+    big = 1e6
+    cost = np.full((len(prev), len(rows)), big)
+    for k, (ia, ra) in enumerate(prev.iterrows()):
+        a = table.loc[members[int(ia)], centroid].to_numpy(float)
+        for j, (ib, rb) in enumerate(rows.iterrows()):
+            if _class(ra) == _class(rb):
+                d = _distance(a, table.loc[members[int(ib)], centroid].to_numpy(float))
+                cost[k, j] = np.nanmin(d) if np.isfinite(d).any() else big
+    ka, jb = linear_sum_assignment(cost)
+    return [(int(prev.index[k]), int(rows.index[j])) for k, j in zip(ka, jb) if cost[k, j] <= match_tol]
+
+
+def _nearest_member(members: list[int], row, table, centroid: list[str]):
+    """The member of a node whose centroid lies nearest to row's (the copy that continues row)."""
+    here = np.array([row[c] for c in centroid], dtype=float)[None]
+    d = _distance(here, table.loc[members, centroid].to_numpy(float))[0]
+    return table.loc[members[int(np.nanargmin(d))] if np.isfinite(d).any() else members[0]]
+
+
 def match_families(table, *, parameter: str = "omega_h", match_tol: float = 0.5, metric_tol: float = 0.05,
-                   bifurcations: Sequence[dict] | None = None,
-                   signature: Signature | None = None) -> tuple[list[int], list[Family]]:
+                   bifurcations: Sequence[dict] | None = None, signature: Signature | None = None,
+                   leaders: Sequence[int] | None = None) -> tuple[list[int], list[Family]]:
     """Family index of every row of the atlas table (-1: unresolved) and the families, in order of birth.
 
     ``table``: the atlas's rows (pandas DataFrame: parameter, kind, period_multiple, centroid_*, metrics).
     ``bifurcations``: the continuation's bifurcations as dicts with kind, the parameter and metrics.
     ``signature``: the event signature of a row's periodic orbit (non-smooth transitions at the ends).
+    ``leaders``: per row, the table index of its phase-copy group's leader (:func:`.copies.phase_copies`;
+    default: every row its own).
     """
     centroid = _centroid_columns(table.columns)
+    lead = {int(i): int(k) for i, k in zip(table.index, leaders if leaders is not None else table.index)}
+    members: dict[int, list[int]] = {}
+    for i, k in lead.items():
+        members.setdefault(k, []).append(i)
     values = sorted(set(float(v) for v in table[parameter]))
-    by_value = {v: table[(table[parameter] == v) & (table["kind"] != "unresolved")] for v in values}
+    nodes = table[(table["kind"] != "unresolved").to_numpy() & np.array([lead[int(i)] == int(i) for i in table.index])]
+    by_value = {v: nodes[nodes[parameter] == v] for v in values}
     family_of: dict[int, int] = {}
-    members: list[list[int]] = []
+    chains: list[list[int]] = []
     for i, v in enumerate(values):
         rows = by_value[v]
-        if i == 0 or by_value[values[i - 1]].empty or rows.empty:
-            paired: dict[int, int] = {}
-        else:
-            prev = by_value[values[i - 1]]
-            a = prev[centroid].to_numpy(float)
-            b = rows[centroid].to_numpy(float)
-            cost = np.max(np.abs(a[:, None, :] - b[None, :, :]), axis=2)
-            classes_a = [_class(r) for _, r in prev.iterrows()]
-            classes_b = [_class(r) for _, r in rows.iterrows()]
-            big = 1e6
-            cost = np.where(np.array(classes_a)[:, None] == np.array(classes_b)[None, :], cost, big)
-            cost = np.where(np.isfinite(cost), cost, big)
-            ra, rb = linear_sum_assignment(cost)
-            paired = {int(rows.index[j]): family_of[int(prev.index[k])] for k, j in zip(ra, rb)
-                      if cost[k, j] <= match_tol}
-        for idx in rows.index:
-            fam = paired.get(int(idx))
+        prev = by_value[values[i - 1]] if i else rows.iloc[:0]
+        paired = {b: family_of[a] for a, b in _pairs(prev, rows, members, table, centroid, match_tol)} \
+            if len(prev) and len(rows) else {}
+        for idx in map(int, rows.index):
+            fam = paired.get(idx)
             if fam is None:
-                members.append([])
-                fam = len(members) - 1
-            family_of[int(idx)] = fam
-            members[fam].append(int(idx))
+                chains.append([])
+                fam = len(chains) - 1
+            family_of[idx] = fam
+            chains[fam].append(idx)
     families = []
     lo_all, hi_all = values[0], values[-1]
-    for fam, idxs in enumerate(members):
+    for fam, idxs in enumerate(chains):
         rows = table.loc[idxs].sort_values(parameter)
         first, last = rows.iloc[0], rows.iloc[-1]
         start, stop = float(first[parameter]), float(last[parameter])
-        k = values.index(start)
-        second = rows.iloc[1] if len(rows) > 1 else None
-        penultimate = rows.iloc[-2] if len(rows) > 1 else None
+        basins = [float(table.loc[members[int(i)], "basin_fraction"].sum()) for i in rows.index]
+        second = _nearest_member(members[int(rows.index[1])], first, table, centroid) if len(rows) > 1 else None
+        penultimate = _nearest_member(members[int(rows.index[-2])], last, table, centroid) if len(rows) > 1 else None
         common = (centroid, match_tol, bifurcations, metric_tol, signature)
         birth_events = death_events = ""
         if start <= lo_all:
             birth, birth_at = "range_end", start
         else:
-            before = values[k - 1]
+            before = values[values.index(start) - 1]
             birth, birth_at, birth_events = _end_transition(first, second, table[table[parameter] == before],
                                                             parameter, before, *common)
-        k = values.index(stop)
         if stop >= hi_all:
             death, death_at = "range_end", stop
         else:
-            after = values[k + 1]
+            after = values[values.index(stop) + 1]
             death, death_at, death_events = _end_transition(last, penultimate, table[table[parameter] == after],
                                                             parameter, after, *common)
         families.append(Family(
@@ -209,8 +236,8 @@ def match_families(table, *, parameter: str = "omega_h", match_tol: float = 0.5,
             period_multiple=int(first["period_multiple"]) if first["kind"] == "periodic" else None,
             start=start, stop=stop, points=len(rows), birth=birth, death=death, birth_at=birth_at, death_at=death_at,
             birth_events=birth_events, death_events=death_events,
-            max_basin_fraction=float(rows["basin_fraction"].max()),
+            copies=max(len(members[int(i)]) for i in rows.index), max_basin_fraction=max(basins),
             max_kv1=float(rows["kv1"].max()) if "kv1" in rows else math.nan,
             max_kv2=float(rows["kv2"].max()) if "kv2" in rows else math.nan))
-    labels = [family_of.get(int(i), -1) for i in table.index]
+    labels = [family_of.get(lead[int(i)], -1) if table.loc[i, "kind"] != "unresolved" else -1 for i in table.index]
     return labels, families

@@ -24,12 +24,14 @@ from ..nonlinear import least_damped_decay_rate_per_s
 from ..point_runner import StepGrid
 from ..protocol import SweepSettings
 
-__all__ = ["AtlasModel", "TransmissionAtlas", "OscillatorAtlas", "MESH_COORDINATES"]
+__all__ = ["AtlasModel", "TransmissionAtlas", "OscillatorAtlas", "MESH_COORDINATES", "PAIR34_COORDINATES"]
 
 MESH_COORDINATES: tuple[int, ...] = (E_MESH12, E_MESH34, N_ELEMENTS + E_MESH12, N_ELEMENTS + E_MESH34)
 """Reduced coordinates the box samples: the two mesh deflections and their rates. Shafts and clutch start
 static: a sampled windup would only set every settling time (the drive-line mode decays over about a
 second) without changing which mesh response is reached."""
+PAIR34_COORDINATES: tuple[int, ...] = (E_MESH34, N_ELEMENTS + E_MESH34)
+"""Pair 34's deflection and rate: the coordinates in which phase copies of one response differ (:mod:`.copies`)."""
 
 
 class AtlasModel(Protocol):
@@ -128,6 +130,13 @@ class TransmissionAtlas(_OneByOne):
 
     def window_metrics(self, y: np.ndarray, lam: float, key: Hashable, periods: int) -> dict[str, float]:
         return self.problem(periods).metrics(y, lam, key)
+
+    def phase_states(self, y: np.ndarray, lam: float, multiple: int) -> np.ndarray:
+        """The orbit through y (``multiple`` excitation periods) at each of its pair-12 mesh-period boundaries
+        (rows, the shooting's segment starts), scaled, without pair 34's coordinates: what phase copies share."""
+        problem = self.problem(multiple)
+        states = problem.segment_starts(y, float(lam), problem.grid_key(float(lam))) / self.base.scale()
+        return np.delete(states, PAIR34_COORDINATES, axis=1)
 
     def advance(self, states: np.ndarray, lam: float, key: Hashable, alive: np.ndarray, periods: int, *,
                 sections: bool = False) -> np.ndarray | None:

@@ -1,4 +1,5 @@
-"""The atlas as tables: attractors (one row per omega_h and attractor), families, design chart, danger band.
+"""The atlas as tables: attractors (one row per omega_h and attractor, phase copies marked), families, design
+chart, danger band.
 
 Files written by :meth:`AtlasResult.write` into one folder: ``attractors.csv`` with its sidecar
 ``attractors.json`` (settings, seed, versions, wall time, families, danger band), ``families.csv``,
@@ -14,6 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..results import library_version, write_table
+from .copies import PhaseStates, phase_copies
 from .design import DangerBand, danger_bands, design_chart
 from .families import Family, Signature, match_families
 
@@ -22,8 +24,11 @@ if TYPE_CHECKING:
 
 __all__ = ["AtlasResult", "LEADING_COLUMNS", "read_danger_band", "DANGER_BAND_FILE"]
 
-LEADING_COLUMNS: tuple[str, ...] = ("omega_h", "attractor", "family", "kind", "period_multiple", "basin_fraction",
-                                    "basin_fraction_low", "basin_fraction_high")
+LEADING_COLUMNS: tuple[str, ...] = ("omega_h", "attractor", "family", "copy_of", "copies", "kind", "period_multiple",
+                                    "basin_fraction", "basin_fraction_low", "basin_fraction_high",
+                                    "response_basin_fraction")
+"""copy_of: the attractor number of the row's phase-copy leader at its omega_h (itself when no copy);
+copies: the group's size; response_basin_fraction: the group's basin fractions summed."""
 DANGER_BAND_FILE = "danger_band.json"
 
 
@@ -39,14 +44,22 @@ class AtlasResult:
     threshold: float = 0.01
     signature: Signature | None = field(default=None, repr=False)
     """The event signature of a row's periodic orbit, for the families' non-smooth transitions."""
+    phase_states: PhaseStates | None = field(default=None, repr=False)
+    """A periodic row's orbit at every mesh-period boundary, to find its phase copies (:mod:`.copies`)."""
     families: list[Family] = field(init=False)
     chart: pd.DataFrame = field(init=False)
     bands: list[DangerBand] = field(init=False)
 
     def __post_init__(self) -> None:
         table = self.table.sort_values(["omega_h", "attractor"], kind="stable").reset_index(drop=True)
-        labels, self.families = match_families(table, bifurcations=self.bifurcations, signature=self.signature)
+        leaders = phase_copies(table, self.phase_states) if self.phase_states is not None else list(table.index)
+        labels, self.families = match_families(table, bifurcations=self.bifurcations, signature=self.signature,
+                                               leaders=leaders)
         table["family"] = labels
+        table["copy_of"] = table["attractor"].to_numpy()[leaders]
+        groups = table.groupby(leaders)
+        table["copies"] = groups["attractor"].transform("size")
+        table["response_basin_fraction"] = groups["basin_fraction"].transform("sum")
         lead = [c for c in LEADING_COLUMNS if c in table.columns]
         self.table = table[lead + [c for c in table.columns if c not in lead]]
         self.chart = design_chart(self.table, threshold=self.threshold)
