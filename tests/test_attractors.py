@@ -269,7 +269,8 @@ def test_families_match_by_centroid_and_name_their_transitions():
 
 def test_phase_copies_are_one_family_whichever_copy_leads():
     """Two copies (the same two-phase orbit, started one phase apart) at three omega_h, the one with the
-    larger basin changing; a third orbit that is no copy. The copies are one family, counted twice."""
+    larger basin changing; a third orbit that is no copy. The copies are one family, counted twice. Two
+    chaotic clouds with the same pair-12 metrics are copies, a third with another Kv1 is not."""
     orbit = {0: np.array([[0.0, 0.0], [1.0, 0.5]]), 1: np.array([[1.0, 0.5], [0.0, 0.0]]),
              2: np.array([[3.0, 0.0], [3.2, 0.1]])}
     rows = []
@@ -283,6 +284,10 @@ def test_phase_copies_are_one_family_whichever_copy_leads():
     result = AtlasResult(table=table, phase_states=lambda r: orbit[int(r["attractor"])])
     t = result.table
     assert list(t.copies) == [2, 2, 1] * 3
+    clouds = pd.DataFrame([_row(1.0, 0, "chaotic", math.nan, 0.3, 5.0, 1.0), _row(1.0, 1, "chaotic", math.nan, 0.2,
+                                                                                5.01, 1.6),
+                           _row(1.0, 2, "chaotic", math.nan, 0.1, 5.2, 2.2)]).assign(box_count=[19, 13, 6])
+    assert list(AtlasResult(table=clouds, phase_states=lambda r: None).table.copies) == [2, 2, 1]
     assert list(t.copy_of) == [0, 0, 2, 1, 1, 2, 0, 0, 2]  # the copy with the larger basin leads
     assert list(t.response_basin_fraction) == [0.75, 0.75, 0.25] * 3
     copies = t[t.attractor < 2]

@@ -13,7 +13,11 @@ digits and pair-34 metrics within a fraction of a percent.
 The test: orbit B is a copy of orbit A (same period multiple) when B's state at excitation phase 0 equals
 A's state at one of its other mesh-period boundaries within ``tol`` (scaled max-norm) in every coordinate
 the copies share (the model's ``phase_states`` leaves out the rest: for the transmission, pair 34's
-deflection and rate).
+deflection and rate). A chaotic or quasi-periodic attractor keeps no phase-0 state to shift; two of the
+same kind at one parameter value are copies when their pair-12 metrics (:data:`CLOUD_METRICS`) agree within
+:data:`CLOUD_METRIC_TOL` - the spread of a 256-period record of one cloud, far below the difference of two
+responses (at 1.13 the two large chaotic clouds differ by 0.04 % in Kv1, the main chaotic attractor beside
+them by 50 %).
 """
 
 from __future__ import annotations
@@ -22,11 +26,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["COPY_TOL", "PhaseStates", "phase_copies"]
+__all__ = ["COPY_TOL", "CLOUD_METRICS", "CLOUD_METRIC_TOL", "PhaseStates", "phase_copies"]
 
 COPY_TOL = 0.02
 """Largest scaled difference of a copy's phase-0 state from the shifted orbit (the matched coordinates of
 the copies at 1.5 differ by at most 0.003, the unmatched phases by 0.4)."""
+CLOUD_METRICS: tuple[str, ...] = ("kv1", "odte1_um", "rms_dte1_um")
+CLOUD_METRIC_TOL = 0.005
+"""Relative agreement of CLOUD_METRICS that makes two clouds copies (observed between copies: below 0.1 %)."""
 PhaseStates = Callable[[object], "np.ndarray | None"]
 """phase_states(row): the scaled states of a periodic row's orbit at every mesh-period boundary of one orbit
 period (rows; the first is excitation phase 0), in the coordinates copies share; None when it has none."""
@@ -38,21 +45,31 @@ def _is_copy(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
                 or np.min(np.max(np.abs(b[1:] - a[0]), axis=1)) <= tol)
 
 
+def _same_cloud_metrics(a, b) -> bool:
+    return all(abs(float(a[m]) - float(b[m])) <= CLOUD_METRIC_TOL * abs(float(a[m])) for m in CLOUD_METRICS
+               if m in a and m in b)
+
+
 def phase_copies(table, phase_states: PhaseStates, *, parameter: str = "omega_h", tol: float = COPY_TOL) -> list[int]:
     """For every row of the atlas table (pandas DataFrame), the table index of its copy group's leader: the
     member with the most box starts (then the lowest attractor number); a row that is no copy leads itself."""
     leader = {int(i): int(i) for i in table.index}
-    for _, rows in table[table["kind"] == "periodic"].groupby([parameter, "period_multiple"], sort=False):
+    resolved = table[table["kind"] != "unresolved"]
+    for (_, kind, _), rows in resolved.groupby([parameter, "kind", "period_multiple"], sort=False, dropna=False):
         if len(rows) < 2:
             continue
-        leaders: list[tuple[int, np.ndarray]] = []
+        leaders: list[tuple[int, object]] = []
         for i, row in rows.sort_values(["box_count", "attractor"], ascending=[False, True], kind="stable").iterrows():
-            states = phase_states(row)
-            if states is None:
-                continue
-            first = next((j for j, lead in leaders if _is_copy(lead, states, tol)), None)
+            if kind == "periodic":
+                mark = phase_states(row)
+                if mark is None:
+                    continue
+                first = next((j for j, lead in leaders if _is_copy(lead, mark, tol)), None)
+            else:
+                mark = row
+                first = next((j for j, lead in leaders if _same_cloud_metrics(lead, row)), None)
             if first is None:
-                leaders.append((int(i), states))
+                leaders.append((int(i), mark))
             else:
                 leader[int(i)] = first
     return [leader[int(i)] for i in table.index]

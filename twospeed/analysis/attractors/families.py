@@ -10,15 +10,18 @@ nearest members, so a family holds each response once; it counts its copies and 
 family ends inside the range, the transition is named from, in turn:
 
 1. a bifurcation of the continuation (``bifurcations``: kind, parameter, metrics) between the two values
-   whose orbit's metrics match the family's end within ``metric_tol``: its kind (fold, period_doubling,
-   neimark_sacker, and the non-smooth transitions the continuation detects, e.g. grazing);
-2. an attractor of another class at the neighbouring value within ``match_tol``: ``period_doubling`` when
-   the period multiple doubles or halves, else ``crisis`` (a periodic window opening or closing in chaos);
+   whose orbit's Kv1 and ODTE1 match the family's end (within ``metric_tol`` of the end orbit's or within
+   twice the family's last step: a fold's metrics run away steeply before it): its kind (fold,
+   period_doubling, neimark_sacker, and the non-smooth transitions the continuation detects, e.g. grazing);
+2. an attractor of the same place at the neighbouring value with twice or half the period multiple:
+   ``period_doubling``;
 3. for a periodic family, its event signature (:mod:`twospeed.analysis.continuation.events`, through
    ``signature``) at its last two orbits: an extremum of a switching function extrapolated linearly to 0
    before the neighbouring value names a non-smooth transition there (``grazing``: contact loss at a mesh
    begins or ends; ``back_flank_grazing``; ``clutch_switching``);
-4. the family's own end: periodic with a real multiplier near +1 (``fold``) or -1 (``period_doubling``),
+4. an attractor of another class at the same place at the neighbouring value: ``crisis`` (a periodic window
+   opening or closing in chaos, with no switching event or bifurcation to name);
+5. the family's own end: periodic with a real multiplier near +1 (``fold``) or -1 (``period_doubling``),
    non-periodic with nothing near (``boundary_crisis``), otherwise ``unknown``.
 
 A family reaching an end of the range is ``range_end`` there.
@@ -105,6 +108,19 @@ def _event_crossings(inner, row, parameter: str, lam_next: float,
     return sorted(set(found), key=lambda c: abs(c[2] - lam_b))
 
 
+def _events_text(crossings: list[tuple[str, str, float]]) -> str:
+    """The switching events on the way, one entry per kind and element: where its extrema cross (the range
+    when several along the orbit do) and how many."""
+    groups: dict[tuple[str, str], list[float]] = {}
+    for kind, element, at in crossings:
+        groups.setdefault((kind, element), []).append(at)
+    parts = []
+    for (kind, element), ats in groups.items():
+        where = f"{min(ats):.5g}" if len(ats) == 1 else f"{min(ats):.5g}-{max(ats):.5g} ({len(ats)} extrema)"
+        parts.append(f"{kind} ({element}) at {where}")
+    return "; ".join(parts)
+
+
 def _end_transition(row, inner, neighbours, parameter: str, lam_next: float, centroid: list[str],
                     match_tol: float, bifurcations, metric_tol: float,
                     signature: Signature | None) -> tuple[str, float, str]:
@@ -112,33 +128,48 @@ def _end_transition(row, inner, neighbours, parameter: str, lam_next: float, cen
     (neighbours: the rows there): (kind, where, the switching events on the way as text)."""
     crossings = (_event_crossings(inner, row, parameter, lam_next, signature)
                  if row["kind"] == "periodic" and inner is not None and signature is not None else [])
-    events = "; ".join(f"{kind} ({element}) at {at:.5g}" for kind, element, at in crossings)
-    kind, at = _named_end(row, neighbours, parameter, lam_next, centroid, match_tol, bifurcations, metric_tol,
-                          crossings)
-    return kind, at, events
+    kind, at = _named_end(row, inner, neighbours, parameter, lam_next, centroid, match_tol, bifurcations,
+                          metric_tol, crossings)
+    return kind, at, _events_text(crossings)
 
 
-def _named_end(row, neighbours, parameter: str, lam_next: float, centroid: list[str], match_tol: float,
+def _matches_bifurcation(bif, row, inner, metric_tol: float) -> bool:
+    """The continuation's bifurcation is the family's end orbit continued: Kv1 and ODTE1 within metric_tol of
+    the end's, or within twice the family's last step (a fold's metrics run away steeply before it)."""
+    for m in ("kv1", "odte1_um"):
+        if m not in bif or m not in row or not np.isfinite(row[m]):
+            continue
+        step = abs(float(row[m]) - float(inner[m])) if inner is not None and np.isfinite(inner[m]) else 0.0
+        if abs(bif[m] - row[m]) > max(metric_tol * max(abs(row[m]), 1e-12), 2.0 * step):
+            return False
+    return True
+
+
+def _named_end(row, inner, neighbours, parameter: str, lam_next: float, centroid: list[str], match_tol: float,
                bifurcations, metric_tol: float, crossings: list[tuple[str, str, float]]) -> tuple[str, float]:
     lam = float(row[parameter])
     lo, hi = min(lam, lam_next), max(lam, lam_next)
-    for bif in bifurcations or ():
-        if lo <= bif[parameter] <= hi and all(
-                abs(bif[m] - row[m]) <= metric_tol * max(abs(row[m]), 1e-12) for m in ("kv1", "odte1_um")
-                if m in bif and m in row and np.isfinite(row[m])):
-            return str(bif["kind"]), float(bif[parameter])
+    near = [bif for bif in bifurcations or () if lo <= bif[parameter] <= hi
+            and _matches_bifurcation(bif, row, inner, metric_tol)]
+    if near:
+        bif = min(near, key=lambda b: abs(b["kv1"] - row["kv1"]) if "kv1" in b else 0.0)
+        return str(bif["kind"]), float(bif[parameter])
     midway = 0.5 * (lam + lam_next)
     here = np.array([row[c] for c in centroid], dtype=float)
+    other_class = None
     for _, other in neighbours.iterrows():
         if other["kind"] == "unresolved" or _class(other) == _class(row):
             continue
         if np.max(np.abs(np.array([other[c] for c in centroid], dtype=float) - here)) <= match_tol:
             k_here = row["period_multiple"] if row["kind"] == "periodic" else math.nan
             k_other = other["period_multiple"] if other["kind"] == "periodic" else math.nan
-            doubled = math.isfinite(k_here) and math.isfinite(k_other) and k_other in (2 * k_here, k_here / 2)
-            return ("period_doubling" if doubled else "crisis"), midway
-    if crossings:
+            if math.isfinite(k_here) and math.isfinite(k_other) and k_other in (2 * k_here, k_here / 2):
+                return "period_doubling", midway
+            other_class = other
+    if crossings:  # the orbit's own switching events, before the attractor that takes its place
         return crossings[0][0], crossings[0][2]
+    if other_class is not None:
+        return "crisis", midway
     if row["kind"] == "periodic":
         if row.get("mu_plus", math.nan) >= 1.0 - CRITICAL_MULTIPLIER_TOL:
             return "fold", midway

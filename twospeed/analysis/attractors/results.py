@@ -24,8 +24,8 @@ if TYPE_CHECKING:
 
 __all__ = ["AtlasResult", "LEADING_COLUMNS", "read_danger_band", "DANGER_BAND_FILE"]
 
-LEADING_COLUMNS: tuple[str, ...] = ("omega_h", "attractor", "family", "copy_of", "copies", "kind", "period_multiple",
-                                    "basin_fraction", "basin_fraction_low", "basin_fraction_high",
+LEADING_COLUMNS: tuple[str, ...] = ("omega_h", "attractor", "family", "kind", "period_multiple", "basin_fraction",
+                                    "basin_fraction_low", "basin_fraction_high", "copy_of", "copies",
                                     "response_basin_fraction")
 """copy_of: the attractor number of the row's phase-copy leader at its omega_h (itself when no copy);
 copies: the group's size; response_basin_fraction: the group's basin fractions summed."""
@@ -45,14 +45,15 @@ class AtlasResult:
     signature: Signature | None = field(default=None, repr=False)
     """The event signature of a row's periodic orbit, for the families' non-smooth transitions."""
     phase_states: PhaseStates | None = field(default=None, repr=False)
-    """A periodic row's orbit at every mesh-period boundary, to find its phase copies (:mod:`.copies`)."""
+    """A periodic row's orbit at every mesh-period boundary, to find its phase copies (:mod:`.copies`); without
+    it, the table's own copy_of column (a table read back), else no copies."""
     families: list[Family] = field(init=False)
     chart: pd.DataFrame = field(init=False)
     bands: list[DangerBand] = field(init=False)
 
     def __post_init__(self) -> None:
         table = self.table.sort_values(["omega_h", "attractor"], kind="stable").reset_index(drop=True)
-        leaders = phase_copies(table, self.phase_states) if self.phase_states is not None else list(table.index)
+        leaders = phase_copies(table, self.phase_states) if self.phase_states is not None else _read_leaders(table)
         labels, self.families = match_families(table, bifurcations=self.bifurcations, signature=self.signature,
                                                leaders=leaders)
         table["family"] = labels
@@ -95,6 +96,14 @@ class AtlasResult:
             {"threshold": self.threshold, "bands": [b.row() for b in self.bands],
              "parameters": self.metadata.get("parameters")}, indent=2, default=float))
         return paths
+
+
+def _read_leaders(table: pd.DataFrame) -> list[int]:
+    """The copy leaders a table read back from attractors.csv names (copy_of), else every row its own."""
+    if "copy_of" not in table:
+        return list(table.index)
+    where = {(w, a): i for i, w, a in zip(table.index, table["omega_h"], table["attractor"])}
+    return [where[(w, c)] for w, c in zip(table["omega_h"], table["copy_of"])]
 
 
 def read_danger_band(path: str | Path) -> list[DangerBand]:
