@@ -338,11 +338,14 @@ QUICK = AttractorSettings(states=4, max_periods=128)
 def test_an_interrupted_atlas_resumes_from_its_checkpoint(standard, tmp_path):
     first = attractor_atlas(standard, [1.5, 1.52], settings=QUICK, checkpoint=tmp_path, continuation=False)
     lines = (tmp_path / CHECKPOINT_FILE).read_text().splitlines()
-    assert len(lines) == 3  # header and two points
-    (tmp_path / CHECKPOINT_FILE).write_text("\n".join(lines[:2]) + "\n" + lines[2][:40])  # killed mid-write
+    assert len(lines) == 4  # header, the starts, two points
+    (tmp_path / CHECKPOINT_FILE).write_text("\n".join(lines[:3]) + "\n" + lines[3][:40])  # killed mid-write
     again = attractor_atlas(standard, [1.5, 1.52], settings=QUICK, checkpoint=tmp_path, continuation=False)
-    assert again.metadata["points_resumed"] == 1
+    assert again.metadata["points_resumed"] == 1 and again.metadata["starts_wall_time_s"] > 0
     pd.testing.assert_frame_equal(first.table, again.table)
+    done = attractor_atlas(standard, [1.5, 1.52], settings=QUICK, checkpoint=tmp_path, continuation=False)
+    assert done.metadata["points_resumed"] == 2 and done.metadata["starts_wall_time_s"] == 0.0  # no sweeps again
+    pd.testing.assert_frame_equal(first.table, done.table)
     with pytest.raises(ValueError, match="other settings"):
         attractor_atlas(standard, [1.5, 1.52], settings=AttractorSettings(states=5, max_periods=128),
                         checkpoint=tmp_path, continuation=False)

@@ -390,8 +390,7 @@ def _cmd_attractors(args: argparse.Namespace) -> int:
     print(f"{len(points)} points, {len(result.table)} attractor rows ({kinds}), {len(result.families)} families "
           f"in {result.metadata['wall_time_s']:.1f} s -> {paths['attractors']}")
     for band in result.bands:
-        print(f"  danger band omega_h {band.omega_h_low:.3g}-{band.omega_h_high:.3g}: worst Kv1 {band.worst_kv1:.3f} "
-              f"at {band.worst_kv1_at:.3g} (main branch {band.main_kv1_there:.3f}), worst Kv2 {band.worst_kv2:.3f}")
+        print(f"  {band.describe()}")
     if not result.bands:
         print("  no danger band: no attainable attractor clearly above the main branch")
     if not args.no_plots:

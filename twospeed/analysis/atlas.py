@@ -18,7 +18,7 @@ import math
 import multiprocessing
 import os
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,10 +34,13 @@ from .frequency_response import continue_response, sweep_states
 from .protocol import SweepSettings
 from .results import library_version, write_table
 
-__all__ = ["attractor_atlas", "attractor_plane", "PlaneResult", "atlas_starts", "omega_h_grid", "model_hooks",
-           "CHECKPOINT_FILE", "SWEEP_RANGE", "UNSTABLE_PERTURBATION"]
+__all__ = ["attractor_atlas", "attractor_plane", "attractor_plane_of", "PlaneResult", "atlas_starts", "omega_h_grid",
+           "model_hooks", "CHECKPOINT_FILE", "SWEEP_RANGE", "UNSTABLE_PERTURBATION"]
 
 CHECKPOINT_FILE = "attractors.points.jsonl"
+STARTS_KEY = "starts"
+"""The checkpoint's record of the run's starts: the continuation's bifurcations (they name the families'
+transitions) and the extra starts per point, so a run with every point finished repeats no continuation."""
 SWEEP_RANGE = (0.1, 2.5)
 """The standard sweeps' range (docs/model.md section 7): their states at the grid's points are starts."""
 UNSTABLE_PERTURBATION = 0.01
@@ -288,15 +291,21 @@ def attractor_atlas(
     keys = {w: _point_key(None, w) for w in points}
     todo = [w for w in points if keys[w] not in store.done]
     bar = _progress_bar(len(points), len(points) - len(todo), "attractor atlas", progress)
-    bar.set_postfix_str("starts from the sweeps and the continuation" if todo else "")
-    starts, bifurcations = atlas_starts(p, points, step, grid, sweeps=sweeps, continuation=continuation)
-    starts_s = time.perf_counter() - t0
-    _run_points([(p, grid, s, w, starts[w]) for w in todo], store, workers=workers, scheduler=scheduler, bar=bar)
+    cached = store.done.get(STARTS_KEY)
+    if todo or cached is None:
+        bar.set_postfix_str("starts from the sweeps and the continuation")
+        starts, bifurcations = atlas_starts(p, points, step, grid, sweeps=sweeps, continuation=continuation)
+        cached = {"key": STARTS_KEY, "bifurcations": bifurcations,
+                  "extra_starts_per_point": {str(w): len(starts[w]) for w in points}}
+        store.add(cached)
+        _run_points([(p, grid, s, w, starts[w]) for w in todo], store, workers=workers, scheduler=scheduler, bar=bar)
+    starts_s = time.perf_counter() - t0 if todo else 0.0
     rows = [row for w in points if keys[w] in store.done for row in store.done[keys[w]]["rows"]]
     meta = {**header, "seed": s.seed, "workers": workers, "scheduler": scheduler,
             "wall_time_s": time.perf_counter() - t0, "starts_wall_time_s": starts_s,
             "points_resumed": len(points) - len(todo), **_cost(store, list(keys.values())),
-            "extra_starts_per_point": {str(w): len(starts[w]) for w in points}}
+            "extra_starts_per_point": cached["extra_starts_per_point"]}
+    bifurcations = cached["bifurcations"]
     return AtlasResult(table=pd.DataFrame(rows), metadata=meta, bifurcations=bifurcations,
                        threshold=s.basin_threshold, **model_hooks(TransmissionAtlas(p, grid=grid)))
 
@@ -401,3 +410,16 @@ def attractor_plane(
             "wall_time_s": time.perf_counter() - t0, "points_resumed": len(keys) - len(todo),
             **_cost(store, list(keys.values()))}
     return PlaneResult(parameter=parameter, atlases=atlases, metadata=meta)
+
+
+def attractor_plane_of(p: Parameters, spec: Mapping[str, Any], *, checkpoint: str | Path | None = None,
+                       workers: int | None = None, scheduler: str | None = None,
+                       progress: bool = False) -> PlaneResult:
+    """The plane a scenario's ``[attractor_plane]`` table describes (parameter, values, omega_h_start,
+    omega_h_stop, omega_h_step, states, seed, workers, scheduler): the scenario runner's and the report's one
+    reading of it, so both resume from the same checkpoint. ``workers``/``scheduler`` override the table's."""
+    return attractor_plane(p, spec["parameter"], spec["values"],
+                           omega_h_grid(spec["omega_h_start"], spec["omega_h_stop"], spec["omega_h_step"]),
+                           settings=AttractorSettings(states=spec["states"], seed=spec["seed"]),
+                           workers=workers or spec["workers"], scheduler=scheduler or spec["scheduler"] or None,
+                           checkpoint=checkpoint, progress=progress)

@@ -394,15 +394,10 @@ def run_scenario(path: str | Path, out: str | Path, *, scheduler: str | None = N
 def _run_attractor_plane(scenario: Scenario, out: Path, report: RunReport, *, scheduler: str | None,
                          workers: int | None, progress: bool, figures: bool) -> None:
     """The attractor atlas over omega_h x the scenario's parameter (the library's; resumes from out)."""
-    from ..analysis.atlas import attractor_plane, omega_h_grid
-    from ..analysis.attractors import AttractorSettings
+    from ..analysis.atlas import attractor_plane_of
 
-    s = scenario.section("attractor_plane")
-    result = attractor_plane(scenario.params, s["parameter"], s["values"],
-                             omega_h_grid(s["omega_h_start"], s["omega_h_stop"], s["omega_h_step"]),
-                             settings=AttractorSettings(states=s["states"], seed=s["seed"]),
-                             workers=workers or s["workers"], scheduler=scheduler or s["scheduler"] or None,
-                             checkpoint=out, progress=progress)
+    result = attractor_plane_of(scenario.params, scenario.section("attractor_plane"), checkpoint=out,
+                                workers=workers, scheduler=scheduler, progress=progress)
     report.tables.update({name: path for name, path in result.write(out).items() if name != "sidecar"})
     if figures:
         from .. import plotting

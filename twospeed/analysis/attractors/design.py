@@ -91,6 +91,14 @@ class DangerBand:
     def row(self) -> dict[str, float]:
         return asdict(self)
 
+    def describe(self) -> str:
+        """One line: the edges and the worst values (what ``twospeed attractors`` and ``continue`` print)."""
+        return (f"danger band omega_h {self.omega_h_low:.3g}-{self.omega_h_high:.3g} ({self.points} grid points, "
+                f"edges within {self.grid_step:.2g} outside): worst Kv1 {self.worst_kv1:.3f} at "
+                f"{self.worst_kv1_at:.3g} (main branch {self.main_kv1_there:.3f}), worst Kv2 {self.worst_kv2:.3f} at "
+                f"{self.worst_kv2_at:.3g}, ODTE1 {self.worst_odte1_um:.3g} um, ODTE2 {self.worst_odte2_um:.3g} um, "
+                f"oscillating windup {self.worst_osc_windup_mrad:.3g} mrad")
+
 
 def danger_bands(chart, *, parameter: str = "omega_h") -> list[DangerBand]:
     """The contiguous ranges of the chart's danger points (grid neighbours join)."""

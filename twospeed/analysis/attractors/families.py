@@ -150,7 +150,8 @@ def _named_end(row, inner, neighbours, parameter: str, lam_next: float, centroid
     lam = float(row[parameter])
     lo, hi = min(lam, lam_next), max(lam, lam_next)
     near = [bif for bif in bifurcations or () if lo <= bif[parameter] <= hi
-            and _matches_bifurcation(bif, row, inner, metric_tol)]
+            and not (bif["kind"] in TRANSITION_KINDS and not bif.get("changes_stability", True))  # an event
+            and _matches_bifurcation(bif, row, inner, metric_tol)]  # on the way, no end: the crossings name it
     if near:
         bif = min(near, key=lambda b: abs(b["kv1"] - row["kv1"]) if "kv1" in b else 0.0)
         return str(bif["kind"]), float(bif[parameter])
