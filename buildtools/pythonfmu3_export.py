@@ -2,17 +2,19 @@
 
 pythonfmu3 0.3.4 ships a prebuilt ``libpythonfmu-export.so`` that every FMU
 carries as ``binaries/x86_64-linux/<modelIdentifier>.so``. Its C++ (in the
-sdist, copied to ``buildtools/pythonfmu3-export/``) has the faults our FMI 2.0
-library fixes, plus FMI 3.0 ones; ``buildtools/NOTES-pythonfmu3-export.md``
-shows each in the stock sources and ``pythonfmu3-export/PROVENANCE.md`` lists
-the changes: no exit crash, Python exceptions are fmi3Error (the instance stays
+sdist, vendored unchanged in ``buildtools/pythonfmu3-export/``) has the
+faults our FMI 2.0 library fixes, plus FMI 3.0 ones;
+``buildtools/NOTES-pythonfmu3-export.md`` shows each in the stock sources, and
+our fixes are the patch series ``buildtools/patches/pythonfmu3-export/``
+(listed in ``pythonfmu3-export/PROVENANCE.md``): no exit crash, Python
+exceptions are fmi3Error (the instance stays
 usable, the message reaches the logger), the resource path is taken as the
 native path FMI 3.0 passes, the start time reaches the slave, and no C++
 exception leaves an FMI function.
 
 The build is :func:`pythonfmu_export.fixed_export_library` with these sources
-(cmake, cached by a key of sources, recipe and Python; the stable ABI, as
-pythonfmu3's own build). API::
+(the series applied to a copy, then cmake, cached by a key of sources, patches,
+recipe and Python; the stable ABI, as pythonfmu3's own build). API::
 
     fixed_export_library(cache_dir=None, *, force=False) -> pathlib.Path
     install_into_fmu(fmu_path, library=None) -> pathlib.Path

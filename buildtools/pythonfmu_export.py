@@ -21,28 +21,35 @@ binary has two defects that matter to us:
    And with ``loggingOn=fmi2False`` the exception text never reaches the FMU
    logger.
 
-The C++ sources live in ``buildtools/pythonfmu-export/`` (the export library
-of pythonfmu 0.6.9's sdist, the last one that ships them, with our changes:
-the two fixes above, and FMI 2.0 conformance - state machine, resource URIs,
-GUID and variable checks, status functions, log categories; ``PROVENANCE.md``
-there lists each change and why). Among them is 0.7.0's
-``setup_experiment`` call with format ``"(dOO)"`` (start, stop, tolerance), the
-only difference between the stock 0.6.9 and 0.7.0 binaries.
+``buildtools/pythonfmu-export/`` holds the export library of pythonfmu 0.6.9's
+sdist (the last one that ships its C++) unchanged; our changes are the patch
+series ``buildtools/patches/pythonfmu-export/NNNN-*.patch``, one fix per patch
+with its reason in its header: the two fixes above, 0.7.0's
+``setup_experiment`` call (format ``"(dOO)"``: start, stop, tolerance; the only
+difference between the stock 0.6.9 and 0.7.0 binaries), FMI 2.0 conformance
+(state machine, resource URIs, GUID and variable checks, status functions, log
+categories), the fast Real get/set and the scoped ``sys.path`` import
+(``PROVENANCE.md`` lists them). The build applies the series to a copy of the
+pristine tree with patch-ng (:func:`patched_tree`; ``buildtools/README.md``
+says why that applier) and names the patch that fails.
 
 The library is built with cmake against the running interpreter's headers
 (``sysconfig`` include dir; it does not link libpython, like the stock one) and
-cached in ``build/pythonfmu-export/lib-<key>/`` where the key hashes the C++
-sources, this recipe and the Python version/ABI: it is rebuilt only when one
-of those changes. The result uses the full (not the stable) C API:
+cached in ``build/pythonfmu-export/lib-<key>/`` where the key hashes the
+pristine sources, the patches, our shared headers, this recipe and the Python
+version/ABI: it is rebuilt only when one of those changes. The result uses the full (not the stable) C API:
 an FMU carrying it must run under the same Python minor version (and a
 glibc/libstdc++ at least as new as this machine's).
 
 API::
 
     fixed_export_library(cache_dir=None, *, force=False) -> pathlib.Path
+    patched_sources(dest, source_dir=SOURCE_DIR) -> pathlib.Path
+    series(patch_dir) -> list[pathlib.Path]; apply_patch(patch, tree); patched_tree(pristine, patch_dir, dest)
     install_into_fmu(fmu_path, library=None) -> pathlib.Path
     fmu_has_fixed_library(fmu_path) -> bool
     ExportBuildError  (RuntimeError subclass raised when the build fails)
+    PatchSeriesError  (ExportBuildError subclass: a patch of a series does not apply)
 
 Command line: ``python buildtools/pythonfmu_export.py [--force] [FMU ...]``
 builds (or reuses) the library, prints its path, and installs it into the
@@ -56,8 +63,10 @@ import contextlib
 import fcntl
 import hashlib
 import json
+import logging
 import os
 import platform
+import re
 import shutil
 import subprocess
 import sys
@@ -65,20 +74,29 @@ import sysconfig
 import time
 import xml.etree.ElementTree as ET
 import zipfile
+from collections.abc import Iterator
 from pathlib import Path
 
 __all__ = [
     "ExportBuildError",
     "fixed_export_library",
+    "patched_sources",
+    "series",
+    "apply_patch",
+    "patched_tree",
+    "PatchSeriesError",
     "install_into_fmu",
     "fmu_has_fixed_library",
     "SOURCE_DIR",
+    "PATCHES_DIR",
     "DEFAULT_CACHE_DIR",
 ]
 
 HERE = Path(__file__).resolve().parent
 REPO_ROOT = HERE.parent
+#: the pristine upstream tree and our patch series for it
 SOURCE_DIR = HERE / "pythonfmu-export"
+PATCHES_DIR = HERE / "patches"
 #: our code that both export libraries include (on their include path; not part of either upstream tree)
 SHARED_DIR = HERE / "shared"
 #: build caches: build/ in a checkout, the per-user cache where the package is installed (site-packages may be
@@ -90,7 +108,7 @@ DEFAULT_CACHE_DIR = BUILD_ROOT / "pythonfmu-export"
 #: pythonfmu version whose Python side (Fmi2Slave) the FMUs embed.
 PYTHONFMU_VERSION = "0.7.0"
 #: bump when the build steps below change in a way that changes the output.
-RECIPE_VERSION = "1"
+RECIPE_VERSION = "2"
 
 LIB_NAME = "libpythonfmu-export.so"
 #: where the library finds the model description (GUID, variables) at fmi2Instantiate.
@@ -116,22 +134,110 @@ def _python_include_dir() -> Path:
     return inc
 
 
+#: a patch of a series: four digits, a dash, a name
+PATCH_NAME = re.compile(r"^(\d{4})-[\w.+-]+\.patch$")
+#: our files in a pristine tree that no patch touches and the build does not read
+NOT_UPSTREAM = ("PROVENANCE.md",)
+
+
+class PatchSeriesError(ExportBuildError):
+    """A patch of a series does not apply (the message names the patch and why)."""
+
+
+def series(patch_dir: Path) -> list[Path]:
+    """The patches of ``patch_dir`` in order; they must be numbered 0001, 0002, ... without gaps."""
+    patches = sorted(patch_dir.glob("*.patch"))
+    for expected, patch in enumerate(patches, 1):
+        match = PATCH_NAME.match(patch.name)
+        if match is None or int(match.group(1)) != expected:
+            raise PatchSeriesError(f"{patch_dir}: {patch.name} is not patch {expected:04d}-<name>.patch of the "
+                                   f"series (numbered 0001, 0002, ... without gaps)")
+    if not patches:
+        raise PatchSeriesError(f"{patch_dir} holds no NNNN-*.patch files")
+    return patches
+
+
+@contextlib.contextmanager
+def _patch_ng_messages() -> Iterator[list[str]]:
+    """The warnings and errors patch-ng logs while it applies a patch (why a hunk does not match)."""
+    messages: list[str] = []
+    handler = logging.Handler(logging.WARNING)
+    handler.emit = lambda record: messages.append(record.getMessage().strip())  # type: ignore[method-assign]
+    logger = logging.getLogger("patch_ng")
+    logger.addHandler(handler)
+    propagate, logger.propagate = logger.propagate, False
+    try:
+        yield messages
+    finally:
+        logger.removeHandler(handler)
+        logger.propagate = propagate
+
+
+def apply_patch(patch: Path, tree: Path) -> None:
+    """Apply one patch to ``tree`` in place; PatchSeriesError naming the patch, the file and the hunk if it fails.
+
+    patch-ng applies a hunk only at the line its header names and only if every context and removed line
+    matches (no fuzz, no offset search). A patch whose changes the tree already holds counts as not applying
+    (patch-ng would accept it silently): in a re-vendored release it means upstream took the fix.
+    """
+    try:
+        import patch_ng
+    except ModuleNotFoundError:
+        raise ExportBuildError("patch-ng is missing: the export libraries' patch series is applied with it "
+                               "(pip install 'twospeed[fmu]', or pip install patch-ng)") from None
+    parsed = patch_ng.fromfile(str(patch))
+    if not parsed or not parsed.items:
+        raise PatchSeriesError(f"{patch.name}: not a unified diff that patch-ng can read")
+    for item in parsed.items:
+        created = item.target.decode().removeprefix("b/")
+        if item.source == b"/dev/null" and (tree / created).exists():
+            raise PatchSeriesError(f"{patch.name}: creates {created}, which the tree already has")
+    with _patch_ng_messages() as messages:
+        applied = parsed.apply(root=str(tree))
+    if not applied or any(message.startswith("already patched") for message in messages):
+        reasons = "\n    ".join(messages) or "(patch-ng gave no reason)"
+        raise PatchSeriesError(f"{patch.name} does not apply to {tree}:\n    {reasons}")
+
+
+def patched_tree(pristine: Path, patch_dir: Path, dest: Path) -> list[Path]:
+    """Copy ``pristine`` to ``dest`` (which must not exist) and apply the series of ``patch_dir``; returns it."""
+    patches = series(patch_dir)
+    shutil.copytree(pristine, dest, ignore=shutil.ignore_patterns(*NOT_UPSTREAM))
+    for patch in patches:
+        apply_patch(patch, dest)
+    return patches
+
+
 def _source_files(source_dir: Path = SOURCE_DIR) -> list[Path]:
-    """The files of source_dir that the build reads (CMake files and C/C++ sources), sorted."""
-    files = sorted(p for p in source_dir.rglob("*") if p.is_file() and p.name != "PROVENANCE.md")
+    """The files of the pristine tree that the build reads (CMake files and C/C++ sources), sorted."""
+    files = sorted(p for p in source_dir.rglob("*") if p.is_file() and p.name not in NOT_UPSTREAM)
     if not (source_dir / "CMakeLists.txt").is_file() or not any(p.suffix == ".cpp" for p in files):
         raise ExportBuildError(f"{source_dir} lacks the pythonfmu-export C++ sources")
     return files
 
 
 def _sources_sha256(source_dir: Path = SOURCE_DIR) -> str:
-    """sha256 over the library's sources and the shared ones it includes (SHARED_DIR), by relative path."""
+    """sha256 over the pristine sources, their patch series and the shared headers (SHARED_DIR), by path."""
     h = hashlib.sha256()
-    shared = sorted(p for p in SHARED_DIR.rglob("*") if p.is_file())
-    for root, path in [(source_dir, p) for p in _source_files(source_dir)] + [(SHARED_DIR, p) for p in shared]:
+    patch_dir = PATCHES_DIR / source_dir.name
+    inputs = [(source_dir, p) for p in _source_files(source_dir)]
+    inputs += [(patch_dir, p) for p in sorted(patch_dir.glob("*.patch"))]
+    inputs += [(SHARED_DIR, p) for p in sorted(SHARED_DIR.rglob("*")) if p.is_file()]
+    for root, path in inputs:
         name = f"{root.name}/{path.relative_to(root).as_posix()}"
         h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()
+
+
+def patched_sources(dest: Path, source_dir: Path = SOURCE_DIR) -> Path:
+    """Write the sources the build compiles into ``dest`` (new): the pristine tree with its patch series applied,
+    beside a copy of SHARED_DIR (the patched CMakeLists reach it as ``../shared``). Returns the patched tree.
+
+    Raises PatchSeriesError (an ExportBuildError) naming the patch that does not apply."""
+    tree = dest / source_dir.name
+    patched_tree(source_dir, PATCHES_DIR / source_dir.name, tree)
+    shutil.copytree(SHARED_DIR, dest / SHARED_DIR.name)
+    return tree
 
 
 def _cache_key(source_dir: Path = SOURCE_DIR) -> str:
@@ -180,8 +286,9 @@ def fixed_export_library(cache_dir: str | os.PathLike | None = None, *, force: b
     sources, the folder of ``binaries/`` its cmake build writes to, extra cmake
     arguments and the Python package version recorded in build-info.json.
 
-    Builds ``buildtools/pythonfmu-export/`` with cmake against the running
-    Python and caches the result in ``<cache_dir>/lib-<key>/`` (key: sources,
+    Builds ``buildtools/pythonfmu-export/`` with its patch series applied
+    (:func:`patched_sources`) with cmake against the running Python and
+    caches the result in ``<cache_dir>/lib-<key>/`` (key: sources, patches,
     recipe, Python version/ABI). ``cache_dir`` defaults to
     ``<repo>/build/pythonfmu-export``. ``force=True`` rebuilds. Safe to call
     from several processes at once (file lock). Raises ExportBuildError, with
@@ -211,11 +318,12 @@ def fixed_export_library(cache_dir: str | os.PathLike | None = None, *, force: b
                 build = work / "cmake-build"
                 # Development.Module needs only the headers; point FindPython at ours
                 # (a pyenv/venv interpreter's include dir is not on cmake's search path).
+                patched = patched_sources(work / "src", source_dir)
                 _run(
                     [
                         "cmake",
                         "-S",
-                        str(source_dir),
+                        str(patched),
                         "-B",
                         str(build),
                         "-DCMAKE_BUILD_TYPE=Release",
@@ -240,6 +348,7 @@ def fixed_export_library(cache_dir: str | os.PathLike | None = None, *, force: b
                         {
                             "key": key,
                             "sources": str(source_dir.relative_to(REPO_ROOT)),
+                            "patches": [p.name for p in series(PATCHES_DIR / source_dir.name)],
                             "sources_sha256": sources_sha256,
                             "pythonfmu_version": pythonfmu_version,
                             "python": sys.version,

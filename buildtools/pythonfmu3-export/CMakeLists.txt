@@ -34,8 +34,7 @@ set(CMAKE_WINDOWS_EXPORT_ALL_SYMBOLS ON)
 # ==============================================================================
 
 # Force to use stable Python ABI https://docs.python.org/3/c-api/stable.html
-# 3.11's: the buffer protocol (PyObject_GetBuffer, FastReals.hpp) is part of it from 3.11 on
-add_compile_definitions(Py_LIMITED_API=0x030B0000)
+add_compile_definitions(Py_LIMITED_API)
 find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module)
 if (WIN32)
   set(Python3_LIBRARIES ${Python3_LIBRARY_DIRS}/python3.lib)

@@ -46,7 +46,8 @@ def test_fmu_built_from_the_installed_wheel_in_a_fresh_venv(tmp_path: Path, fmu_
         names = set(zf.namelist())
     data = "twospeed/cosim/fmu_build_data"
     assert {f"{data}/fmu_src/TwoSpeedTransmission.py", f"{data}/buildtools/fmu_bootstrap.c",
-            f"{data}/buildtools/pythonfmu-export/src/pythonfmu/fmi2.cpp",
+            f"{data}/buildtools/pythonfmu-export/src/pythonfmu/fmi2.cpp", f"{data}/buildtools/revendor.py",
+            f"{data}/buildtools/patches/pythonfmu-export/upstream.json",
             f"{data}/buildtools/shared/pythonfmu/FastReals.hpp",
             f"{data}/buildtools/pythonfmu3-export/src/cppfmu/fmi_functions.cpp"} <= names
     # a fresh environment with the wheel; its dependencies are this environment's (no index is needed)

@@ -383,7 +383,8 @@ BUILD_TOOLS = (
 
 
 def missing_build_tools(*, stock_library: bool = False) -> list[str]:
-    """One line per tool the build needs and cannot find (a variable names the tool, else the first on PATH)."""
+    """One line per tool the build needs and cannot find (a variable names the tool, else the first on PATH),
+    and one if patch-ng, which applies the export libraries' patch series, is not installed."""
     missing = []
     for tool, candidates, hint in BUILD_TOOLS:
         if stock_library and tool != "C compiler":
@@ -392,6 +393,9 @@ def missing_build_tools(*, stock_library: bool = False) -> list[str]:
         found = [shutil.which(c) for c in (named or [c for c in candidates if not c.isupper()])]
         if not any(found):
             missing.append(f"{tool} not found ({', '.join(named or candidates)}); needed for {hint}")
+    if not stock_library and importlib.util.find_spec("patch_ng") is None:
+        missing.append("patch-ng not installed; needed for the export libraries (our patch series on the upstream "
+                       "sources): pip install 'twospeed[fmu]', or pip install patch-ng")
     return missing
 
 

@@ -33,15 +33,8 @@ public:
 
     void log(fmi2Status s, const std::string& category, const std::string& message)
     {
-        if (s == fmi2Discard || s == fmi2Error || s == fmi2Fatal) {
-            debugLog(s, category, message); // why a call failed is not debug output: always report it
-            return;
-        }
         if (debugLogging_) {
-            const auto enabled = [this](const std::string& c) {
-                return std::find(categories_.begin(), categories_.end(), c) != categories_.end();
-            };
-            if (categories_.empty() || enabled("logAll") || enabled(category)) {
+            if (categories_.empty() || std::find(categories_.begin(), categories_.end(), category) != categories_.end()) {
                 debugLog(s, category, message);
             }
         }

@@ -1,10 +1,8 @@
 
 #include "fmu_except.hpp"
 
-#include "pythonfmu/FastReals.hpp"
 #include "pythonfmu/Logger.hpp"
 #include "pythonfmu/PyState.hpp"
-#include "pythonfmu/ResourcesImport.hpp"
 #include "pythonfmu/SlaveInstance.hpp"
 
 #include <filesystem>
@@ -51,7 +49,7 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
     }
 
     // Compile python code so classes are added to the namespace
-    PyObject* pyModule = importFromResources(resources, moduleName);
+    PyObject* pyModule = PyImport_ImportModule(moduleName.c_str());
 
     if (pyModule == nullptr) {
         return nullptr;
@@ -64,9 +62,12 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
         PyObject* pResult = PyEval_EvalCode(pCode, pGlobals, pLocals);
         Py_XDECREF(pResult);
     } else {
-        // the compilation error stays set for the caller (the interpreter stays up; pGlobals is borrowed)
+        PyErr_Print(); // Handle compilation error
+        Py_Finalize();
+        Py_DECREF(pGlobals);
         Py_DECREF(pyModule);
         Py_DECREF(pLocals);
+        Py_DECREF(pCode);
         file.close();
         return nullptr;
     }
@@ -111,7 +112,8 @@ PyObject* findClass(const std::string& resources, const std::string& moduleName)
     // Clean up Python objects
     Py_DECREF(pCode);
     Py_DECREF(pLocals);
-    Py_DECREF(pyModule); // pGlobals is a borrowed reference: not released here
+    Py_DECREF(pyModule);
+    Py_DECREF(pGlobals);
     file.close();
     Py_DECREF(pyClassName);
     return pyClass;
@@ -133,15 +135,28 @@ public:
         : data_(std::move(data))
     {
         py_safe_run([this](PyGILState_STATE gilState) {
+            // Append resources path to python sys path
+            PyObject* sys_module = PyImport_ImportModule("sys");
+            if (sys_module == nullptr) {
+                handle_py_exception("[ctor] PyImport_ImportModule", gilState);
+            }
+            PyObject* sys_path = PyObject_GetAttrString(sys_module, "path");
+            Py_DECREF(sys_module);
+            if (sys_path == nullptr) {
+                handle_py_exception("[ctor] PyObject_GetAttrString", gilState);
+            }
+            int success = PyList_Insert(sys_path, 0, PyUnicode_FromString(resourceLocation().c_str()));
+
+            Py_DECREF(sys_path);
+            if (success != 0) {
+                handle_py_exception("[ctor] PyList_Insert", gilState);
+            }
+
             std::string moduleName = getline(resourceLocation() + "/slavemodule.txt");
 
             pClass_ = findClass(resourceLocation(), moduleName);
             if (pClass_ == nullptr) {
                 handle_py_exception("[ctor] findClass", gilState);
-                // no Python error: the slave file is missing
-                PyGILState_Release(gilState);
-                throw std::runtime_error("no slave in the resources: cannot read " + resourceLocation() + "/" +
-                    (moduleName.empty() ? "slavemodule.txt" : moduleName + ".py"));
             }
 
             initialize(gilState);
@@ -191,9 +206,8 @@ public:
 
     void initialize(PyGILState_STATE gilState)
     {
-        fastReals_.release();
-        Py_CLEAR(pInstance_); // fmi2Reset: no dangling pointer if the new instance fails
-        Py_CLEAR(pMessages_);
+        Py_XDECREF(pInstance_);
+        Py_XDECREF(pMessages_);
 
         PyObject* args = PyTuple_New(0);
         PyObject* kwargs = Py_BuildValue("{ss,ss,sn,si}",
@@ -208,21 +222,12 @@ public:
             handle_py_exception("[initialize] PyObject_Call", gilState);
         }
         pMessages_ = PyObject_CallMethod(pInstance_, "_get_log_queue", nullptr);
-        if (pMessages_ == nullptr) {
-            handle_py_exception("[initialize] _get_log_queue", gilState);
-        }
-        fastReals_.attach(pInstance_);
     }
 
     void SetupExperiment(double startTime, std::optional<double> stop, std::optional<double> tolerance) override
     {
-        py_safe_run([this, startTime, stop, tolerance](PyGILState_STATE gilState) {
-            // pythonfmu 0.7.0: Fmi2Slave.setup_experiment(start_time, stop_time, tolerance), None if undefined
-            PyObject* pyStop = stop ? PyFloat_FromDouble(*stop) : (Py_INCREF(Py_None), Py_None);
-            PyObject* pyTol = tolerance ? PyFloat_FromDouble(*tolerance) : (Py_INCREF(Py_None), Py_None);
-            auto f = PyObject_CallMethod(pInstance_, "setup_experiment", "(dOO)", startTime, pyStop, pyTol);
-            Py_DECREF(pyStop);
-            Py_DECREF(pyTol);
+        py_safe_run([this, startTime](PyGILState_STATE gilState) {
+            auto f = PyObject_CallMethod(pInstance_, "setup_experiment", "(d)", startTime);
             if (f == nullptr) {
                 handle_py_exception("[setupExperiment] PyObject_CallMethod", gilState);
             }
@@ -292,7 +297,6 @@ public:
 
     void SetReal(const fmi2ValueReference* vr, std::size_t nvr, const fmi2Real* values) override
     {
-        if (fastReals_.set(vr, nvr, values)) return;
         py_safe_run([this, &vr, nvr, &values](PyGILState_STATE gilState) {
             PyObject* vrs = PyList_New(nvr);
             PyObject* refs = PyList_New(nvr);
@@ -377,7 +381,6 @@ public:
 
     void GetReal(const fmi2ValueReference* vr, std::size_t nvr, fmi2Real* values) const override
     {
-        if (fastReals_.get(vr, nvr, values)) return;
         py_safe_run([this, &vr, nvr, &values](PyGILState_STATE gilState) {
             PyObject* vrs = PyList_New(nvr);
             for (int i = 0; i < nvr; i++) {
@@ -555,7 +558,6 @@ public:
     ~PySlaveInstance() override
     {
         py_safe_run([this](PyGILState_STATE) {
-            fastReals_.release();
             cleanPyObject();
         });
     }
@@ -565,7 +567,6 @@ private:
 
     PyObject* pClass_;
     PyObject* pInstance_{};
-    FastReals fastReals_; // the slave's published Real outputs and inputs (FastReals.hpp)
     PyObject* pMessages_{};
 
     mutable std::vector<PyObject*> strBuffer;
@@ -621,14 +622,14 @@ private:
     {
         const auto err = PyErr_Occurred();
         if (err != nullptr) {
-            // Keep pClass_/pInstance_/pMessages_ alive: the instance stays valid for
-            // fmi2Reset/fmi2FreeInstance (they are released once, in the destructor).
+            cleanPyObject();
+
             PyObject *pExcType, *pExcValue, *pExcTraceback;
             PyErr_Fetch(&pExcType, &pExcValue, &pExcTraceback);
 
             std::ostringstream oss;
-            oss << "Python exception in ";
-            oss << what << ": ";
+            oss << "Fatal py exception encountered: ";
+            oss << what << "\n";
             if (pExcValue != nullptr) {
                 PyObject* pRepr = PyObject_Repr(pExcValue);
                 PyObject* pyStr = PyUnicode_AsEncodedString(pRepr, "utf-8", nullptr);
@@ -645,11 +646,9 @@ private:
             Py_XDECREF(pExcValue);
             Py_XDECREF(pExcTraceback);
 
-            clearLogBuffer(); // forward what the slave logged before it raised
-
             PyGILState_Release(gilState);
 
-            throw std::runtime_error(oss.str()); // -> fmi2Error, not fmi2Fatal
+            throw fatal_error(oss.str());
         }
     }
 };
@@ -658,9 +657,7 @@ namespace
 {
 
 std::mutex pyStateMutex{};
-// Never destroyed: at process exit the static destructors run before onLibraryUnload(),
-// which then reset an already destroyed shared_ptr (double free / heap corruption).
-std::shared_ptr<PyState>& pyState = *new std::shared_ptr<PyState>{};
+std::shared_ptr<PyState> pyState{};
 
 } // namespace
 

@@ -121,9 +121,7 @@ public:
         FMIString message,
         Args&&... args) CPPFMU_NOEXCEPT
     {
-        // Discard, Error and Fatal always reach the host: they explain a refused call
-        if (status == FMIDiscard || status == FMIError || status == FMIFatal ||
-            m_settings->loggedCategories.empty() ||
+        if (m_settings->loggedCategories.empty() ||
             detail::CanFind(m_settings->loggedCategories, category)) {
             m_fmiLogger(
                 m_component,

@@ -3,7 +3,6 @@
 #include "pythonfmu/PySlaveInstance.hpp"
 
 #include "pythonfmu/PyState.hpp"
-#include "pythonfmu/ResourcesImport.hpp"
 
 #include "cppfmu/cppfmu_cs.hpp"
 
@@ -40,16 +39,10 @@ inline std::string findClassName(const std::string& fileName)
     return "";
 }
 
-// The GIL is released on every way out, a thrown exception included (handle_py_exception throws).
 inline void py_safe_run(const std::function<void(PyGILState_STATE gilState)>& f)
 {
     PyGILState_STATE gil_state = PyGILState_Ensure();
-    try {
-        f(gil_state);
-    } catch (...) {
-        PyGILState_Release(gil_state);
-        throw;
-    }
+    f(gil_state);
     PyGILState_Release(gil_state);
 }
 
@@ -61,19 +54,33 @@ PySlaveInstance::PySlaveInstance(std::string instanceName, std::string resources
     , visible_(visible)
 {
     py_safe_run([this](PyGILState_STATE gilState) {
-        std::string moduleName = getline(resources_ + "/slavemodule.txt");
-        if (moduleName.empty()) {
-            throw std::runtime_error("no slave module named in " + resources_ + "/slavemodule.txt");
+        // Append resources path to python sys path
+        PyObject* sys_module = PyImport_ImportModule("sys");
+        if (sys_module == nullptr) {
+            handle_py_exception("[ctor] PyImport_ImportModule", gilState);
         }
-        PyObject* pModule = importFromResources(resources_, moduleName);
+        PyObject* sys_path = PyObject_GetAttrString(sys_module, "path");
+        Py_DECREF(sys_module);
+        if (sys_path == nullptr) {
+            handle_py_exception("[ctor] PyObject_GetAttrString", gilState);
+        }
+        int success = PyList_Insert(sys_path, 0, PyUnicode_FromString(resources_.c_str()));
+        Py_DECREF(sys_path);
+        if (success != 0) {
+            handle_py_exception("[ctor] PyList_Insert", gilState);
+        }
+
+        std::string moduleName = getline(resources_ + "/slavemodule.txt");
+        PyObject* pModule = PyImport_ImportModule(moduleName.c_str());
         if (pModule == nullptr) {
-            handle_py_exception("[ctor] PyImport_ImportModule(" + moduleName + ")", gilState);
+            PyErr_Print();
+            handle_py_exception("[ctor] PyImport_ImportModule", gilState);
         }
 
         std::string className = findClassName(resources_ + "/" + moduleName + ".py");
         if (className.empty()) {
-            Py_DECREF(pModule);
-            throw std::runtime_error("no class extending Fmi3Slave in " + resources_ + "/" + moduleName + ".py");
+            cleanPyObject();
+            throw cppfmu::FatalError("Unable to find class extending Fmi3SlaveBase!");
         }
 
         PyObject* pyClassName = Py_BuildValue("s", className.c_str());
@@ -140,9 +147,8 @@ void PySlaveInstance::clearLogBuffer() const
 
 void PySlaveInstance::initialize(PyGILState_STATE gilState)
 {
-    fastReals_.release();
-    Py_CLEAR(pInstance_);
-    Py_CLEAR(pMessages_);
+    Py_XDECREF(pInstance_);
+    Py_XDECREF(pMessages_);
 
     PyObject* args = PyTuple_New(0);
     PyObject* kwargs = Py_BuildValue("{ss,ss,sn,si}",
@@ -157,10 +163,6 @@ void PySlaveInstance::initialize(PyGILState_STATE gilState)
         handle_py_exception("[initialize] PyObject_Call", gilState);
     }
     pMessages_ = PyObject_CallMethod(pInstance_, "_get_log_queue", nullptr);
-    if (pMessages_ == nullptr) {
-        handle_py_exception("[initialize] _get_log_queue", gilState);
-    }
-    fastReals_.attach(pInstance_);
 }
 
 void PySlaveInstance::SetupExperiment(cppfmu::FMIBoolean, cppfmu::FMIFloat64, cppfmu::FMIFloat64 startTime, cppfmu::FMIBoolean, cppfmu::FMIFloat64)
@@ -208,9 +210,6 @@ cppfmu::FMIStatus PySlaveInstance::DoStep(cppfmu::FMIFloat64 currentTime,
     cppfmu::FMIFloat64& endOfStep)
 {
     cppfmu::FMIStatus fmuStatus = cppfmu::FMIOK;
-    *eventHandlingNeeded = cppfmu::FMIFalse;
-    *terminateSimulation = cppfmu::FMIFalse;
-    *earlyReturn = cppfmu::FMIFalse;
     py_safe_run([this, &fmuStatus, currentTime, stepSize, terminateSimulation](PyGILState_STATE gilState) {
         auto f = PyObject_CallMethod(pInstance_, "do_step", "(dd)", currentTime, stepSize);
         if (f == nullptr) {
@@ -265,7 +264,6 @@ void PySlaveInstance::Terminate()
 
 void PySlaveInstance::SetFloat64(const cppfmu::FMIValueReference* vr, std::size_t nvr, const cppfmu::FMIFloat64* values, std::size_t nValues)
 {
-    if (nValues == nvr && fastReals_.set(vr, nvr, values)) return; // published scalar inputs, in range
     py_safe_run([this, &vr, nvr, &values, nValues](PyGILState_STATE gilState) {
         PyObject* vrs = PyList_New(nvr);
         PyObject* refs = PyList_New(nValues);
@@ -405,7 +403,6 @@ void PySlaveInstance::SetString(const cppfmu::FMIValueReference* vr, std::size_t
 
 void PySlaveInstance::GetFloat64(const cppfmu::FMIValueReference* vr, std::size_t nvr, cppfmu::FMIFloat64* values, std::size_t nValues) const
 {
-    if (nValues == nvr && fastReals_.get(vr, nvr, values)) return; // published scalars (FastReals.hpp)
     py_safe_run([this, &vr, nvr, &values, nValues](PyGILState_STATE gilState) {
         PyObject* vrs = PyList_New(nvr);
         for (int i = 0; i < nvr; i++) {
@@ -742,7 +739,6 @@ void PySlaveInstance::SetFMUstate(const fmi3FMUState& state)
         if (f == nullptr) {
             handle_py_exception("[_set_fmu_state] PyObject_CallMethod", gilState);
         }
-        Py_DECREF(f);
         clearLogBuffer();
     });
 }
@@ -809,36 +805,44 @@ void PySlaveInstance::DeSerializeFMUstate(const fmi3Byte bytes[], size_t size, f
     });
 }
 
-void PySlaveInstance::handle_py_exception(const std::string& what, PyGILState_STATE) const
+void PySlaveInstance::handle_py_exception(const std::string& what, PyGILState_STATE gilState) const
 {
     auto err = PyErr_Occurred();
     if (err != nullptr) {
+        cleanPyObject();
+
         PyObject *pExcType, *pExcValue, *pExcTraceback;
         PyErr_Fetch(&pExcType, &pExcValue, &pExcTraceback);
 
         std::ostringstream oss;
-        oss << "Python exception in " << what << ": ";
-        PyObject* pRepr = pExcValue != nullptr ? PyObject_Repr(pExcValue) : nullptr;
-        PyObject* pyStr = pRepr != nullptr ? PyUnicode_AsEncodedString(pRepr, "utf-8", "replace") : nullptr;
-        oss << (pyStr != nullptr ? PyBytes_AsString(pyStr) : "unknown error");
-        Py_XDECREF(pyStr);
-        Py_XDECREF(pRepr);
+        oss << "Fatal py exception encountered: ";
+        oss << what << "\n";
+        if (pExcValue != nullptr) {
+            PyObject* pRepr = PyObject_Repr(pExcValue);
+            PyObject* pyStr = PyUnicode_AsEncodedString(pRepr, "utf-8", nullptr);
+            oss << PyBytes_AsString(pyStr);
+            Py_DECREF(pyStr);
+            Py_DECREF(pRepr);
+        } else {
+            oss << "unknown error";
+        }
+
+        PyErr_Clear();
+
         Py_XDECREF(pExcType);
         Py_XDECREF(pExcValue);
         Py_XDECREF(pExcTraceback);
-        PyErr_Clear();
 
-        clearLogBuffer(); // what the slave logged before raising comes first
-        PyErr_Clear();
-        // the caller's py_safe_run releases the GIL; fmi_functions.cpp turns this into fmi3Error
-        throw std::runtime_error(oss.str());
+        PyGILState_Release(gilState);
+
+        auto msg = oss.str();
+        throw cppfmu::FatalError(msg.c_str());
     }
 }
 
 PySlaveInstance::~PySlaveInstance()
 {
     py_safe_run([this](PyGILState_STATE gilState) {
-        fastReals_.release();
         cleanPyObject();
     });
 }
@@ -847,9 +851,7 @@ PySlaveInstance::~PySlaveInstance()
 
 namespace {
     std::mutex pyStateMutex{};
-    // Never destroyed: at process exit the static destructors run before onLibraryUnload(),
-    // which then reset an already destroyed shared_ptr (use after free, heap corruption).
-    std::shared_ptr<pythonfmu::PyState>& pyState = *new std::shared_ptr<pythonfmu::PyState>{};
+    std::shared_ptr<pythonfmu::PyState> pyState{};
 }
 
 std::unique_ptr<cppfmu::SlaveInstance> CppfmuInstantiateSlave(
@@ -863,15 +865,16 @@ std::unique_ptr<cppfmu::SlaveInstance> CppfmuInstantiateSlave(
     const cppfmu::Logger& logger)
 {
 
-    // FMI 3.0 passes the resource folder as a native absolute path (with a trailing separator), not a URI:
-    // taken as it is, so spaces, '#', '%' and non-ASCII letters reach Python unchanged.
-    if (fmuResourceLocation == nullptr || fmuResourceLocation[0] != '/') {
-        throw std::runtime_error(std::string("resourcePath must be an absolute path, not '") +
-            (fmuResourceLocation != nullptr ? fmuResourceLocation : "(null)") + "'");
-    }
-    std::string resources(fmuResourceLocation);
-    while (resources.size() > 1 && resources.back() == '/') {
-        resources.pop_back();
+    // Convert URI %20 to space
+    auto resources = std::regex_replace(std::string(fmuResourceLocation), std::regex("%20"), " ");
+    auto find = resources.find("file://");
+
+    if (find != std::string::npos) {
+#ifdef _MSC_VER
+        resources.replace(find, 8, "");
+#else
+        resources.replace(find, 7, "");
+#endif
     }
 
     {

@@ -3,7 +3,6 @@
 #define PYTHONFMU_SLAVEINSTANCE_HPP
 
 #include "cppfmu/cppfmu_cs.hpp"
-#include "pythonfmu/FastReals.hpp"
 #include "pythonfmu/IPyState.hpp"
 
 #include <Python.h>
@@ -83,7 +82,6 @@ private:
     PyObject* pClass_;
     PyObject* pInstance_{};
     PyObject* pMessages_{};
-    FastReals fastReals_; // the slave's published Float64 outputs and inputs (FastReals.hpp, shared with FMI 2.0)
 
     const bool visible_;
     const std::string instanceName_;
