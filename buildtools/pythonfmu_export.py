@@ -141,7 +141,12 @@ NOT_UPSTREAM = ("PROVENANCE.md",)
 
 
 class PatchSeriesError(ExportBuildError):
-    """A patch of a series does not apply (the message names the patch and why)."""
+    """A patch of a series does not apply: the message names the patch; ``reasons`` are patch-ng's (which file,
+    which hunk, the line expected and the line found)."""
+
+    def __init__(self, message: str, reasons: tuple[str, ...] = ()) -> None:
+        super().__init__("\n    ".join((message, *reasons)))
+        self.reasons = reasons
 
 
 def series(patch_dir: Path) -> list[Path]:
@@ -195,8 +200,8 @@ def apply_patch(patch: Path, tree: Path) -> None:
     with _patch_ng_messages() as messages:
         applied = parsed.apply(root=str(tree))
     if not applied or any(message.startswith("already patched") for message in messages):
-        reasons = "\n    ".join(messages) or "(patch-ng gave no reason)"
-        raise PatchSeriesError(f"{patch.name} does not apply to {tree}:\n    {reasons}")
+        reasons = tuple(re.sub(r"b'([^']*)'", r"\1", message) for message in messages)  # paths and lines: bytes
+        raise PatchSeriesError(f"{patch.name} does not apply to {tree.name}/:", reasons or ("(no reason given)",))
 
 
 def patched_tree(pristine: Path, patch_dir: Path, dest: Path) -> list[Path]:

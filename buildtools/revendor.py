@@ -93,7 +93,7 @@ def reapply(tree: Path, patch_dir: Path, work: Path) -> dict[str, str | None]:
         try:
             pythonfmu_export.apply_patch(patch, attempt)
         except pythonfmu_export.PatchSeriesError as exc:
-            results[patch.name] = str(exc)
+            results[patch.name] = "\n    ".join(exc.reasons)
             continue
         results[patch.name] = None
         current = attempt
@@ -126,7 +126,7 @@ def revendor(library: Library, version: str, *, buildtools: Path = HERE, sdist: 
         tree = unpack_pristine(library, sdist, work)
         results = reapply(tree, patch_dir, work)
         for name, why in results.items():
-            print(f"{name}: applies" if why is None else f"{name}: DOES NOT APPLY\n  {why}", flush=True)
+            print(f"{name}: applies" if why is None else f"{name}: DOES NOT APPLY\n    {why}", flush=True)
         if not check:
             install_pristine(tree, buildtools / library.tree)
             record = {"package": library.package, "version": version, "sdist": sdist.name,
