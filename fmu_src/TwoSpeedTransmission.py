@@ -146,10 +146,6 @@ assert {*_REAL_OUTPUTS, *_WINDOW_FLAGS, _WINDOW_COUNT[0]} == set(OUTPUTS)
 COMMUNICATION_POINT_TOLERANCE = 1e-6
 
 
-def _unit_free(description: str) -> str:
-    return description.split(" [")[0]
-
-
 class TwoSpeedTransmission(Fmi2Slave):
     """Two-speed helicopter transmission, low-gear mode: two spur pairs, two shafts, one-way clutch."""
 

@@ -1,4 +1,6 @@
-"""Shared fixtures: the standard parameter set and a non-interactive matplotlib."""
+"""Shared fixtures (the standard parameter set, the session's FMU build), a non-interactive matplotlib, and the
+test tiers: a test is marked ``fmu`` when it uses a fixture that builds an FMU or its export library, wherever
+it lives, so ``-m "not fmu"`` builds none."""
 
 from __future__ import annotations
 
@@ -23,6 +25,17 @@ def standard() -> Parameters:
 
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+
+#: Fixtures that build an FMU (or pythonfmu's export library, for the toolchain's probe FMUs): the session's
+#: fmu_dist and tests/fmu_toolchain's fixtures. A test that uses one, directly or through other fixtures, is fmu.
+FMU_BUILD_FIXTURES = frozenset({"fmu_dist", "probe_fmus", "fixed_library"})
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark fmu every test whose fixture closure holds an FMU build (item.fixturenames is the closure)."""
+    for item in items:
+        if FMU_BUILD_FIXTURES.intersection(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.fmu)
 
 
 @pytest.fixture(scope="session")

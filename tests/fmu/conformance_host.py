@@ -6,7 +6,7 @@ and, for the tests, ``run_calls(unzip, calls)`` runs that in a fresh process.
 
 CALLS_JSON is a list of calls, each ``[function, *arguments]`` (see ``CALLS``);
 variables are named, value references are looked up in the model description.
-Every call prints ``{"call", "status", "value", "log", "seconds"}`` at once
+Every call prints ``{"call", "status", "value", "log"}`` at once
 (flushed), so a crash or hang shows where it happened: status is the fmi2Status
 (0 OK ... 4 Fatal), or -1 when fmi2Instantiate returned NULL; log holds the
 (status, category, message) triples the FMU logged during the call. The
@@ -24,7 +24,6 @@ import math
 import pathlib
 import subprocess
 import sys
-import time
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
@@ -196,7 +195,6 @@ def run(unzipdir: str, calls: list[list[Any]]) -> None:
         name, args = call[0], call[1:]
         kwargs = args.pop() if args and isinstance(args[-1], dict) else {}
         host.log = []
-        start = time.perf_counter()
         status, value = OK, None
         try:
             value = CALLS[name](host, *args, **kwargs)
@@ -206,8 +204,7 @@ def run(unzipdir: str, calls: list[list[Any]]) -> None:
             status = NULL
         except LookupError:
             status = SKIPPED
-        record = {"call": call, "status": status, "value": _jsonable(value), "log": host.log,
-                  "seconds": time.perf_counter() - start}
+        record = {"call": call, "status": status, "value": _jsonable(value), "log": host.log}
         print(json.dumps(record), flush=True)
     if host.fmu.component is not None:
         host.fmu.fmi2FreeInstance(host.fmu.component)

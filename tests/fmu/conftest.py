@@ -24,12 +24,6 @@ REPO_ROOT = HERE.parents[1]
 RUNNER = HERE / "fmu_runner.py"
 
 
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    for item in items:
-        if HERE in Path(str(item.fspath)).parents:
-            item.add_marker(pytest.mark.fmu)
-
-
 @pytest.fixture(scope="session")
 def fmu_build(fmu_dist: Path) -> dict[str, Any]:
     """{'fmu': path, 'unzip': extracted folder} of the session's build (tests/conftest.py: fmu_dist)."""

@@ -34,11 +34,6 @@ from conformance_host import run_calls as _run
 
 HERE = Path(__file__).resolve().parent
 
-#: Seconds a refused call may take: it is refused before any work (an accepted 1 ms step of the
-#: transmission takes ~1e-3 s; the budget refusal must not integrate at all).
-REFUSAL_SECONDS = 0.05
-
-
 START = [["instantiate"], ["setupExperiment", 0.0], ["enterInitializationMode"]]
 INIT = [*START, ["exitInitializationMode"]]
 
@@ -220,10 +215,21 @@ AUDIT_VALUES = {  # the audit's values that hung the host or gave absurd results
 
 
 def test_audit_values_of_the_transmission_are_refused_at_once(unzipped):
-    calls = [*START] + [["setInteger" if k == "teeth_1" else "setReal", k, v] for k, v in AUDIT_VALUES.items()]
-    records = _run(unzipped["TwoSpeedTransmission"], calls)[len(START):]
-    for r in records:
-        assert r["status"] == ERROR and r["call"][1] in messages(r) and r["seconds"] < REFUSAL_SECONDS, r
+    """Each value is refused by its setter (fmi2Error naming it) and never taken: the variable keeps its start
+    value and the initialization that follows runs on the defaults."""
+    unzip = unzipped["TwoSpeedTransmission"]
+    starts = {sv.get("name"): float(next(iter(sv)).get("start"))
+              for sv in model_description_of_unzip(unzip).iter("ScalarVariable") if sv.get("name") in AUDIT_VALUES}
+    calls = [*START]
+    for name, value in AUDIT_VALUES.items():
+        kind = "Integer" if name == "teeth_1" else "Real"
+        calls += [[f"set{kind}", name, value], [f"get{kind}", name]]
+    records = _run(unzip, [*calls, ["exitInitializationMode"]])[len(START):]
+    for refused, kept in zip(records[:-1:2], records[1:-1:2]):
+        name = refused["call"][1]
+        assert refused["status"] == ERROR and name in messages(refused), refused
+        assert kept["status"] == OK and kept["value"] == starts[name], (kept, starts[name])
+    assert records[-1]["status"] == OK, records[-1]
 
 
 def test_companions_refuse_the_audit_values(unzipped):
@@ -249,28 +255,31 @@ def test_rotor_refuses_a_step_its_rk4_cannot_take(unzipped):
 # ---- 3b and 4. the work budget, Discard, retry, reset and the status functions ----------------
 
 def test_step_budget_refuses_up_front_and_status_follows_discard_retry_and_reset(unzipped):
+    """A refused doStep takes no internal step: every output (internal_steps among them) is what
+    the initialization left, before and after the refusal."""
     unzip = unzipped["TwoSpeedTransmission"]
     calls = [*START, ["setReal", "internal_step_s", 1e-12], ["exitInitializationMode"], ["getFMUstate"],
-             ["doStep", 0.0, 1e-3],                      # 1e9 internal steps: refused
+             ["outputs"], ["doStep", 0.0, 1e-3], ["outputs"],  # 1e9 internal steps: refused
              ["lastSuccessfulTime"], ["terminated"], ["doStep", 0.0, 1e-9],  # not in StepFailed
              ["setFMUstate", 0], ["doStep", 0.0, 1e-9],   # retry from the saved state: 1000 steps
              ["lastSuccessfulTime"], ["terminated"], ["getInteger", "internal_steps"],
              ["reset"], *START[1:], ["setInteger", "max_internal_steps", 10], ["exitInitializationMode"],
-             ["lastSuccessfulTime"], ["doStep", 0.0, 1e-3], ["lastSuccessfulTime"]]
-    r = _run(unzip, calls)
-    by_index = dict(enumerate(r))
-    refused = by_index[len(START) + 3]
-    assert refused["status"] == DISCARD and refused["seconds"] < REFUSAL_SECONDS
+             ["lastSuccessfulTime"], ["outputs"], ["doStep", 0.0, 1e-3], ["outputs"], ["lastSuccessfulTime"]]
+    r = _run(unzip, calls)[len(START) + 3:]
+    before, refused, after = r[:3]
+    assert refused["status"] == DISCARD
     assert refused["log"][0][0] == DISCARD and "1000000000 internal RK4 steps" in messages(refused)
     assert "max_internal_steps = 1000000" in messages(refused)
-    assert by_index[len(START) + 4]["value"] == 0.0 and by_index[len(START) + 5]["value"] is False
-    assert by_index[len(START) + 6]["status"] == ERROR and "StepFailed" in messages(by_index[len(START) + 6])
-    assert by_index[len(START) + 8]["status"] == OK
-    assert by_index[len(START) + 9]["value"] == 1e-9 and by_index[len(START) + 10]["value"] is False
-    assert by_index[len(START) + 11]["value"] == 1000
-    tail = r[-3:]
-    assert tail[0]["value"] == 0.0 and tail[1]["status"] == DISCARD and "max_internal_steps = 10" in messages(tail[1])
-    assert tail[2]["value"] == 0.0
+    assert before["value"]["internal_steps"] == 0 and after["value"] == before["value"]
+    assert r[3]["value"] == 0.0 and r[4]["value"] is False
+    assert r[5]["status"] == ERROR and "StepFailed" in messages(r[5])
+    assert r[7]["status"] == OK
+    assert r[8]["value"] == 1e-9 and r[9]["value"] is False
+    assert r[10]["value"] == 1000
+    last_time, before, refused, after, last_time_after = r[-5:]
+    assert refused["status"] == DISCARD and "max_internal_steps = 10" in messages(refused)
+    assert before["value"]["internal_steps"] == 0 and after["value"] == before["value"]
+    assert last_time["value"] == 0.0 and last_time_after["value"] == 0.0
 
 
 def test_no_integer_output_can_overflow(fmu_dist):

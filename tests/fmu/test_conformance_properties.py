@@ -25,17 +25,14 @@ from conformance_host import DISCARD, ERROR, FMUS, INT_MAX, NULL, OK, SKIPPED, m
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-#: Longest a single call may take (s): the largest accepted doStep is bounded by max_internal_steps
-#: (1e6 RK4 steps, ~0.4 s alone); 15 s leaves room for JIT-cache loading and a loaded 2-core machine.
-CALL_SECONDS = 15.0
-#: Time limit of one sequence's process (s).
+#: Time limit of one sequence's process (s): a hang guard, not a measurement. The work of one call is bounded by
+#: counts instead (a doStep takes at most max_internal_steps RK4 steps: test_conformance.py).
 SEQUENCE_SECONDS = 240.0
 EXAMPLES = {"TwoSpeedTransmission": 6, "TurboshaftEngine": 6, "MainRotor": 6}
 
 SPECIAL_REALS = [math.nan, math.inf, -math.inf, 1e300, -1e300, 1e14, -1.0, 0.0, -0.0, 5e-324, 1e-12, 0.5, 60.0]
 SPECIAL_INTS = [0, 1, -1, 10, 1000, INT_MAX, -INT_MAX - 1]
 STEPS = [1e-300, 1e-12, 1e-9, 1e-6, 1e-4, 1e-3, 1e-2, 0.1, 1.0, 1e6, 0.0, -1e-3, math.nan, math.inf]
-BOUNDED_STEP_CALLS = ("doStep", "doStepNext")
 
 
 def _variables(unzip: Path) -> dict[str, list[str]]:
@@ -102,7 +99,6 @@ def test_random_call_sequences_never_crash_and_every_refusal_is_logged(unzipped,
         records = run_calls(unzip, calls, timeout=SEQUENCE_SECONDS)
         for r in records:
             assert r["status"] in (OK, DISCARD, ERROR, NULL, SKIPPED), r  # never fmi2Fatal or a warning
-            assert r["seconds"] < CALL_SECONDS, r
             if r["call"][0] == "outputs" and r["status"] == OK:
                 assert all(isinstance(v, (bool, int)) or math.isfinite(v) for v in r["value"].values()), r
             if r["call"][0] in ("getReal", "lastSuccessfulTime") and r["status"] == OK:

@@ -17,8 +17,6 @@ import pytest
 
 PROBE_IDENTIFIER = "ToolchainProbe"  # class name of the probe slave (conftest.PROBE_SOURCE)
 
-pytestmark = pytest.mark.fmu
-
 FMI_DISCARD, FMI_ERROR, FMI_FATAL = 2, 3, 4
 X_AFTER_RESET = 1.0 - 0.99**10  # 10 explicit Euler steps of dx/dt = 1 - x, dt = 0.01
 # PYTHONMALLOC=debug poisons freed Python memory: touching a released slave object crashes

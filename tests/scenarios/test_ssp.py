@@ -34,7 +34,6 @@ import json
 import math
 import subprocess
 import sys
-import time
 import tomllib
 import zipfile
 from pathlib import Path
@@ -90,14 +89,11 @@ def worker(case_dir: Path) -> dict[str, Any]:
 
     scenario = load_scenario(case_dir / "scenario.toml")
     spec = scenario.section("system")
-    t0 = time.perf_counter()
     ssp = export_ssp(scenario, case_dir / "system.ssp")
     problems = validate_ssd(ssp)
     connected = [c["to"] for c in spec["connections"]]
-    t1 = time.perf_counter()
     lib = run_ssp_libcosim(ssp, step_s=spec["step_s"], stop_s=spec["stop_s"], events=spec["events"],
                            outputs=[*spec["outputs"], *connected], output_every=spec["output_every"])
-    t2 = time.perf_counter()
     data = tomllib.loads((case_dir / "scenario.toml").read_text())
     fmus = {f["name"]: f for f in data["system"]["fmus"]}
     for ref in connected:
@@ -105,7 +101,6 @@ def worker(case_dir: Path) -> dict[str, Any]:
         fmus[fmu].setdefault("parameters", {})[var] = float(lib[ref].iloc[0])
     (case_dir / "aligned.toml").write_text(tomli_w.dumps(data))
     ours = simulate_system(load_scenario(case_dir / "aligned.toml")).to_dataframe()
-    t3 = time.perf_counter()
     lib.to_pickle(case_dir / "libcosim.pkl")
     ours.to_pickle(case_dir / "ours.pkl")
     errors = {}
@@ -118,7 +113,7 @@ def worker(case_dir: Path) -> dict[str, Any]:
         run_ssp_libcosim(ssp, step_s=spec["step_s"], stop_s=spec["stop_s"], outputs=["rotor.no_such_variable"])
     except SspError as exc:
         errors["unknown_output"] = str(exc)
-    return {"problems": problems, "errors": errors, "export_s": t1 - t0, "libcosim_s": t2 - t1, "ours_s": t3 - t2}
+    return {"problems": problems, "errors": errors}
 
 
 # ---- fixtures -----------------------------------------------------------------------------------------
@@ -128,13 +123,6 @@ def runs(fmu_dist: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[tuple
     """(scenario, case) -> {'lib', 'ours', 'dir', 'info'}; every case in its own process, two at a time."""
     import pandas as pd
 
-    from twospeed.cosim.fmu import extract_once
-
-    # Extract once here, before the workers start: two processes extracting the same new FMU at once collide
-    # in extract_once's shared '.partial' folder (seen here: FileNotFoundError, and SIGSEGV when one process
-    # writes into the folder the other has already moved into place and loaded).
-    for fmu in sorted(fmu_dist.glob("*.fmu")):
-        extract_once(fmu)
     jobs = []
     for name in SYSTEMS:
         for case, (step_s, stop_s, every) in CASES.items():

@@ -47,14 +47,6 @@ def _positive(x: Any) -> str | None:
     return None if math.isfinite(x) and x > 0 else "allowed: finite and > 0"
 
 
-def _non_negative(x: Any) -> str | None:
-    return None if math.isfinite(x) and x >= 0 else "allowed: finite and >= 0"
-
-
-def _finite(x: Any) -> str | None:
-    return None if math.isfinite(x) else "allowed: a finite number"
-
-
 def _at_least(n: int) -> Callable[[Any], str | None]:
     return lambda x: None if x >= n else f"allowed: an integer >= {n}"
 
