@@ -41,6 +41,7 @@ from twospeed_fmi_support import (
 load_numba_without_blas_probe()  # before the library's kernels: half a second of this FMU's start-up
 
 from twospeed.core import drive as D  # noqa: E402
+from twospeed.core import fmu_variables as V  # noqa: E402
 from twospeed.core.step_rule import step_size_s  # noqa: E402
 from twospeed.model.dofs import N_STATES, W1  # noqa: E402
 from twospeed.model.equations import P_WINDUP_REF  # noqa: E402
@@ -68,77 +69,18 @@ RANGES: dict[str, Range] = {
     "max_internal_steps": (1, STEP_BUDGET_LIMIT),
 }
 
-#: Outputs: attribute name -> (description [unit], type). Window values cover the last communication step.
-OUTPUTS: dict[str, tuple[str, type]] = {
-    "mesh_force_12_N": ("Mesh force of pair 12 (damping included, may dip below 0) [N]", float),
-    "mesh_force_34_N": ("Mesh force of pair 34 [N]", float),
-    "dte_12_m": ("Dynamic transmission error R_b1 theta_1 - R_b2 theta_2 [m]", float),
-    "dte_34_m": ("Dynamic transmission error R_b3 theta_3 - R_b4 theta_4 [m]", float),
-    "clutch_windup_rad": ("Clutch windup theta_c1 - theta_c2 [rad]", float),
-    "clutch_torque_Nm": ("Torque transmitted by the one-way clutch [N.m]", float),
-    "clutch_engaged": ("Clutch engaged (transmits torque) under the chosen law", bool),
-    "contact_lost_12": ("Pair 12 out of contact, |mesh deflection| <= half backlash", bool),
-    "contact_lost_34": ("Pair 34 out of contact, |mesh deflection| <= half backlash", bool),
-    "omega_1_rad_s": ("Speed of gear 1 [rad/s]", float),
-    "omega_4_rad_s": ("Speed of gear 4 [rad/s]", float),
-    "theta_1_rad": ("Rotation angle of gear 1 [rad]", float),
-    "theta_4_rad": ("Rotation angle of gear 4 [rad]", float),
-    "mesh_frequency_12_rad_s": ("Mesh frequency of pair 12, z_1 omega_1 [rad/s]", float),
-    "omega_rigid_rad_s": ("Rigid-body speed referred to gear 1, sum(I_i r_i omega_i)/I_eff; "
-                          "I_eff d/dt of it = T_D - r_4 T_L exactly [rad/s]", float),
-    "mesh_force_12_max_N": ("Largest mesh force of pair 12 over the last communication step [N]", float),
-    "mesh_force_12_min_N": ("Smallest mesh force of pair 12 over the last communication step [N]", float),
-    "mesh_force_34_max_N": ("Largest mesh force of pair 34 over the last communication step [N]", float),
-    "mesh_force_34_min_N": ("Smallest mesh force of pair 34 over the last communication step [N]", float),
-    "dte_12_rms_m": ("RMS of the pair-12 DTE over the last communication step [m]", float),
-    "dte_34_rms_m": ("RMS of the pair-34 DTE over the last communication step [m]", float),
-    "clutch_windup_rms_rad": ("RMS of the clutch windup over the last communication step [rad]", float),
-    "dte_12_mean_m": ("Mean of the pair-12 DTE over the last communication step [m]", float),
-    "dte_34_mean_m": ("Mean of the pair-34 DTE over the last communication step [m]", float),
-    "clutch_windup_mean_rad": ("Mean of the clutch windup over the last communication step [rad]", float),
-    "contact_loss_fraction_12": ("Fraction of internal steps of the last communication step with pair 12 "
-                                 "out of contact [1]", float),
-    "contact_loss_fraction_34": ("Fraction of internal steps of the last communication step with pair 34 "
-                                 "out of contact [1]", float),
-    "overrun_fraction": ("Fraction of internal steps of the last communication step with the clutch "
-                         "overrunning [1]", float),
-    "internal_steps": ("Number of internal RK4 steps in the last communication step", int),
-    "internal_step_size_s": ("Internal RK4 step size used in the last communication step [s]", float),
-    "back_contact_fraction_12": ("Fraction of internal steps of the last communication step with pair 12 "
-                                 "in back-flank contact, mesh deflection < -half backlash [1]", float),
-    "back_contact_fraction_34": ("Fraction of internal steps of the last communication step with pair 34 "
-                                 "in back-flank contact, mesh deflection < -half backlash [1]", float),
-}
+#: The FMU's own parameters, inputs and outputs (name, description, unit, window slot) are declared once, in
+#: twospeed.core.fmu_variables. The outputs live in the kernel's window vector (twospeed.core.drive.C_*), which
+#: the kernel writes in place; the Real ones are its head.
+_REAL_OUTPUTS = tuple(o.name for o in V.REAL_OUTPUTS)
+_INPUTS = tuple(i.name for i in V.INPUTS)
 
-_STATE_KEYS = ("_clock", "_initialized", "torque_drive_Nm", "torque_load_Nm", *OUTPUTS)
-
-#: Real outputs in the layout of the kernel's window vector (twospeed.core.drive.C_*), which the kernel writes in
-#: place.
-_REAL_OUTPUTS: tuple[str, ...] = tuple(name for name, _ in sorted({
-    "mesh_force_12_N": D.C_F12, "mesh_force_34_N": D.C_F34, "dte_12_m": D.C_DTE12, "dte_34_m": D.C_DTE34,
-    "clutch_windup_rad": D.C_WINDUP, "clutch_torque_Nm": D.C_TC,
-    "mesh_force_12_max_N": D.C_F12_MAX, "mesh_force_12_min_N": D.C_F12_MIN,
-    "mesh_force_34_max_N": D.C_F34_MAX, "mesh_force_34_min_N": D.C_F34_MIN,
-    "dte_12_rms_m": D.C_DTE12_RMS, "dte_12_mean_m": D.C_DTE12_MEAN, "dte_34_rms_m": D.C_DTE34_RMS,
-    "dte_34_mean_m": D.C_DTE34_MEAN, "clutch_windup_rms_rad": D.C_WINDUP_RMS, "clutch_windup_mean_rad": D.C_WINDUP_MEAN,
-    "contact_loss_fraction_12": D.C_LOSS_FRACTION12, "contact_loss_fraction_34": D.C_LOSS_FRACTION34,
-    "back_contact_fraction_12": D.C_BACK_FRACTION12, "back_contact_fraction_34": D.C_BACK_FRACTION34,
-    "overrun_fraction": D.C_OVERRUN_FRACTION, "omega_1_rad_s": D.C_OMEGA1, "omega_4_rad_s": D.C_OMEGA4,
-    "theta_1_rad": D.C_THETA1, "theta_4_rad": D.C_THETA4, "mesh_frequency_12_rad_s": D.C_MESH_FREQUENCY12,
-    "omega_rigid_rad_s": D.C_OMEGA_RIGID, "internal_step_size_s": D.C_STEP_SIZE,
-}.items(), key=lambda item: item[1]))
-assert len(_REAL_OUTPUTS) == D.C_ENGAGED and set(_REAL_OUTPUTS) <= set(OUTPUTS)
-#: The other outputs, read from the window too: flags (1.0/0.0) and the internal step count.
-_WINDOW_FLAGS = {"clutch_engaged": D.C_ENGAGED, "contact_lost_12": D.C_LOSS12, "contact_lost_34": D.C_LOSS34}
-_WINDOW_COUNT = ("internal_steps", D.C_STEPS)
+_STATE_KEYS = ("_clock", "_initialized", *_INPUTS, *(o.name for o in V.OUTPUTS))
 
 #: The slave keeps its Real outputs and inputs in two arrays that the export library reads and writes directly
 #: (FastReals.hpp: getReal/setReal without a Python call): the outputs are the head of the kernel's window vector;
 #: the inputs with the library's allowed range, checked on the fast path too.
-_INPUTS = ("torque_drive_Nm", "torque_load_Nm")
 _INPUT_BOUNDS = np.array([[Parameters.field_info()[n].minimum, Parameters.field_info()[n].maximum] for n in _INPUTS])
-assert set(_REAL_OUTPUTS) == {name for name, (_, kind) in OUTPUTS.items() if kind is float}
-assert {*_REAL_OUTPUTS, *_WINDOW_FLAGS, _WINDOW_COUNT[0]} == set(OUTPUTS)
 
 #: A communication point may differ from the expected one (the slave's integer-count clock) by this fraction of
 #: the step: masters that count time exactly (t = t0 + n h, integer nanoseconds) differ from it by rounding, a
@@ -159,8 +101,8 @@ class TwoSpeedTransmission(Fmi2Slave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        self._window = np.zeros(D.C_SIZE)  # every output, written by the kernel (before any output is assigned)
-        self._real_outputs = self._window[:D.C_ENGAGED]  # the Real outputs: a view the export library reads
+        self._window = np.zeros(D.C_SIZE)  # every output (zero until computed), written by the kernel
+        self._real_outputs = self._window[:len(_REAL_OUTPUTS)]  # the Real outputs: a view the export library reads
         self._inputs = np.zeros(len(_INPUTS))
         for name in PARAMETERS:
             setattr(self, name, getattr(_DEFAULTS, name))
@@ -170,8 +112,6 @@ class TwoSpeedTransmission(Fmi2Slave):
         self.max_internal_steps = DEFAULT_STEP_BUDGET
         self.torque_drive_Nm = float(_DEFAULTS.torque_drive_Nm)
         self.torque_load_Nm = float(_DEFAULTS.derived.torque_load_Nm)
-        for name, (_, kind) in OUTPUTS.items():
-            setattr(self, name, kind(0))
         self._initialized = False
         self._start_time = 0.0
         self._clock = (0.0, 0, 0.0)  # communication time = base (s) + count * step (s)
@@ -181,23 +121,16 @@ class TwoSpeedTransmission(Fmi2Slave):
 
         for name, text in PARAMETERS.items():
             self._register_parameter(name, text)
-        self._register_parameter("omega_1_start_rad_s", "Initial speed of gear 1 (all bodies in rigid rotation) "
-                                 "[rad/s]")
-        self._register_parameter("internal_step_s", "Internal RK4 step; 0 = docs/model.md's rule 2 pi/(n omega_m1), "
-                                 "n = max(64, ceil(32 w_max/omega_m1)), for the current speed [s]")
-        self._register_parameter("start_static", "Start in the static equilibrium of the initial driving torque "
-                                 "(contacts closed, clutch wound); false = all deflections zero")
-        self._register_parameter("max_internal_steps", "Work budget of one doStep: a step that needs more internal "
-                                 "RK4 steps is refused with fmi2Discard before it starts")
-        for name, text in (("torque_drive_Nm", "Driving torque on gear 1 [N.m]"),
-                           ("torque_load_Nm", "Load torque on gear 4, opposing its rotation [N.m]")):
-            self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                                        description=text, setter=self._input_setter(name)))
-        for name, (text, kind) in OUTPUTS.items():
-            cls = {float: Real, bool: Boolean, int: Integer}[kind]
-            self.register_variable(cls(name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated,
-                                       variability=Fmi2Variability.continuous if kind is float
-                                       else Fmi2Variability.discrete, description=text))
+        for parameter in V.FMU_PARAMETERS:
+            self._register_parameter(parameter.name, parameter.fmi_description)
+        for i in V.INPUTS:
+            self.register_variable(Real(i.name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                                        description=i.fmi_description, setter=self._input_setter(i.name)))
+        for o in V.OUTPUTS:
+            cls = {float: Real, bool: Boolean, int: Integer}[o.kind]
+            self.register_variable(cls(o.name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated,
+                                       variability=Fmi2Variability.continuous if o.kind is float
+                                       else Fmi2Variability.discrete, description=o.fmi_description))
         self._fmi_fast_reals = self._publish_reals()
 
     # ---- registration helpers ----
@@ -321,7 +254,7 @@ class TwoSpeedTransmission(Fmi2Slave):
             self._model.v[P_WINDUP_REF] = state["_windup_ref"]
 
     def _parameter_names(self) -> tuple[str, ...]:
-        return (*PARAMETERS, "omega_1_start_rad_s", "internal_step_s", "start_static", "max_internal_steps")
+        return (*PARAMETERS, *(parameter.name for parameter in V.FMU_PARAMETERS))
 
     @property
     def _time(self) -> float:
@@ -351,11 +284,8 @@ def _array_element(array: str, index: int, kind: type = float) -> property:
     return property(get, put)
 
 
-for _slot, _name in enumerate(_REAL_OUTPUTS):
-    setattr(TwoSpeedTransmission, _name, _array_element("_real_outputs", _slot))
-for _name, _slot in _WINDOW_FLAGS.items():
-    setattr(TwoSpeedTransmission, _name, _array_element("_window", _slot, bool))
-setattr(TwoSpeedTransmission, _WINDOW_COUNT[0], _array_element("_window", _WINDOW_COUNT[1], int))
+for _output in V.OUTPUTS:
+    setattr(TwoSpeedTransmission, _output.name, _array_element("_window", _output.slot, _output.kind))
 for _slot, _name in enumerate(_INPUTS):
     setattr(TwoSpeedTransmission, _name, _array_element("_inputs", _slot))
 

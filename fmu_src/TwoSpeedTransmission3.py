@@ -9,8 +9,9 @@ description. So the two FMUs compute with the same code and the same
 arithmetic. FMI 3.0 adds:
 
 - the independent variable ``time`` (s), the expected communication point;
-- array outputs of the per-step statistics (``WINDOW_ARRAYS``: one array per
-  statistic, element 1 = pair 12, element 2 = pair 34), beside the scalars;
+- array outputs of the per-step statistics
+  (:data:`twospeed.core.fmu_variables.PAIR_ARRAYS`: one array per statistic,
+  element 1 = pair 12, element 2 = pair 34), beside the scalars;
 - FMI 3.0's own types: Real -> Float64, Integer -> Int32.
 
 The checks that the FMI 2.0 export library makes in C++ (outputs and ``time``
@@ -44,24 +45,10 @@ from pythonfmu3 import (
 from twospeed_fmi_support import unit_of
 from TwoSpeedTransmission import TwoSpeedTransmission
 
+from twospeed.core.fmu_variables import PAIR_ARRAYS
+
 #: FMI 2.0 variable class -> FMI 3.0 variable class.
 _TYPES: dict[type, type] = {fmi2.Real: Float64, fmi2.Integer: Int32, fmi2.Boolean: Boolean, fmi2.String: String}
-
-#: Array outputs: name -> (description [unit], element variables of the FMI 2.0 slave, pair 12 then pair 34).
-WINDOW_ARRAYS: dict[str, tuple[str, tuple[str, str]]] = {
-    "mesh_force_max_N": ("Largest mesh force of pairs 12 and 34 over the last communication step [N]",
-                         ("mesh_force_12_max_N", "mesh_force_34_max_N")),
-    "mesh_force_min_N": ("Smallest mesh force of pairs 12 and 34 over the last communication step [N]",
-                         ("mesh_force_12_min_N", "mesh_force_34_min_N")),
-    "dte_rms_m": ("RMS of the DTE of pairs 12 and 34 over the last communication step [m]",
-                  ("dte_12_rms_m", "dte_34_rms_m")),
-    "dte_mean_m": ("Mean of the DTE of pairs 12 and 34 over the last communication step [m]",
-                   ("dte_12_mean_m", "dte_34_mean_m")),
-    "contact_loss_fraction": ("Fraction of internal steps of the last communication step with pair 12 / pair 34 "
-                              "out of contact [1]", ("contact_loss_fraction_12", "contact_loss_fraction_34")),
-    "back_contact_fraction": ("Fraction of internal steps of the last communication step with pair 12 / pair 34 "
-                              "in back-flank contact [1]", ("back_contact_fraction_12", "back_contact_fraction_34")),
-}
 
 TIME_DESCRIPTION = "Simulation time: the expected communication point [s]"
 
@@ -84,12 +71,12 @@ class TwoSpeedTransmission3(Fmi3Slave):
                                        setter=self._refusal("time", "the independent variable")))
         for variable in core.vars.values():
             self.register_variable(self._translate(variable))
-        for name, (text, (first, second)) in WINDOW_ARRAYS.items():
+        for array in PAIR_ARRAYS:
             self.register_variable(Float64(
-                name, causality=Fmi3Causality.output, variability=Fmi3Variability.continuous,
-                initial=Fmi3Initial.calculated, description=text, unit=unit_of(text),
-                dimensions=[Dimension(start="2")], getter=self._pair_getter(first, second),
-                setter=self._refusal(name, "an output")))
+                array.name, causality=Fmi3Causality.output, variability=Fmi3Variability.continuous,
+                initial=Fmi3Initial.calculated, description=array.fmi_description, unit=array.unit,
+                dimensions=[Dimension(start="2")], getter=self._pair_getter(*array.elements),
+                setter=self._refusal(array.name, "an output")))
         self._fmi_fast_reals = self._publish_reals()
 
     def _publish_reals(self) -> tuple[np.ndarray, ...]:

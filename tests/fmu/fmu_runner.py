@@ -17,15 +17,11 @@ from typing import Any
 
 from fmpy import read_model_description
 
+from twospeed.core.fmu_variables import REAL_OUTPUTS
 from twospeed.cosim.fmu import FmuInstance, fmi_status
 
-WINDOW = ("mesh_force_12_max_N", "mesh_force_12_min_N", "mesh_force_34_max_N", "mesh_force_34_min_N",
-          "dte_12_rms_m", "dte_34_rms_m", "clutch_windup_rms_rad", "dte_12_mean_m", "dte_34_mean_m",
-          "clutch_windup_mean_rad", "contact_loss_fraction_12", "contact_loss_fraction_34", "overrun_fraction")
-INSTANT = ("mesh_force_12_N", "mesh_force_34_N", "dte_12_m", "dte_34_m", "clutch_windup_rad", "clutch_torque_Nm",
-           "omega_1_rad_s", "omega_4_rad_s", "theta_1_rad", "theta_4_rad", "mesh_frequency_12_rad_s",
-           "omega_rigid_rad_s", "internal_step_size_s")
-REALS = INSTANT + WINDOW
+#: every Real output (twospeed.core.fmu_variables declares them)
+REALS = tuple(o.name for o in REAL_OUTPUTS)
 
 
 def _open(a: dict, name: str = "instance", *, logging_on: bool = True) -> FmuInstance:

@@ -29,18 +29,17 @@ from typing import Any
 import numpy as np
 import pytest
 
+from twospeed import Parameters
+from twospeed.core.fmu_variables import FMU_PARAMETERS, INPUTS, OUTPUTS, PAIR_ARRAYS
+
 HERE = Path(__file__).resolve().parent
 REPO_ROOT = HERE.parents[1]
 RUNNER3 = HERE / "fmi3_runner.py"
 FMI3_FMU = "TwoSpeedTransmission3.fmu"
 #: see the module docstring: same kernel, same arithmetic; the margin covers a recompiled kernel only
 EQUAL_OUTPUTS = 1e-12
-#: what the FMI 3.0 FMU has beyond the FMI 2.0 one's variables
-ARRAYS = {"mesh_force_max_N": ("mesh_force_12_max_N", "mesh_force_34_max_N"),
-          "mesh_force_min_N": ("mesh_force_12_min_N", "mesh_force_34_min_N"),
-          "dte_rms_m": ("dte_12_rms_m", "dte_34_rms_m"), "dte_mean_m": ("dte_12_mean_m", "dte_34_mean_m"),
-          "contact_loss_fraction": ("contact_loss_fraction_12", "contact_loss_fraction_34"),
-          "back_contact_fraction": ("back_contact_fraction_12", "back_contact_fraction_34")}
+#: what the FMI 3.0 FMU has beyond the FMI 2.0 one's variables: the pair arrays, name -> (element 12, element 34)
+ARRAYS = {array.name: array.elements for array in PAIR_ARRAYS}
 ERROR = 3  # fmi3Error
 
 
@@ -108,6 +107,29 @@ def test_fmi3_variables_are_the_fmi2_variables(fmu_build: dict[str, Any], fmu3: 
     assert fmi3["time"]["causality"] == "independent" and fmi3["time"]["unit"] == "s"
     for name, (first, _) in ARRAYS.items():
         assert fmi3[name]["causality"] == "output" and fmi3[name]["unit"] == fmi2[first]["unit"]
+
+
+def test_both_fmus_export_the_declared_variables_in_their_order(fmu_build: dict[str, Any],
+                                                                 fmu3: dict[str, str]) -> None:
+    """The FMU's own variables are twospeed.core.fmu_variables' (name, causality, description with its unit,
+    unit, type), in its order, and nothing else beside the library's parameters (and FMI 3.0's time and
+    arrays)."""
+    fmi_type = {float: ("Real", "Float64"), int: ("Integer", "Int32"), bool: ("Boolean", "Boolean")}
+    declared = [*((p, "parameter", None) for p in FMU_PARAMETERS), *((i, "input", float) for i in INPUTS),
+                *((o, "output", o.kind) for o in OUTPUTS)]
+    for version, variables in ((0, _variables(fmu_build["fmu"])), (1, _variables(fmu3["fmu"]))):
+        own = [name for name in variables if name not in Parameters.field_info() or name.startswith("torque_")]
+        extra = ("time", *ARRAYS) if version else ()
+        assert [n for n in own if n not in extra] == [v.name for v, _, _ in declared], own
+        assert {n for n in own if n in extra} == set(extra), own
+        for variable, causality, kind in declared:
+            found = variables[variable.name]
+            assert (found["causality"], found["description"]) == (causality, variable.fmi_description), found
+            assert found["unit"] == (variable.unit if found["type"] in ("Real", "Float64") else None), found
+            assert kind is None or found["type"] == fmi_type[kind][version], found
+    for array in PAIR_ARRAYS:
+        assert (variables[array.name]["description"], variables[array.name]["unit"]) == (array.fmi_description,
+                                                                                          array.unit)
 
 
 def test_fmi3_outputs_equal_the_fmi2_outputs_on_the_same_steps(fmu_build: dict[str, Any],

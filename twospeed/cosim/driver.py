@@ -35,7 +35,8 @@ from typing import Any
 import numpy as np
 
 from ..core.drive import effective_inertia_kgm2
-from ..core.metrics import METRIC_COLUMNS, WINDOW_FIELDS, merge_window, new_statistics, point_metrics
+from ..core.fmu_variables import WINDOW_STATISTICS, output_names
+from ..core.metrics import METRIC_COLUMNS, merge_window, new_statistics, point_metrics
 from ..core.step_rule import step_size_s
 from ..model.equations import pack
 from ..model.parameters import Parameters
@@ -43,24 +44,13 @@ from .fmu import FmuInstance, RealReader, RealWriter, steps_covering
 
 __all__ = ["Checkpoint", "start_values", "stepped_sweep", "runup", "STAT_OUTPUTS", "RUNUP_COLUMNS", "SWEEP_COLUMNS"]
 
-#: FMU window outputs (one per field of twospeed.core.metrics.WINDOW_FIELDS) -> that field: the statistics of
-#: the last communication step's internal steps, merged into a point's metrics by merge_window.
-WINDOW_OUTPUTS: dict[str, str] = {
-    "mesh_force_12_max_N": "max_force12_N", "mesh_force_12_min_N": "min_force12_N",
-    "mesh_force_34_max_N": "max_force34_N", "mesh_force_34_min_N": "min_force34_N",
-    "dte_12_rms_m": "rms_dte12_m", "dte_12_mean_m": "mean_dte12_m",
-    "dte_34_rms_m": "rms_dte34_m", "dte_34_mean_m": "mean_dte34_m",
-    "clutch_windup_rms_rad": "rms_windup_rad", "clutch_windup_mean_rad": "mean_windup_rad",
-    "contact_loss_fraction_12": "contact_loss12", "contact_loss_fraction_34": "contact_loss34",
-    "back_contact_fraction_12": "back_contact12", "back_contact_fraction_34": "back_contact34",
-    "overrun_fraction": "overrun",
-}
-assert sorted(WINDOW_OUTPUTS.values()) == sorted(WINDOW_FIELDS)
-#: FMU outputs read after every communication step (one fmi2GetReal): the window statistics, the internal
-#: step size (the window's weight is the step count h / internal_step_size_s) and the rigid-body speed.
-STAT_OUTPUTS = (*WINDOW_OUTPUTS, "internal_step_size_s", "omega_rigid_rad_s")
+#: FMU outputs read after every communication step (one fmi2GetReal): the window statistics (WINDOW_STATISTICS
+#: of twospeed.core.fmu_variables: output -> the metrics window field it carries, merged into a point's metrics
+#: by merge_window), the internal step size (the window's weight is the step count h / internal_step_size_s)
+#: and the rigid-body speed.
+STAT_OUTPUTS = output_names(*WINDOW_STATISTICS, "internal_step_size_s", "omega_rigid_rad_s")
 _OMEGA_RIGID_SLOT = STAT_OUTPUTS.index("omega_rigid_rad_s")
-RUNUP_OUTPUTS = (
+RUNUP_OUTPUTS = output_names(
     "omega_1_rad_s", "omega_4_rad_s", "omega_rigid_rad_s", "mesh_force_12_N", "mesh_force_34_N",
     "clutch_windup_rad", "clutch_torque_Nm", "clutch_engaged",
 )
@@ -180,7 +170,7 @@ class _Window:
 
     def add(self, s: dict[str, float], h: float) -> None:
         """Add the statistics s of one communication step of h (s); h is a whole number of internal steps."""
-        merge_window(self.stats, {field: s[name] for name, field in WINDOW_OUTPUTS.items()},
+        merge_window(self.stats, {field: s[name] for name, field in WINDOW_STATISTICS.items()},
                      float(round(h / s["internal_step_size_s"])))
 
     def metrics(self, omega_h: float, p: Parameters) -> dict[str, float]:
