@@ -9,28 +9,25 @@ their lists from here. The model parameters are not here: they are the fields
 of :class:`twospeed.Parameters` (``Parameters.field_info()``: description, unit
 and range). ``fmu_src/README.md``'s variable table is generated from the built
 FMU (``twospeed fmu build --variables-table``) and checked against it by the
-tests. The slave writes a description as ``text [unit]`` (:attr:`Output.fmi_description`);
+tests. The slave writes a description as ``text [unit]`` (:attr:`Variable.fmi_description`);
 the build turns the brackets into the ``unit`` attribute.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from dataclasses import dataclass
 
 from . import drive as D
 from .metrics import WINDOW_FIELDS
 
-__all__ = ["FMU_PARAMETERS", "INPUTS", "OUTPUTS", "PAIR_ARRAYS", "REAL_OUTPUTS", "WINDOW_STATISTICS", "Input",
-           "Output", "PairArray", "Parameter", "output_names"]
+__all__ = ["FMU_PARAMETERS", "INPUTS", "OUTPUTS", "PAIR_ARRAYS", "REAL_OUTPUTS", "WINDOW_STATISTICS", "Output",
+           "PairArray", "Variable", "output_names"]
 
 
-def _with_unit(description: str, unit: str) -> str:
-    return f"{description} [{unit}]" if unit else description
-
-
-class Parameter(NamedTuple):
-    """A parameter of the FMU itself (start state and integration), beside the library's model parameters; the
-    slave holds its start value and range."""
+@dataclass(frozen=True)
+class Variable:
+    """A variable of the FMU itself: a parameter of its own (start state, integration; the slave holds its start
+    value and range) or an input (the range is the library's, ``Parameters.field_info()[name]``)."""
 
     name: str
     description: str
@@ -39,28 +36,14 @@ class Parameter(NamedTuple):
 
     @property
     def fmi_description(self) -> str:
-        return _with_unit(self.description, self.unit)
+        """The description as the slave registers it, ``text [unit]`` (the build reads the unit from it)."""
+        return f"{self.description} [{self.unit}]" if self.unit else self.description
 
 
-class Input(NamedTuple):
-    """A continuous input; its range is the library's (``Parameters.field_info()[name]``)."""
-
-    name: str
-    description: str
-    unit: str
-
-    @property
-    def fmi_description(self) -> str:
-        return _with_unit(self.description, self.unit)
-
-
-class Output(NamedTuple):
+@dataclass(frozen=True)
+class Output(Variable):
     """An output and where the communication step writes it."""
 
-    name: str
-    description: str
-    unit: str
-    """FMI unit string ("" for a flag or a count)."""
     kind: type
     """float (Real), bool (Boolean: the window holds 1.0/0.0) or int (Integer: a count)."""
     slot: int
@@ -69,41 +52,31 @@ class Output(NamedTuple):
     """The :data:`twospeed.core.metrics.WINDOW_FIELDS` field this output carries (statistics over the last
     communication step's internal steps, merged into a point's metrics); None for the others."""
 
-    @property
-    def fmi_description(self) -> str:
-        return _with_unit(self.description, self.unit)
 
-
-class PairArray(NamedTuple):
+@dataclass(frozen=True)
+class PairArray(Variable):
     """An FMI 3.0 array output of two elements, pair 12 then pair 34: two scalar outputs side by side."""
 
-    name: str
-    description: str
-    unit: str
     elements: tuple[str, str]
-
-    @property
-    def fmi_description(self) -> str:
-        return _with_unit(self.description, self.unit)
 
 
 _LAST_STEP = "over the last communication step"
 _STEPS_OF_LAST = "Fraction of internal steps of the last communication step"
 
-FMU_PARAMETERS: tuple[Parameter, ...] = (
-    Parameter("omega_1_start_rad_s", "Initial speed of gear 1 (all bodies in rigid rotation)", "rad/s"),
-    Parameter("internal_step_s", "Internal RK4 step; 0 = docs/model.md's rule 2 pi/(n omega_m1), "
+FMU_PARAMETERS: tuple[Variable, ...] = (
+    Variable("omega_1_start_rad_s", "Initial speed of gear 1 (all bodies in rigid rotation)", "rad/s"),
+    Variable("internal_step_s", "Internal RK4 step; 0 = docs/model.md's rule 2 pi/(n omega_m1), "
               "n = max(64, ceil(32 w_max/omega_m1)), for the current speed", "s"),
-    Parameter("start_static", "Start in the static equilibrium of the initial driving torque (contacts closed, "
+    Variable("start_static", "Start in the static equilibrium of the initial driving torque (contacts closed, "
               "clutch wound); false = all deflections zero", ""),
-    Parameter("max_internal_steps", "Work budget of one doStep: a step that needs more internal RK4 steps is "
+    Variable("max_internal_steps", "Work budget of one doStep: a step that needs more internal RK4 steps is "
               "refused with fmi2Discard before it starts", ""),
 )
 """In the order the slave registers them, after the model parameters."""
 
-INPUTS: tuple[Input, ...] = (
-    Input("torque_drive_Nm", "Driving torque on gear 1", "N.m"),
-    Input("torque_load_Nm", "Load torque on gear 4, opposing its rotation", "N.m"),
+INPUTS: tuple[Variable, ...] = (
+    Variable("torque_drive_Nm", "Driving torque on gear 1", "N.m"),
+    Variable("torque_load_Nm", "Load torque on gear 4, opposing its rotation", "N.m"),
 )
 
 OUTPUTS: tuple[Output, ...] = (
