@@ -9,6 +9,7 @@ the same FMU run alone in a fresh process. host_runner.py holds the scenarios.
 
 from __future__ import annotations
 
+import functools
 import json
 import shutil
 import subprocess
@@ -43,6 +44,13 @@ def alone(fmu_dist: Path) -> dict[str, dict]:
     return {name: _host("fmpy_sequence", {"fmus": _fmus(fmu_dist, name)})["results"][0] for name in names}
 
 
+@functools.cache
+def _libcosim_alone(fmu: str) -> dict:
+    """The FMU run alone in a fresh process under libcosim, the reference of every mixed libcosim run: once per
+    FMU and session (the run is deterministic, so repeating it would only repeat the work)."""
+    return _host("libcosim_sequence", {"fmus": [fmu]})["results"][0]
+
+
 @pytest.mark.slow
 def test_any_mix_and_order_through_simulate_fmu(fmu_dist: Path, alone: dict[str, dict]) -> None:
     """The issue's script and its mirror images: the transmission, then the engine, the rotor, the FMI 3.0
@@ -60,7 +68,7 @@ def test_any_mix_and_order_through_libcosim(fmu_dist: Path) -> None:
     order = ("TurboshaftEngine", "TwoSpeedTransmission", "MainRotor", "TurboshaftEngine", "TwoSpeedTransmission")
     mixed = _host("libcosim_sequence", {"fmus": _fmus(fmu_dist, *order)})["results"]
     for name, result in zip(order, mixed):
-        assert result == _host("libcosim_sequence", {"fmus": _fmus(fmu_dist, name)})["results"][0], name
+        assert result == _libcosim_alone(*_fmus(fmu_dist, name)), name
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +105,7 @@ def test_transmissions_of_two_package_versions_in_one_process(fmu_dist: Path, va
     # and libcosim, one execution after the other
     fmus = [main, str(variant_fmu), main]
     mixed = _host("libcosim_sequence", {"fmus": fmus})["results"]
-    assert mixed == [_host("libcosim_sequence", {"fmus": [fmu]})["results"][0] for fmu in fmus]
+    assert mixed == [_libcosim_alone(fmu) for fmu in fmus]
     assert mixed[0] != mixed[1]
 
 
