@@ -20,10 +20,15 @@ Figures, in order:
    recording every step (the FMU accumulates the window statistics at every step);
 8. with ``--against DIR`` (another checkout, e.g. ``git worktree add /tmp/base <commit>``): the sweep kernel,
    the FMU kernel, the shooting map with its Jacobian and a short continuation, timed in fresh interpreters
-   alternating between DIR and this checkout (best of each), with the ratios this / DIR;
+   alternating between DIR and this checkout for ``--rounds`` rounds (best of each), in wall and CPU time,
+   with the ratios this / DIR;
 9. with ``--compile [DIR ...]``: the cold compile of the sweep kernel (one sweep point after the imports) and
-   of the FMU kernel (``twospeed.core.drive.advance`` of 10 steps), each in a fresh interpreter with an empty
-   ``NUMBA_CACHE_DIR``, for each DIR and this checkout in turn, with the load average and the ratios.
+   of the FMU kernel (the communication step an FMU's first doStep compiles, 10 RK4 steps), each in a fresh
+   interpreter with an empty ``NUMBA_CACHE_DIR``, alternating between each DIR and this checkout for
+   ``--rounds`` rounds, in wall and CPU time, with the load average and the ratios of the best times.
+
+``--comparisons-only`` skips figures 1-7. Under load (other jobs on the cores) the CPU time
+(``time.process_time``) is the steadier figure: it leaves out the time the other jobs hold the core.
 
 All times are the best of a few repetitions (the minimum is the least disturbed by other load) unless
 said otherwise; everything is measured in this one run.
@@ -177,14 +182,15 @@ highest_frequency_rad_s = _module("twospeed.model.eigen", "twospeed.eigen").high
 StepGrid = _module("twospeed.analysis.point_runner", "twospeed.point_runner").StepGrid
 step_size_s = _module("twospeed.core.step_rule", "twospeed._drive").step_size_s
 
-def best(fn, repeat):
+def best(fn, repeat):  # (wall, CPU) seconds of fn, each the best of repeat runs after a warm-up run
     fn()
-    times = []
+    wall, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return min(wall), min(cpu)
 
 p = Parameters()
 grid = StepGrid(p, SweepSettings())
@@ -214,32 +220,46 @@ key = problem.grid_key(0.95)
 y0 = problem.initial_state(0.95)
 shooting_s = best(lambda: problem.evaluate(y0, 0.95, key, True), 20)
 cont_s = best(lambda: continue_response(p, omega_h_start=0.8, omega_h_stop=0.85, seed_from_sweeps=False), 3)
-print(json.dumps({"sweep_ns_per_step": sweep_s / steps * 1e9, "fmu_ns_per_step": fmu_s / (150 * n_fmu) * 1e9,
-                  "shooting_ms": shooting_s * 1e3, "continuation_s": cont_s}))
+for clock, pick in (("wall", 0), ("cpu", 1)):
+    print(json.dumps({"clock": clock, "sweep_ns_per_step": sweep_s[pick] / steps * 1e9,
+                      "fmu_ns_per_step": fmu_s[pick] / (150 * n_fmu) * 1e9, "shooting_ms": shooting_s[pick] * 1e3,
+                      "continuation_s": cont_s[pick]}))
 """
 
 
-def compare_against(other: str, rounds: int = 3) -> None:
+#: The clocks of figures 8 and 9: wall time, and the process's CPU time (time.process_time), which leaves out
+#: the time other jobs on the machine hold the core (it still shows their effect on caches and clock speed).
+CLOCKS = ("wall", "cpu")
+
+
+def compare_against(other: str, rounds: int) -> None:
     """Figure 8: the same measurements for the checkout at other and this one, alternating in fresh interpreters."""
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    best: dict[str, dict[str, float]] = {"before": {}, "after": {}}
-    for _ in range(rounds):
+    best = {(label, clock): {} for label in ("before", "after") for clock in CLOCKS}
+    for round_index in range(rounds):
+        print(f"  figure 8, round {round_index + 1} of {rounds}", file=sys.stderr, flush=True)
         for label, root in (("before", os.path.abspath(other)), ("after", here)):
             env = dict(os.environ, PYTHONPATH=root)
             run = subprocess.run([sys.executable, "-c", SHIM + _COMPARED], env=env, cwd=root, capture_output=True,
                                  text=True, check=True)
-            for key, value in json.loads(run.stdout.splitlines()[-1]).items():
-                best[label][key] = min(value, best[label].get(key, math.inf))
-    print(f"\n8. before ({other}) / after (this checkout): best of {rounds} alternating fresh interpreters")
+            for line in run.stdout.splitlines()[-len(CLOCKS):]:
+                figures = json.loads(line)
+                kept = best[label, figures.pop("clock")]
+                for key, value in figures.items():
+                    kept[key] = min(value, kept.get(key, math.inf))
+    print(f"\n8. before ({other}) / after (this checkout): best of {rounds} alternating fresh interpreters, "
+          f"wall time and CPU time")
     for key, unit in (("sweep_ns_per_step", "ns per RK4 step, sweep kernel (omega_h = 1.0, 150 periods)"),
                       ("fmu_ns_per_step", "ns per RK4 step, FMU kernel (omega_h = 1.0, one call per period)"),
                       ("shooting_ms", "ms, one shooting map with its 10 x 10 Jacobian (omega_h = 0.95, 1024 steps)"),
                       ("continuation_s", "s, continue_response over omega_h 0.8 .. 0.85 (the whole pipeline)")):
-        b, a = best["before"][key], best["after"][key]
-        print(f"  {b:9.2f} -> {a:9.2f} {unit}: ratio after/before {a / b:5.2f}")
+        print(f"  {unit}:")
+        for clock in CLOCKS:
+            b, a = best["before", clock][key], best["after", clock][key]
+            print(f"    {clock:4s} {b:9.3f} -> {a:9.3f}: ratio after/before {a / b:5.3f}")
     for label in ("before", "after"):
-        r = best[label]
-        print(f"  {label}: FMU step / sweep step = {r['fmu_ns_per_step'] / r['sweep_ns_per_step']:.2f}")
+        r = best[label, "cpu"]
+        print(f"  {label}: FMU step / sweep step = {r['fmu_ns_per_step'] / r['sweep_ns_per_step']:.2f} (CPU time)")
 
 
 def fmu_kernel_step(grid: StepGrid, sweep_ns: float) -> None:
@@ -281,7 +301,7 @@ def fmu_kernel_step(grid: StepGrid, sweep_ns: float) -> None:
 
 _COLD_COMPILE = r"""
 from twospeed import Parameters, SweepSettings, sweep
-t1 = time.perf_counter()
+t1, c1 = time.perf_counter(), time.process_time()
 if sys.argv[1] == "sweep":
     sweep(Parameters(), "up", settings=SweepSettings(omega_h_start=1.0, omega_h_stop=1.0))
 else:
@@ -289,44 +309,43 @@ else:
     v = pack(p)
     x = static_state(p)
     x[6:] = D.rigid_speeds(v, 100.0)
-    advance(x, v, p.torque_drive_Nm, p.derived.torque_load_Nm, 1e-5, 10)
-print(json.dumps({"import_s": t1 - t0, "compile_s": time.perf_counter() - t1, "load": os.getloadavg()[0]}))
+    step, _ = fmu_stepper(v, np.array([p.torque_drive_Nm, p.derived.torque_load_Nm]))
+    step(x, 1e-5, 10)  # what the FMU's first doStep compiles, in either checkout
+print(json.dumps({"import_s": t1 - t0, "compile_s": time.perf_counter() - t1, "compile_cpu_s": time.process_time() - c1,
+                  "load": os.getloadavg()[0]}))
 """
 
 
-def cold_compile(others: list[str]) -> None:
-    """Figure 9: cold compile times (empty numba cache) of both kernels, for each of others and this checkout."""
+def cold_compile(others: list[str], rounds: int) -> None:
+    """Figure 9: cold compile times (empty numba cache) of both kernels, for each of others and this checkout,
+    alternating between the checkouts for rounds rounds (best of each)."""
     import tempfile
 
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     roots = [os.path.abspath(other) for other in others] + [here]
-    print("\n9. cold compile (fresh interpreter, empty NUMBA_CACHE_DIR): seconds after the imports")
+    print(f"\n9. cold compile (fresh interpreter, empty NUMBA_CACHE_DIR): seconds after the imports, wall and CPU, "
+          f"{rounds} alternating rounds")
     for kernel in ("sweep", "fmu"):
-        times = []
-        for root in roots:
-            with tempfile.TemporaryDirectory(prefix="bench_compile_") as cache:
-                env = dict(os.environ, PYTHONPATH=root, NUMBA_CACHE_DIR=cache)
-                script = "import json, os, sys, time\nt0 = time.perf_counter()\n" + SHIM + _COLD_COMPILE
-                run = subprocess.run([sys.executable, "-c", script, kernel], env=env, cwd=root,
-                                     capture_output=True, text=True, check=True)
-            r = json.loads(run.stdout.splitlines()[-1])
-            times.append(r["compile_s"])
-            print(f"  {kernel:5s} kernel, {root}: {r['compile_s']:6.1f} s (imports {r['import_s']:.1f} s,"
-                  f" load average {r['load']:.2f})")
-        for root, seconds in zip(roots[:-1], times):
-            print(f"  {kernel} kernel: this checkout / {root} = {times[-1] / seconds:.2f}")
+        best = {root: (math.inf, math.inf) for root in roots}
+        for _ in range(rounds):
+            for root in roots:
+                with tempfile.TemporaryDirectory(prefix="bench_compile_") as cache:
+                    env = dict(os.environ, PYTHONPATH=root, NUMBA_CACHE_DIR=cache)
+                    script = "import json, os, sys, time\nt0 = time.perf_counter()\n" + SHIM + _COLD_COMPILE
+                    run = subprocess.run([sys.executable, "-c", script, kernel], env=env, cwd=root,
+                                         capture_output=True, text=True, check=True)
+                r = json.loads(run.stdout.splitlines()[-1])
+                best[root] = (min(best[root][0], r["compile_s"]), min(best[root][1], r["compile_cpu_s"]))
+                print(f"  {kernel:5s} kernel, {root}: {r['compile_s']:6.1f} s wall, {r['compile_cpu_s']:6.1f} s CPU "
+                      f"(imports {r['import_s']:.1f} s, load average {r['load']:.2f})", flush=True)
+        for root in roots[:-1]:
+            print(f"  {kernel} kernel, best: this checkout / {root} = {best[here][0] / best[root][0]:.2f} wall "
+                  f"({best[here][0]:.1f} / {best[root][0]:.1f} s), {best[here][1] / best[root][1]:.2f} CPU "
+                  f"({best[here][1]:.1f} / {best[root][1]:.1f} s)")
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--no-ivp", action="store_true", help="skip the solve_ivp comparison")
-    parser.add_argument("--workers", type=int, default=2, help="worker processes of the seed study (default 2)")
-    parser.add_argument("--against", metavar="DIR", help="also time another checkout, alternating (figure 8)")
-    parser.add_argument("--compile", nargs="*", metavar="DIR",
-                        help="cold compile times of both kernels, also for the checkouts DIR (figure 9)")
-    args = parser.parse_args()
-
-    print(f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}")
+def own_figures(args: argparse.Namespace) -> None:
+    """Figures 1-7, this checkout only."""
     p = Parameters()
     settings = SweepSettings()
     grid = StepGrid(p, settings)
@@ -369,10 +388,27 @@ def main() -> None:
     print("\n7. FMU kernel (variable speed, phases from the rotation angles) at omega_h = 1.0")
     fmu_kernel_step(grid, per_step_ns[1.0])
 
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--no-ivp", action="store_true", help="skip the solve_ivp comparison")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes of the seed study (default 2)")
+    parser.add_argument("--against", metavar="DIR", help="also time another checkout, alternating (figure 8)")
+    parser.add_argument("--rounds", type=int, default=3, help="alternating rounds of figures 8 and 9 (default 3)")
+    parser.add_argument("--compile", nargs="*", metavar="DIR",
+                        help="cold compile times of both kernels, also for the checkouts DIR (figure 9)")
+    parser.add_argument("--comparisons-only", action="store_true", help="figures 8 and 9 only")
+    args = parser.parse_args()
+    if args.rounds < 1:
+        parser.error(f"--rounds = {args.rounds} is out of range; allowed: >= 1")
+
+    print(f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}")
+    if not args.comparisons_only:
+        own_figures(args)
     if args.against:
-        compare_against(args.against)
+        compare_against(args.against, args.rounds)
     if args.compile is not None:
-        cold_compile(args.compile)
+        cold_compile(args.compile, args.rounds)
 
 
 if __name__ == "__main__":

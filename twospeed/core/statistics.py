@@ -14,8 +14,11 @@ outputs (:func:`twospeed.core.drive.communication_step`) and the FMU-driven
 sweep tables (the window outputs merged back into statistics,
 :func:`twospeed.core.metrics.merge_window`) all come from these two functions.
 
-:func:`summarize` states ``fastmath=False``: it rounds as plain Python does
-(no fused multiply-add), whichever kernel calls it.
+:func:`summarize` and :func:`rms_oscillating_mean` are plain Python functions
+that the kernels compile into themselves (numba's ``register_jitable``, with
+``fastmath=False``: no fused multiply-add, so compiled they round as they do
+interpreted): a Python caller, such as the sweep metrics, runs them without
+compiling anything, which keeps them out of the sweep's cold start.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 
 from ..model.dofs import E_CLUTCH, E_MESH12, E_MESH34
 from ..model.laws import clutch_engaged, mesh_force
@@ -149,7 +153,7 @@ class Summary(NamedTuple):
     overrun: float
 
 
-@njit(cache=True, fastmath=False)
+@register_jitable(fastmath=False)
 def rms_oscillating_mean(count, shift, total, squares):
     """(RMS, oscillating RMS, mean) of count samples given as shifted sums: sum(x - shift), sum((x - shift)^2)."""
     mean_shifted = total / count
@@ -158,7 +162,7 @@ def rms_oscillating_mean(count, shift, total, squares):
     return math.sqrt(variance + mean * mean), math.sqrt(variance), mean
 
 
-@njit(cache=True, fastmath=False)
+@register_jitable(fastmath=False)
 def summarize(stats):
     """The :class:`Summary` of accumulated statistics (S_COUNT > 0)."""
     n = stats[S_COUNT]
