@@ -419,6 +419,32 @@ LARGE_BRANCH = {1.30: (24.0, 4.66), 1.70: (13.5, 3.97)}
 
 
 @pytest.mark.slow
+def test_continue_prints_the_danger_band_of_an_atlas_of_the_same_parameters(tmp_path):
+    atlas = tmp_path / "atlas"
+    made = _cli("--omega-h", "1.48", "1.5", "0.02", "--states", "6", "--no-continuation", "--quiet", "--no-plots",
+                "--out", str(atlas))
+    assert made.returncode == 0, made.stderr
+    bands = read_danger_band(atlas / "danger_band.json")
+    assert bands  # the large response beside the main branch at 1.48-1.5
+
+    def cont(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "twospeed", "continue", "--omega-h", "1.48", "1.5", "0.02",
+                               "--no-seeds", "--no-attractors", "--no-plots", "--quiet", "--out",
+                               str(tmp_path / "c"), *args], capture_output=True, text=True, timeout=600, env=ENV,
+                              cwd=tmp_path)
+
+    shown = cont("--atlas", str(atlas))
+    assert shown.returncode == 0, shown.stderr
+    line = next(x for x in shown.stdout.splitlines() if "danger band" in x)
+    assert f"worst Kv1 {bands[0].worst_kv1:.3f}" in line and f"main branch {bands[0].main_kv1_there:.3f}" in line
+    other = cont("--atlas", str(atlas), "--module", "4")  # another parameter set: refused before the continuation
+    assert other.returncode == 2 and len(other.stderr.strip().splitlines()) == 1
+    assert "--atlas" in other.stderr and "another parameter set" in other.stderr
+    none = cont()  # no atlas in the default folder (cwd tmp_path): one hint line
+    assert none.returncode == 0 and "no danger band: run 'twospeed attractors'" in none.stdout
+
+
+@pytest.mark.slow
 def test_continue_finds_the_large_branch_from_the_atlas_seeds(tmp_path):
     out = tmp_path / "cont"
     r = subprocess.run([sys.executable, "-m", "twospeed", "continue", "--omega-h", "1.25", "1.75", "0.01",

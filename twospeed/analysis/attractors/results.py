@@ -22,7 +22,7 @@ from .families import Family, Signature, match_families
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["AtlasResult", "LEADING_COLUMNS", "read_danger_band", "DANGER_BAND_FILE"]
+__all__ = ["AtlasResult", "LEADING_COLUMNS", "read_danger_band", "read_danger_band_parameters", "DANGER_BAND_FILE"]
 
 LEADING_COLUMNS: tuple[str, ...] = ("omega_h", "attractor", "family", "kind", "period_multiple", "basin_fraction",
                                     "basin_fraction_low", "basin_fraction_high", "copy_of", "copies",
@@ -110,3 +110,8 @@ def read_danger_band(path: str | Path) -> list[DangerBand]:
     """The bands of a ``danger_band.json`` written by :meth:`AtlasResult.write`."""
     data = json.loads(Path(path).read_text())
     return [DangerBand(**b) for b in data["bands"]]
+
+
+def read_danger_band_parameters(path: str | Path) -> dict[str, Any] | None:
+    """The parameter set (``Parameters.to_dict()``) whose atlas wrote the ``danger_band.json`` at path."""
+    return json.loads(Path(path).read_text()).get("parameters")
