@@ -25,6 +25,7 @@ for _threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_threads, "1")
 
 from report import (  # noqa: E402 - after the thread limits, which numpy reads when it loads
+    attractors,
     bench,
     checks,
     claims,
@@ -54,6 +55,7 @@ SECTIONS = {
     "record_window": record_window.run,
     "step": step.run,
     "nonlinear": nonlinear.run,
+    "atlas": attractors.run,
     "continuation": continuation.run,
     "claims": claims.run,
     "figures": figures.run,

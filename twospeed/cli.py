@@ -316,27 +316,14 @@ def _cmd_fmu_configure(args: argparse.Namespace) -> int:
 
 
 def _danger_band_lines(atlas: str | None, p: Parameters, start: float, stop: float) -> list[str]:
-    """The danger band of the atlas in ``atlas`` (its danger_band.json) over the continued range, for the same
-    parameter set; a hint when no atlas is given and the default folder has none."""
-    from .analysis.attractors import read_danger_band
-    from .analysis.attractors.results import DANGER_BAND_FILE, read_danger_band_parameters
+    """The danger band of the atlas in ``atlas`` (default DEFAULT_ATLAS_DIR) over the continued range."""
+    from .analysis.attractors import danger_band_lines
 
-    folder = Path(atlas or DEFAULT_ATLAS_DIR)
-    path = folder / DANGER_BAND_FILE
-    if not path.exists():
-        if atlas is not None:
-            raise CliError(f"--atlas {atlas}: {path} does not exist; allowed: a folder written by "
-                           f"'twospeed attractors --out DIR'")
-        return [f"no danger band: run 'twospeed attractors' (writes {path}) or give --atlas DIR"]
-    if read_danger_band_parameters(path) != p.to_dict():
-        if atlas is not None:
-            raise CliError(f"--atlas {atlas}: its atlas is of another parameter set; allowed: an atlas of the "
-                           f"parameters continued here")
-        return [f"no danger band: the atlas in {folder} is of another parameter set"]
-    bands = [b for b in read_danger_band(path) if b.omega_h_high >= start and b.omega_h_low <= stop]
-    if not bands:
-        return [f"atlas {folder}: no danger band within omega_h {start:g}-{stop:g}"]
-    return [f"atlas {folder}: {b.describe()}" for b in bands]
+    try:
+        return danger_band_lines(Path(atlas or DEFAULT_ATLAS_DIR), p.to_dict(), start, stop,
+                                 required=atlas is not None)
+    except ValueError as exc:
+        raise CliError(f"--atlas {atlas}: {exc}") from None
 
 
 def _cmd_continue(args: argparse.Namespace) -> int:
@@ -372,8 +359,7 @@ def _cmd_continue(args: argparse.Namespace) -> int:
         print(f"  {b.kind:<16} branch {b.branch:>2}  omega_h = {b.lam:.5f}  ODTE1 = {m['odte1_um']:.3f} um"
               f"  ODTE2 = {m['odte2_um']:.3f} um  |mu| = {abs(b.critical_multiplier):.4f}"
               f"{'' if b.changes_stability else '  (between unstable orbits)'}")
-    for line in band_lines:
-        print(f"  {line}")
+    print("\n".join(f"  {line}" for line in band_lines))
     if not args.no_plots:
         sweeps = [sweep(p, d, settings=grid, progress=not args.quiet) for d in ("up", "down")]  # drawn as dots
         heading = f"Periodic orbits, {plotting.parameter_set_text([p])}"
@@ -542,10 +528,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "per mesh period, 16 for the standard set; 1 = single shooting)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
-    p.add_argument("--atlas", metavar="DIR", default=None,
-                   help=f"print the danger band of the atlas in DIR (its danger_band.json, written by 'twospeed "
-                        f"attractors --out DIR' for the same parameters; default: {DEFAULT_ATLAS_DIR} when it has "
-                        f"one)")
+    p.add_argument("--atlas", metavar="DIR", help=f"print the danger band of 'twospeed attractors --out DIR' for these "
+                                                   f"parameters (default: {DEFAULT_ATLAS_DIR} when it has one)")
     _add_out_option(p, "results/continuation", "the tables and figures")
     p.set_defaults(func=_cmd_continue)
 

@@ -37,7 +37,7 @@ from .design import DESIGN_METRICS, DangerBand, danger_bands, design_chart
 from .families import TRANSITIONS, Family, match_families
 from .models import MESH_COORDINATES, PAIR34_COORDINATES, AtlasModel, OscillatorAtlas, TransmissionAtlas
 from .point import ATTRACTOR_KINDS, AtlasPoint, Attractor, atlas_point, box_starts
-from .results import AtlasResult, read_danger_band
+from .results import AtlasResult, danger_band_lines, read_danger_band
 from .seeds import DEFAULT_SEED_GRID_STEP, attractor_seeds, default_seed_grid
 from .settings import CONFIDENCE_LEVEL, AttractorSettings
 
@@ -65,6 +65,7 @@ __all__ = [
     "danger_bands",
     "AtlasResult",
     "read_danger_band",
+    "danger_band_lines",
     "attractor_seeds",
     "default_seed_grid",
     "DEFAULT_SEED_GRID_STEP",

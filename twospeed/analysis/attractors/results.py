@@ -22,7 +22,7 @@ from .families import Family, Signature, match_families
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["AtlasResult", "LEADING_COLUMNS", "read_danger_band", "read_danger_band_parameters", "DANGER_BAND_FILE"]
+__all__ = ["AtlasResult", "LEADING_COLUMNS", "read_danger_band", "danger_band_lines", "DANGER_BAND_FILE"]
 
 LEADING_COLUMNS: tuple[str, ...] = ("omega_h", "attractor", "family", "kind", "period_multiple", "basin_fraction",
                                     "basin_fraction_low", "basin_fraction_high", "copy_of", "copies",
@@ -112,6 +112,23 @@ def read_danger_band(path: str | Path) -> list[DangerBand]:
     return [DangerBand(**b) for b in data["bands"]]
 
 
-def read_danger_band_parameters(path: str | Path) -> dict[str, Any] | None:
-    """The parameter set (``Parameters.to_dict()``) whose atlas wrote the ``danger_band.json`` at path."""
-    return json.loads(Path(path).read_text()).get("parameters")
+def danger_band_lines(folder: str | Path, parameters: dict[str, Any], start: float, stop: float, *,
+                      required: bool = False) -> list[str]:
+    """What ``twospeed continue`` prints of the atlas in ``folder`` (its danger_band.json) for omega_h
+    start-stop: one line per band, or why there is none. The atlas must be of ``parameters``
+    (``Parameters.to_dict()``). ``required``: a missing file or another parameter set raises ValueError
+    (the folder was named) instead of giving a line."""
+    path = Path(folder) / DANGER_BAND_FILE
+    if not path.exists():
+        if required:
+            raise ValueError(f"{path} does not exist; allowed: a folder written by 'twospeed attractors --out DIR'")
+        return [f"no danger band: run 'twospeed attractors' (writes {path}) or give --atlas DIR"]
+    if json.loads(path.read_text()).get("parameters") != parameters:
+        if required:
+            raise ValueError("its atlas is of another parameter set; allowed: an atlas of the parameters "
+                             "continued here")
+        return [f"no danger band: the atlas in {folder} is of another parameter set"]
+    bands = [b for b in read_danger_band(path) if b.omega_h_high >= start and b.omega_h_low <= stop]
+    if not bands:
+        return [f"atlas {folder}: no danger band within omega_h {start:g}-{stop:g}"]
+    return [f"atlas {folder}: {b.describe()}" for b in bands]
