@@ -55,7 +55,7 @@ SECTIONS = {
     "record_window": record_window.run,
     "step": step.run,
     "nonlinear": nonlinear.run,
-    "atlas": attractors.run,
+    "attractors": attractors.run,
     "continuation": continuation.run,
     "claims": claims.run,
     "figures": figures.run,

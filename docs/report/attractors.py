@@ -29,13 +29,13 @@ ATLAS_STATES = 64
 WORKERS = 2
 BRANCHES_BEGIN = "<!-- stable branches: written by docs/make_report.py (section claims) -->"
 BRANCHES_END = "<!-- end of stable branches -->"
-FAMILIES_BEGIN = "<!-- attractor families: written by docs/make_report.py (section atlas) -->"
+FAMILIES_BEGIN = "<!-- attractor families: written by docs/make_report.py (section attractors) -->"
 FAMILIES_END = "<!-- end of attractor families -->"
-BAND_BEGIN = "<!-- danger band: written by docs/make_report.py (section atlas) -->"
+BAND_BEGIN = "<!-- danger band: written by docs/make_report.py (section attractors) -->"
 BAND_END = "<!-- end of danger band -->"
-CLOUDS_BEGIN = "<!-- non-periodic attractors: written by docs/make_report.py (section atlas) -->"
+CLOUDS_BEGIN = "<!-- non-periodic attractors: written by docs/make_report.py (section attractors) -->"
 CLOUDS_END = "<!-- end of non-periodic attractors -->"
-PLANE_BEGIN = "<!-- parameter plane: written by docs/make_report.py (section atlas) -->"
+PLANE_BEGIN = "<!-- parameter plane: written by docs/make_report.py (section attractors) -->"
 PLANE_END = "<!-- end of parameter plane -->"
 
 
