@@ -404,10 +404,8 @@ def _cmd_attractors(args: argparse.Namespace) -> int:
     kinds = ", ".join(f"{n} {k}" for k, n in result.table["kind"].value_counts().items())
     print(f"{len(points)} points, {len(result.table)} attractor rows ({kinds}), {len(result.families)} families "
           f"in {result.metadata['wall_time_s']:.1f} s -> {paths['attractors']}")
-    for band in result.bands:
-        print(f"  {band.describe()}")
-    if not result.bands:
-        print("  no danger band: no attainable attractor clearly above the main branch")
+    print("\n".join(f"  {band.describe()}" for band in result.bands)
+          or "  no danger band: no attainable attractor clearly above the main branch")
     if not args.no_plots:
         heading = f"Attractor atlas, {plotting.parameter_set_text([p])}, {settings.states} box states per point"
         for metric in ("kv1", "kv2", "odte1_um", "odte2_um", "osc_windup_mrad"):
