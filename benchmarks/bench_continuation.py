@@ -4,10 +4,12 @@ Prints the wall time (after a JIT warm-up), the period-map evaluations, the bran
 the coverage of the range: the union of the omega_h intervals between consecutive orbits of every branch,
 by stable orbits (both ends stable), by unstable ones, in all, and the gaps no branch covers.
 With ``--compare-single`` the same range is continued by single shooting too (one segment per excitation
-period, the method before multiple shooting) and the ratios are printed.
+period, the method before multiple shooting) and the ratios are printed. With ``--compare-smooth`` it is
+continued once more without the switching events and without branch switching at +1 crossings (the
+continuation before it handled non-smooth transitions), first, and the ratios are printed.
 The BLAS thread setting is printed first: the bordered shooting systems are small (161 unknowns), and
 on a loaded machine OpenBLAS threads can make their solves 20-30x slower (``OPENBLAS_NUM_THREADS=1`` avoids it).
-Run: ``python benchmarks/bench_continuation.py [START STOP] [--compare-single]``.
+Run: ``python benchmarks/bench_continuation.py [START STOP] [--compare-single] [--compare-smooth]``.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ import sys
 import time
 
 from twospeed import Parameters
+from twospeed.analysis.continuation import ContinuationSettings
+from twospeed.analysis.continuation.events import TRANSITION_KINDS
 from twospeed.analysis.frequency_response import continue_response
 
 
@@ -65,12 +69,16 @@ def report(res, start: float, stop: float, *, details: bool = True) -> dict[str,
         totals[name] = sum(b - a for a, b in cov[name])
         print(f"  coverage {name:<8} {totals[name]:.4f} of {stop - start:.4f} in {len(cov[name])} intervals"
               + (": " + ", ".join(f"{a:.4f}-{b:.4f}" for a, b in cov[name]) if name == "gaps" else ""))
+    for line in res.summary():
+        print(f"  {line}")
     if details:
         for bif in res.bifurcations:
+            if bif.kind in TRANSITION_KINDS and not bif.changes_stability:
+                continue  # the switching events without a stability change are in the bifurcation table
             m = bif.point.metrics
             print(f"  {bif.kind:<16} branch {bif.branch:>2} omega_h = {bif.lam:.5f}  ODTE1 {m['odte1_um']:.3f} um"
                   f"  ODTE2 {m['odte2_um']:.3f} um  |mu| {abs(bif.critical_multiplier):.4f}"
-                  f"{'' if bif.changes_stability else '  (between unstable orbits)'}")
+                  f"{'' if bif.changes_stability else '  (between unstable orbits)'}  {bif.detail}")
     return totals
 
 
@@ -82,8 +90,19 @@ def main() -> None:
     t0 = time.perf_counter()
     continue_response(p, omega_h_start=0.8, omega_h_stop=0.82, seed_from_sweeps=False)  # JIT warm-up
     print(f"warm-up (JIT, cache) {time.perf_counter() - t0:.2f} s")
+    smooth = None
+    if "--compare-smooth" in sys.argv:
+        smooth = continue_response(p, omega_h_start=start, omega_h_stop=stop,
+                                   settings=ContinuationSettings(locate_events=False, switch_branches=False))
+        print("without switching events and branch switching:")
+        plain = report(smooth, start, stop, details=False)
     res = continue_response(p, omega_h_start=start, omega_h_stop=stop)
     multi = report(res, start, stop)
+    if smooth is not None:
+        print(f"with / without switching events and branch switching in this run: wall time "
+              f"{res.wall_time_s / smooth.wall_time_s:.2f}x, period-map evaluations "
+              f"{res.evaluations / smooth.evaluations:.2f}x, branches {len(res.branches)} / {len(smooth.branches)}, "
+              f"stable coverage {multi['stable']:.4f} / {plain['stable']:.4f}")
     if "--compare-single" in sys.argv:
         single = continue_response(p, omega_h_start=start, omega_h_stop=stop, segments_per_period=1)
         one = report(single, start, stop, details=False)

@@ -13,11 +13,12 @@ import numpy as np
 
 from ..model.parameters import Parameters
 from .attractors import AttractorSettings, attractor_seeds, default_seed_grid
-from .continuation.branches import BranchFollower, follow_doublings, on_known_branch
+from .continuation.branches import BranchFollower, on_known_branch
 from .continuation.problem import PeriodicProblem, ShootingError
 from .continuation.results import Branch, ContinuationResult
 from .continuation.settings import ContinuationSettings
 from .continuation.shooting import solve_orbit
+from .continuation.switching import follow_bifurcations
 from .continuation.transmission import TransmissionProblem, to_reduced
 from .point_runner import Carry, StepGrid, SweepPoint, sweep_loop
 from .protocol import SweepSettings
@@ -112,13 +113,17 @@ def _merge_duplicates(runner: BranchFollower, sigma: np.ndarray, problem: Period
 
     Sweep seeds on parts of a curve that one continuation could not pass (a corner, a stall) start branches
     that later runs through the corner cover again. Their bifurcations move to the branch that covers them,
-    unless that branch already has one of the same kind within 2e-3 in the parameter.
+    unless that branch already has one of the same kind within 2e-3 in the parameter. Branches born at +1
+    crossings stay: their orbits are new by construction, however close to their parent's (0.1 % for a
+    narrow pitchfork bubble).
     """
     branches = runner.branches
     order = sorted(range(len(branches)), key=lambda i: -len(branches[i].points))
     dropped: dict[int, int] = {}
     for i in order[::-1]:  # shortest first
         b = branches[i]
+        if b.parent is not None and branches[b.parent].multiple == b.multiple:
+            continue  # born by branch switching: new orbits by construction, however close to their parent
         for j in order:
             if j == i or j in dropped or branches[j].multiple != b.multiple:
                 continue
@@ -193,7 +198,7 @@ def _seed_from_attractors(runner: BranchFollower, problem: TransmissionProblem, 
         n_bif = len(runner.bifurcations)
         runner.new_branch(pb, pt, lam_range, both=True)
         if len(runner.bifurcations) > n_bif:
-            follow_doublings(runner, problem, lam_range)
+            follow_bifurcations(runner, problem, lam_range)
 
 
 def continue_response(p: Parameters | None = None, *, omega_h_start: float = 0.1, omega_h_stop: float = 2.5,
@@ -223,7 +228,7 @@ def continue_response(p: Parameters | None = None, *, omega_h_start: float = 0.1
     lam_range = (omega_h_start, omega_h_stop)
     first, start_problem = _start_orbit(problem, omega_h_start, settings, transient_periods)
     runner.new_branch(start_problem, first, lam_range, direction=1.0)
-    follow_doublings(runner, problem, lam_range)
+    follow_bifurcations(runner, problem, lam_range)
     if seed_from_sweeps:
         seeds = 0
         sweep_grid = dataclasses.replace(grid, omega_h_start=omega_h_start, omega_h_stop=omega_h_stop)
@@ -245,7 +250,7 @@ def continue_response(p: Parameters | None = None, *, omega_h_start: float = 0.1
                 n_bif = len(runner.bifurcations)
                 runner.new_branch(pb, pt, lam_range, both=True)
                 if len(runner.bifurcations) > n_bif:
-                    follow_doublings(runner, problem, lam_range)
+                    follow_bifurcations(runner, problem, lam_range)
     if seed_from_attractors:
         _seed_from_attractors(runner, problem, lam_range, attractor_omega_h, attractor_settings)
     _merge_duplicates(runner, problem.scale(), problem)

@@ -415,7 +415,9 @@ def plot_phase_portrait(
 
 # ---- continuation: branches, stability, bifurcations ----
 
-BIFURCATION_MARKERS: dict[str, str] = {"fold": "o", "period_doubling": "s", "neimark_sacker": "^", "branch_point": "x"}
+BIFURCATION_MARKERS: dict[str, str] = {"fold": "o", "period_doubling": "s", "neimark_sacker": "^", "branch_point": "x",
+                                       "subharmonic_doubling": "P", "grazing": "D", "back_flank_grazing": "v",
+                                       "clutch_switching": "<"}
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

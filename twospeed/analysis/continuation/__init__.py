@@ -25,11 +25,22 @@ orbit, and leaving them out keeps Newton's matrix regular.
 - **Bifurcations** between two points of a branch, located by bisection along
   the arclength: ``fold`` (omega_h turns back, a multiplier passes +1: the
   jumps of the sweeps), ``branch_point`` (a multiplier passes +1 without a
-  fold), ``period_doubling`` (-1; the doubled-period branch is followed when
-  asked) and ``neimark_sacker`` (a complex pair leaves the unit circle).
-  The backlash and the one-way clutch make the map piecewise smooth: a
-  multiplier may also jump across the circle at a grazing orbit; such events
-  are classified the same way by the multiplier that left.
+  fold), ``subharmonic_doubling`` (such a crossing because a pattern the orbit
+  repeats every d mesh periods doubles: its multiplier over d mesh periods
+  passes -1), ``period_doubling`` (-1; the doubled-period branch is followed)
+  and ``neimark_sacker`` (a complex pair leaves the unit circle).
+- **Non-smooth transitions**: the backlash and the one-way clutch make the map
+  piecewise smooth. Every orbit's event signature (:mod:`.events`: the intervals
+  of contact loss and back-flank contact at each mesh and of clutch overrun
+  along its RK4 steps) is compared with its neighbour's; a switching event that
+  appears or vanishes between them (``grazing``, ``back_flank_grazing``,
+  ``clutch_switching``) is located by regula falsi on its grazing test function
+  along the arclength and named (:mod:`.nonsmooth`); a +1 crossing without a
+  fold in the same step is that event's and is reported as one transition.
+  The branch goes on past it (the map holds every event sequence), and where a
+  +1 crossing lets new orbits off the branch they are followed too
+  (:mod:`.switching`: the pitchfork direction, or the attractor a perturbed
+  unstable orbit settles on).
 
 The step grid follows the sweeps: n = max(64, ceil(32 w_max / omega_m1)) steps
 per pair-12 mesh period, so n is piecewise constant in omega_h. Each corrector
@@ -41,24 +52,21 @@ The machinery is generic: any object with the :class:`PeriodicProblem` methods
 can be continued; :class:`TransmissionProblem` is the six-body model and
 :class:`BacklashOscillator` a single-degree-of-freedom check.
 
-- **Events**: the event signature of an orbit (:mod:`.events`): along its RK4 steps, the intervals of contact
-  loss and back-flank contact at each mesh and of clutch overrun, from the problems' ``switching`` samples;
-  :func:`transitions` names the switching events that appear or vanish between two orbits (grazing of the
-  backlash or the back flank, clutch switching).
-
-Modules: :mod:`.problem` (the contract), :mod:`.transmission` and :mod:`.oscillator` (the models), :mod:`.events`,
-:mod:`.settings`, :mod:`.results` (orbits, branches, tables), :mod:`.shooting` (Newton),
-:mod:`.branches` (branch following, bifurcations). The whole-range frequency response of the transmission
-(sweep and attractor seeds) is :mod:`twospeed.analysis.frequency_response`.
+Modules: :mod:`.problem` (the contract), :mod:`.transmission` and :mod:`.oscillator` (the models),
+:mod:`.events` (event signatures), :mod:`.settings`, :mod:`.results` (orbits, branches, tables),
+:mod:`.shooting` (Newton), :mod:`.branches` (branch following, bifurcations), :mod:`.nonsmooth` (switching
+events along a branch), :mod:`.switching` (branch switching, :func:`continue_branch`). The whole-range
+frequency response of the transmission (sweep and attractor seeds) is
+:mod:`twospeed.analysis.frequency_response`.
 """
 
-from .branches import continue_branch
 from .events import EventSignature, SwitchingSamples, Transition, event_signature, transitions
 from .oscillator import BacklashOscillator
 from .problem import PeriodicProblem, ShootingError
 from .results import BIFURCATION_KINDS, Bifurcation, BifurcationKind, Branch, ContinuationResult, OrbitPoint
 from .settings import ContinuationSettings
 from .shooting import DENSE_SOLVE_MAX, floquet_multipliers, solve_orbit
+from .switching import continue_branch
 from .transmission import REDUCED_NAMES, TransmissionProblem, to_absolute, to_reduced
 
 __all__ = [

@@ -1,19 +1,19 @@
-"""Branch following: pseudo-arclength steps, bifurcation tests and their location, period-doubling switches."""
+"""Branch following: pseudo-arclength steps, bifurcation tests and their location, switching events along the way."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import time
 
 import numpy as np
 
+from .events import TRANSITION_KINDS
+from .nonsmooth import locate_transitions, merge_with_stability, signature_of
 from .problem import PeriodicProblem, ShootingError
-from .results import Bifurcation, Branch, ContinuationResult, OrbitPoint
+from .results import Bifurcation, Branch, OrbitPoint
 from .settings import ContinuationSettings
-from .shooting import ShootingSystem, solve_orbit
+from .shooting import ShootingSystem, doubled_pattern
 
-__all__ = ["BranchFollower", "continue_branch", "follow_doublings", "on_known_branch"]
+__all__ = ["BranchFollower", "on_known_branch", "shorter_period"]
 
 
 def _shift_defects(pt: OrbitPoint, multiple: int, sigma: np.ndarray) -> dict[int, np.ndarray]:
@@ -30,7 +30,7 @@ def _shift_defects(pt: OrbitPoint, multiple: int, sigma: np.ndarray) -> dict[int
             for d in range(1, multiple) if multiple % d == 0}
 
 
-def _shorter_period(pt: OrbitPoint, multiple: int, sigma: np.ndarray, tol: float,
+def shorter_period(pt: OrbitPoint, multiple: int, sigma: np.ndarray, tol: float,
                     prev: OrbitPoint | None = None) -> int | None:
     """The smallest proper divisor d of ``multiple`` such that the orbit repeats after d excitation periods,
     or - with ``prev`` - such that the branch passed through such an orbit between prev and pt (the
@@ -47,11 +47,6 @@ def _shorter_period(pt: OrbitPoint, multiple: int, sigma: np.ndarray, tol: float
             if np.linalg.norm(b + theta * diff) < 0.1 * max(np.linalg.norm(a), np.linalg.norm(b)):
                 return d
     return None
-
-
-def _copy_point(pt: OrbitPoint) -> OrbitPoint:
-    return dataclasses.replace(pt, y=pt.y.copy(), metrics=dict(pt.metrics),
-                               states=None if pt.states is None else pt.states.copy())
 
 
 def _n_unstable(pt: OrbitPoint, unit_tol: float) -> int:
@@ -76,6 +71,10 @@ def _events(a: OrbitPoint, b: OrbitPoint, unit_tol: float) -> list[str]:
 
 
 CLOSED_LOOP = "closed loop"
+REJOINED = "ran onto"
+REJOIN_TOL = 1e-3
+"""A branch born by branch switching stops where it runs onto a branch of its period followed before: an orbit
+within this of theirs (relative to its size, interpolated) is checked exactly (:meth:`BranchFollower.rejoined`)."""
 CLOSED_LOOP_MIN_POINTS = 10
 """Orbits a branch must have before it can be found to close on its first orbit (an isola)."""
 
@@ -88,6 +87,15 @@ def _passes(solver: ShootingSystem, z_first: np.ndarray, t_first: np.ndarray, z_
     side_a = float(np.sum(w * (z_a - z_first) * t_first))
     side_b = float(np.sum(w * (z_b - z_first) * t_first))
     return side_a < 0.0 <= side_b and solver.norm(z_b - z_first) <= 3.0 * step
+
+
+def _test_function(test: str, a: OrbitPoint, b: OrbitPoint, unit_tol: float):
+    """The continuous test function of a test between a and b: d lam/ds for 'fold'; for 'stability' |mu| - 1 of
+    the multiplier that crosses (the (k+1)-th largest, k the smaller of the two unstable counts)."""
+    if test == "fold":
+        return lambda pt: pt.tangent_lam
+    k = min(_n_unstable(a, unit_tol), _n_unstable(b, unit_tol))
+    return lambda pt: float(abs(pt.multipliers[min(k, pt.multipliers.size - 1)])) - 1.0
 
 
 def _is_fold_crossing(a: OrbitPoint, b: OrbitPoint, unit_tol: float) -> bool:
@@ -111,6 +119,40 @@ def _classify(lo: OrbitPoint, hi: OrbitPoint, fold: bool, unit_tol: float) -> tu
     return ("fold" if fold else "branch_point"), crit
 
 
+def _nearest_on(branch: Branch, pt: OrbitPoint, sigma: np.ndarray) -> tuple[float, OrbitPoint, OrbitPoint, float]:
+    """(relative distance, p0, p1, frac): pt's state against branch's interpolated linearly in the parameter
+    between its consecutive orbits p0, p1 (at frac from p0); distance inf where branch does not reach pt.lam."""
+    lam = branch.lam
+    if lam.size < 2:
+        return math.inf, pt, pt, 0.0
+    lo, hi = lam[:-1], lam[1:]
+    idx = np.flatnonzero((np.minimum(lo, hi) <= pt.lam) & (pt.lam <= np.maximum(lo, hi)))
+    if not idx.size:
+        return math.inf, pt, pt, 0.0
+    ys = np.array([branch.points[i].y for i in np.concatenate([idx, idx + 1])]) / sigma
+    span = hi[idx] - lo[idx]
+    frac = np.where(span == 0.0, 0.0, (pt.lam - lo[idx]) / np.where(span == 0.0, 1.0, span))
+    guess = ys[:idx.size] + frac[:, None] * (ys[idx.size:] - ys[:idx.size])
+    u = pt.y / sigma
+    dist = np.linalg.norm(guess - u, axis=1)
+    k = int(np.argmin(dist))
+    return (float(dist[k]) / float(np.linalg.norm(u)), branch.points[idx[k]], branch.points[idx[k] + 1],
+            float(frac[k]))
+
+
+def _name_doubled_pattern(solver: ShootingSystem, bif: Bifurcation) -> None:
+    """A branch point whose critical eigenvector changes sign after d of the m segments is a
+    ``subharmonic_doubling``: the orbit's d-segment pattern doubles (see :func:`.shooting.doubled_pattern`)."""
+    direction, _ = solver.critical_direction(bif.point, 1.0)
+    d = doubled_pattern(direction, solver.segments, solver.dim)
+    if d is None:
+        return
+    m = solver.segments
+    bif.kind = "subharmonic_doubling"
+    bif.detail = (f"the orbit's pattern of {d} of its {m} shooting segments doubles (multiplier over {d} "
+                  f"segments about {-abs(bif.critical_multiplier) ** (d / m):.4f})")
+
+
 class BranchFollower:
     """Follows branches of one run: their orbits, the bifurcations located on them, a shooting system per problem."""
 
@@ -120,6 +162,8 @@ class BranchFollower:
         self.branches: list[Branch] = []
         self.bifurcations: list[Bifurcation] = []
         self.solvers: dict[int, ShootingSystem] = {}
+        self._listed: dict[int, list[Bifurcation]] = {}
+        """The bifurcations listed on each branch so far (the duplicate test looks at its branch's only)."""
 
     @property
     def evaluations(self) -> int:
@@ -133,33 +177,52 @@ class BranchFollower:
         return self.solvers[sid]
 
     def locate(self, solver: ShootingSystem, a: OrbitPoint, b: OrbitPoint, ds: float, test: str) -> list[Bifurcation]:
-        """Bisection along the arclength from a (tangent a.tangent) for the test ('fold' | 'stability').
+        """Regula falsi (Illinois) along the arclength from a (tangent a.tangent) for the test ('fold' |
+        'stability'), to the resolution of ``settings.bisection_steps`` bisections (ds / 2^steps).
 
-        A change of stability between two unstable orbits (a second multiplier leaving the unit circle) is
-        not refined: it is listed at b, within one step.
+        The test function is d lam/ds (fold) or |mu| - 1 of the multiplier that crosses (stability); the side
+        each new orbit lies on is decided by the test itself, and a test function that disagrees with it (a
+        multiplier jumping at a corner of the map) turns the iteration into bisection. A change of stability
+        between two unstable orbits (a second multiplier leaving the unit circle) is not refined: it is listed
+        at b, within one step.
         """
-        base = solver.z_of(a)
-        lo, hi = 0.0, ds
-        lo_pt, hi_pt = a, b
-        refine = test == "fold" or a.stable_with(self.s.unit_tol) or b.stable_with(self.s.unit_tol)
-        for _ in range(self.s.bisection_steps if refine else 0):
-            mid = 0.5 * (lo + hi)
-            try:
-                pt = solver.correct_point(base + mid * a.tangent, a.tangent)
-            except ShootingError:
-                break
-            if test in _events(a, pt, self.s.unit_tol):
-                hi, hi_pt = mid, pt
-            else:
-                lo, lo_pt = mid, pt
-        found = []
         if test == "fold" and _index(a) == _index(b):
             # d lam/ds changed sign but det(M - I) did not: no turning point of the orbit family, an artefact
             # of a corner of the map or of a change of the step count n between a and b
             return []
+        base = solver.z_of(a)
+        lo, hi = 0.0, ds
+        lo_pt, hi_pt = a, b
+        refine = test == "fold" or a.stable_with(self.s.unit_tol) or b.stable_with(self.s.unit_tol)
+        value = _test_function(test, a, b, self.s.unit_tol)
+        f_lo, f_hi = value(a), value(b)
+        secant = f_lo * f_hi < 0.0
+        side = 0
+        for _ in range(self.s.bisection_steps if refine else 0):
+            if hi - lo <= ds * 0.5**self.s.bisection_steps:
+                break
+            mid = lo + (hi - lo) * f_lo / (f_lo - f_hi) if secant else 0.5 * (lo + hi)
+            try:
+                pt = solver.correct_point(base + mid * a.tangent, a.tangent)
+            except ShootingError:
+                break
+            f = value(pt)
+            if test in _events(a, pt, self.s.unit_tol):
+                secant = secant and f * f_lo < 0.0
+                hi, hi_pt, f_hi = mid, pt, f
+                if side == 1:
+                    f_lo *= 0.5  # Illinois: the stale end's value is halved so that the bracket shrinks both ways
+                side = 1
+            else:
+                secant = secant and f * f_hi < 0.0
+                lo, lo_pt, f_lo = mid, pt, f
+                if side == -1:
+                    f_hi *= 0.5
+                side = -1
+        found = []
         at = hi_pt
         if at is b:
-            at = _copy_point(b)
+            at = b.copy()
         at.metrics = solver.pb.metrics(at.y, at.lam, at.key)
         if test == "fold":
             # a turning point: a real multiplier passes +1 (fold), or jumps across it at a corner of the
@@ -178,8 +241,12 @@ class BranchFollower:
             kind, crit = _classify(lo_pt, hi_pt, False, self.s.unit_tol)
             found.append((kind, crit))
         changes = (_n_unstable(a, self.s.unit_tol) == 0) != (_n_unstable(b, self.s.unit_tol) == 0)
-        return [Bifurcation(kind=k, branch=-1, point=at, critical_multiplier=c, changes_stability=changes)
-                for k, c in found]
+        out = [Bifurcation(kind=k, branch=-1, point=at, critical_multiplier=c, changes_stability=changes,
+                           sides=(a, b)) for k, c in found]
+        for bif in out:
+            if bif.kind == "branch_point":
+                _name_doubled_pattern(solver, bif)
+        return out
 
     def new_branch(self, problem: PeriodicProblem, first: OrbitPoint, lam_range: tuple[float, float], *,
                    both: bool = False, direction: float = 1.0, parent: int | None = None,
@@ -191,7 +258,7 @@ class BranchFollower:
         if not first.metrics:
             first.metrics = problem.metrics(first.y, first.lam, first.key)
         if both:
-            back = self.run_branch(problem, _copy_point(first), lam_range, -direction, branch,
+            back = self.run_branch(problem, first.copy(), lam_range, -direction, branch,
                                    None if t_start is None else -t_start)
             back_points = branch.points[::-1]
             for pt in back_points:
@@ -219,6 +286,8 @@ class BranchFollower:
         # tangent of the first point
         first.tangent = solver.tangent_at(solver.z_of(first), first.key, t_start, sign=direction)
         first.tangent_lam = float(first.tangent[-1])
+        if s.locate_events:
+            signature_of(problem, first)
         branch.points.append(first)
         stop_reason = ""
         ds = s.ds_initial
@@ -248,6 +317,12 @@ class BranchFollower:
                     and float(np.sum(solver.weights() * cur.tangent * nxt.tangent)) < self.cos_turn):
                 ds = 0.5 * step  # a stable part turns too much in one step: resolve it (superharmonic wiggles)
                 continue
+            if step > s.turn_ds_min and cur.stable_with(s.unit_tol) != nxt.stable_with(s.unit_tol):
+                # a stable orbit ends in this step: near a grazing corner a long step can land on another sheet
+                # of the piecewise-smooth curve (on the standard set's isola at 1.82, 2 % off in ODTE1), so the
+                # step is shortened until it is resolved
+                ds = 0.5 * step
+                continue
             out = nxt.lam < lo_lam or nxt.lam > hi_lam
             if out:
                 bound = hi_lam if nxt.lam > hi_lam else lo_lam
@@ -259,17 +334,7 @@ class BranchFollower:
                     stop_reason = f"left the range at {problem.parameter} = {nxt.lam:.6g}"
                     break
             nxt.metrics = problem.metrics(nxt.y, nxt.lam, nxt.key)
-            if s.locate_bifurcations:
-                events = _events(cur, nxt, s.unit_tol)
-                for test in events:
-                    if test == "stability" and "fold" in events and _is_fold_crossing(cur, nxt, s.unit_tol):
-                        continue  # the +1 crossing of the fold itself
-                    for bif in self.locate(solver, cur, nxt, step, test):
-                        bif.branch = branch.index
-                        tol = s.duplicate_event_tol * max(solver.lam_scale, abs(bif.lam))
-                        if not any(o.branch == bif.branch and o.kind == bif.kind and abs(o.lam - bif.lam) <= tol
-                                   for o in self.bifurcations):
-                            self.bifurcations.append(bif)
+            self.record_step(solver, cur, nxt, step, branch)
             branch.points.append(nxt)
             if out:
                 stop_reason = f"reached {problem.parameter} = {nxt.lam:.6g}"
@@ -278,7 +343,11 @@ class BranchFollower:
                                                                        solver.z_of(nxt), step):
                 stop_reason = f"{CLOSED_LOOP} at {problem.parameter} = {nxt.lam:.6g}"
                 break
-            shorter = _shorter_period(nxt, problem.multiple, solver.sigma, 1e3 * s.newton_tol, prev=cur)
+            joined = self.rejoined(solver, branch, nxt)
+            if joined is not None:
+                stop_reason = f"{REJOINED} a branch followed before at {problem.parameter} = {nxt.lam:.6g}"
+                break
+            shorter = shorter_period(nxt, problem.multiple, solver.sigma, 1e3 * s.newton_tol, prev=cur)
             if shorter is not None:
                 what = "single-period" if shorter == 1 else f"period-{shorter}"
                 stop_reason = f"rejoined the {what} branch at {problem.parameter} = {nxt.lam:.6g}"
@@ -299,6 +368,64 @@ class BranchFollower:
         else:
             stop_reason = f"max_points = {s.max_points} reached"
         return stop_reason
+
+    def rejoined(self, solver: ShootingSystem, branch: Branch, pt: OrbitPoint) -> int | None:
+        # (the index is the one at this time: a run's later merging of duplicates renumbers branches)
+        """The branch of the same period followed before that an orbit pt of a switched branch lies on, or None.
+
+        A candidate within REJOIN_TOL of pt (interpolated) is confirmed by Newton at pt's parameter from the
+        candidate's interpolated segment states: pt lies on it when that orbit is pt's to 1e3 newton_tol (a
+        pitchfork's new orbits can lie closer to the parent than the interpolation's error)."""
+        if branch.parent is None or len(branch.points) <= CLOSED_LOOP_MIN_POINTS:
+            return None
+        for other in self.branches:
+            if other is branch or other.multiple != branch.multiple:
+                continue
+            dist, p0, p1, frac = _nearest_on(other, pt, solver.sigma)
+            if dist > REJOIN_TOL or p0.states is None or p1.states is None:
+                continue
+            guess = ((p0.states + frac * (p1.states - p0.states)) / solver.sigma).ravel()
+            try:
+                orbit = solver.fixed_point(guess, pt.lam, pt.key, metrics=False)
+            except ShootingError:
+                continue
+            if float(np.max(np.abs((orbit.y - pt.y) / solver.sigma))) < 1e3 * self.s.newton_tol:
+                return other.index
+        return None
+
+    def record_step(self, solver: ShootingSystem, cur: OrbitPoint, nxt: OrbitPoint, step: float,
+                    branch: Branch) -> None:
+        """The bifurcations between the consecutive orbits cur and nxt of branch: stability changes and folds,
+        switching events (merged with the stability change they explain), located and listed once."""
+        s = self.s
+        if s.locate_events:
+            signature_of(solver.pb, nxt)
+        if not s.locate_bifurcations:
+            return
+        found = []
+        tests = _events(cur, nxt, s.unit_tol)
+        for test in tests:
+            if test == "stability" and "fold" in tests and _is_fold_crossing(cur, nxt, s.unit_tol):
+                continue  # the +1 crossing of the fold itself
+            found.extend(self.locate(solver, cur, nxt, step, test))
+        if s.locate_events:
+            # solved where a stable orbit ends (an event there may be how it ends), else interpolated
+            solve = cur.stable_with(s.unit_tol) != nxt.stable_with(s.unit_tol) or not s.interpolate_events
+            earlier = [b for b in self._listed.get(branch.index, ()) if b.kind in TRANSITION_KINDS
+                       and not b.changes_stability]
+            found, taken = merge_with_stability(found, locate_transitions(solver, cur, nxt, step, s, solve=solve),
+                                                earlier, s)
+            if taken:  # listed again with the stability change they explain
+                for kept in (self.bifurcations, self._listed[branch.index]):
+                    kept[:] = [b for b in kept if b not in taken]
+        listed = self._listed.setdefault(branch.index, [])
+        for bif in found:
+            bif.branch = branch.index
+            tol = s.duplicate_event_tol * max(solver.lam_scale, abs(bif.lam))
+            if not any(o.kind == bif.kind and abs(o.lam - bif.lam) <= tol
+                       and (o.detail == bif.detail or o.kind not in TRANSITION_KINDS) for o in listed):
+                self.bifurcations.append(bif)
+                listed.append(bif)
 
     def step(self, solver: ShootingSystem, cur: OrbitPoint, z_cur: np.ndarray, t: np.ndarray, step: float,
              max_ratio: float) -> OrbitPoint | None:
@@ -353,88 +480,6 @@ class BranchFollower:
                 nxt.smooth = False
                 return nxt
         return None
-
-    def switch_period_doubling(self, problem: PeriodicProblem, bif: Bifurcation, lam_range) -> Branch | None:
-        """Start and follow the doubled-period branch at a located period doubling."""
-        if 2 * problem.multiple > self.s.max_multiple:
-            return None
-        at = bif.point
-        mu, vecs = np.linalg.eig(at.monodromy)
-        i = int(np.argmin(np.abs(mu + 1.0)))
-        child = problem.with_multiple(2 * problem.multiple)
-        solver = self.solver(child)
-        z0 = solver.z_of(at)
-        # the critical eigenvector, carried along the segments (it changes sign after each parent period)
-        _, jacs = solver.residual(z0[:-1], at.lam, at.key, True)
-        vecs_k = [np.real(vecs[:, i]) / solver.sigma]
-        for k in range(solver.segments - 1):
-            vecs_k.append(jacs[k] @ vecs_k[-1])
-        t = np.concatenate([np.ravel(vecs_k), [0.0]])
-        t /= solver.norm(t)
-        for ds in (0.01, 0.03, 0.1):
-            try:
-                pt = solver.correct_point(z0 + ds * t, t)
-            except ShootingError:
-                continue
-            if _shorter_period(pt, child.multiple, solver.sigma, 1e-6) is None:
-                if on_known_branch(self.branches, pt.lam, child.multiple, pt.y, solver.sigma, exact=True):
-                    return None  # the doubled branch is already followed (e.g. from its other end)
-                pt.metrics = child.metrics(pt.y, pt.lam, pt.key)
-                # both ways from the first orbit: back to this doubling (the corrector may land well away from
-                # it) and on; each stops where it passes through a single-period orbit
-                branch = self.new_branch(child, pt, lam_range, both=True, parent=bif.branch, t_start=t)
-                bif.child_branch = branch.index
-                return branch
-        return None
-
-
-def continue_branch(problem: PeriodicProblem, start: OrbitPoint | np.ndarray, lam_start: float, lam_stop: float, *,
-                    settings: ContinuationSettings | None = None, transient_periods: int = 0) -> ContinuationResult:
-    """Continue the branch through the orbit at lam_start (given or solved from a state) towards lam_stop.
-
-    The branch runs until it leaves [min(lam_start, lam_stop), max(...)] (its last point lies on the bound),
-    through any folds on the way. Located period doublings start doubled-period branches when
-    ``settings.follow_period_doubling`` (up to ``settings.max_multiple``).
-    """
-    settings = ContinuationSettings() if settings is None else settings
-    t0 = time.perf_counter()
-    runner = BranchFollower(settings)
-    if isinstance(start, OrbitPoint):
-        first = start
-    else:
-        first = solve_orbit(problem, np.asarray(start, dtype=float), lam_start, settings=settings,
-                            transient_periods=transient_periods, metrics=False)
-    lam_range = (lam_start, lam_stop)
-    direction = 1.0 if lam_stop >= lam_start else -1.0
-    runner.new_branch(problem, first, lam_range, direction=direction)
-    follow_doublings(runner, problem, lam_range)
-    return ContinuationResult(problem=problem, settings=settings, branches=runner.branches,
-                              bifurcations=runner.bifurcations, wall_time_s=time.perf_counter() - t0,
-                              evaluations=runner.evaluations)
-
-
-def follow_doublings(runner: BranchFollower, problem: PeriodicProblem, lam_range) -> None:
-    """Follow the doubled-period branch of every located period doubling not yet covered (cascades included)."""
-    if not runner.s.follow_period_doubling:
-        return
-    done = 0
-    while done < len(runner.bifurcations):
-        bif = runner.bifurcations[done]
-        done += 1
-        if bif.kind != "period_doubling" or bif.followed or _lands_on_child(runner, bif):
-            continue
-        bif.followed = True
-        parent = runner.branches[bif.branch]
-        runner.switch_period_doubling(problem.with_multiple(parent.multiple), bif, lam_range)
-
-
-def _lands_on_child(runner: BranchFollower, bif: Bifurcation) -> bool:
-    """Whether a doubled branch already followed ends at this period doubling."""
-    for b in runner.branches:
-        if b.parent == bif.branch and b.points and b.multiple == 2 * runner.branches[bif.branch].multiple:
-            if abs(b.points[-1].lam - bif.lam) < 5e-3 and "rejoined" in b.stop_reason:
-                return True
-    return False
 
 
 def on_known_branch(branches: list[Branch], omega_h: float, multiple: int, y: np.ndarray, sigma: np.ndarray,

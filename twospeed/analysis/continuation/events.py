@@ -93,6 +93,18 @@ class Extrema:
     is_max: np.ndarray
     values: np.ndarray
 
+    def counterparts(self, other: Extrema, steps: int, window: int) -> np.ndarray:
+        """For each extremum here, the value of the nearest one of the same type on other (circularly, within
+        window steps), NaN where there is none."""
+        gap = np.abs(self.positions[:, None] - other.positions[None, :]) % steps
+        gap = np.minimum(gap, steps - gap).astype(float)
+        gap[self.is_max[:, None] != other.is_max[None, :]] = np.inf
+        if not gap.size:
+            return np.full(self.positions.size, np.nan)
+        j = np.argmin(gap, axis=1)
+        near = gap[np.arange(j.size), j] <= window
+        return np.where(near, other.values[j], np.nan)
+
     def near(self, position: float, is_max: bool, steps: int, window: int) -> float | None:
         """The value of the extremum of the given type closest to position (circularly), within window steps."""
         same = np.flatnonzero(self.is_max == is_max)
@@ -146,6 +158,7 @@ class EventSignature:
 
 
 _REGIME_TEXT = {"contact_loss": "contact loss", "back_contact": "back-flank contact", "overrun": "overrun"}
+_REVERSED = {"onset": "end", "end": "onset", "split": "merge", "merge": "split"}
 _CHANGE_TEXT = {"onset": "begins", "end": "ends", "split": "splits (the element leaves it briefly)",
                 "merge": "merges (a brief exit closes)"}
 
@@ -183,8 +196,10 @@ class Transition:
         ex = signature.extrema.get((self.element, self.regime))
         return None if ex is None else ex.near(self.position, self.is_max, signature.steps, window)
 
-    def describe(self) -> str:
-        return f"{self.element} {_REGIME_TEXT.get(self.regime, self.regime)} {_CHANGE_TEXT[self.change]}"
+    def describe(self, reverse: bool = False) -> str:
+        """In words, from the first orbit to the second (``reverse``: from the second to the first)."""
+        change = _REVERSED[self.change] if reverse else self.change
+        return f"{self.element} {_REGIME_TEXT.get(self.regime, self.regime)} {_CHANGE_TEXT[change]}"
 
 
 def _intervals(active: np.ndarray, element: str, regime: str) -> list[Interval]:
@@ -207,7 +222,7 @@ def _intervals(active: np.ndarray, element: str, regime: str) -> list[Interval]:
 def _extrema(g: np.ndarray) -> Extrema:
     """Local extrema of the periodic samples g, each refined to the vertex of the parabola through it and its
     two neighbours (a plateau counts once, at its last sample)."""
-    left, right = np.roll(g, 1), np.roll(g, -1)
+    left, right = np.concatenate((g[-1:], g[:-1])), np.concatenate((g[1:], g[:1]))  # periodic neighbours
     is_max = (g >= left) & (g > right)
     is_min = (g <= left) & (g < right)
     idx = np.flatnonzero(is_max | is_min)
@@ -254,10 +269,10 @@ def transitions(a: EventSignature, b: EventSignature) -> list[Transition]:
         if ea is None or eb is None:
             continue
         found = []
-        for pos, is_max, va in zip(ea.positions, ea.is_max, ea.values):
-            vb = eb.near(pos, bool(is_max), b.steps, window)
-            if vb is None or (va >= 0.0) == (vb >= 0.0):
-                continue
+        after = ea.counterparts(eb, a.steps, window)
+        crossed = np.flatnonzero(np.isfinite(after) & ((ea.values >= 0.0) != (after >= 0.0)))
+        for i in crossed:
+            pos, is_max, va, vb = ea.positions[i], bool(ea.is_max[i]), ea.values[i], after[i]
             change = ("onset" if vb >= 0.0 else "end") if is_max else ("split" if vb < 0.0 else "merge")
             found.append(Transition(kind=_KIND_OF_REGIME[key[1]], element=key[0], regime=key[1], change=change,
                                     position=int(pos), is_max=bool(is_max), value_before=float(va),

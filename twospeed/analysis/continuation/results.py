@@ -15,19 +15,27 @@ import numpy as np
 
 from ...core.metrics import METRIC_COLUMNS
 from ..results import library_version
+from .events import TRANSITION_KINDS, EventSignature
 from .settings import ContinuationSettings
 from .transmission import TransmissionProblem
 
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["BifurcationKind", "BIFURCATION_KINDS", "OrbitPoint", "Bifurcation", "Branch", "ContinuationResult"]
+__all__ = ["BifurcationKind", "BIFURCATION_KINDS", "OrbitPoint", "Bifurcation", "Branch", "ContinuationResult",
+           "bifurcations_path"]
 
-BifurcationKind = Literal["fold", "nonsmooth_fold", "branch_point", "period_doubling", "neimark_sacker"]
-BIFURCATION_KINDS: tuple[str, ...] = ("fold", "nonsmooth_fold", "branch_point", "period_doubling", "neimark_sacker")
+BifurcationKind = Literal["fold", "nonsmooth_fold", "branch_point", "subharmonic_doubling", "period_doubling",
+                          "neimark_sacker", "grazing", "back_flank_grazing", "clutch_switching"]
+BIFURCATION_KINDS: tuple[str, ...] = ("fold", "nonsmooth_fold", "branch_point", "subharmonic_doubling",
+                                      "period_doubling", "neimark_sacker", *TRANSITION_KINDS)
+"""``subharmonic_doubling``: a real multiplier of the orbit's period map passes +1 because a pattern of d < m
+shooting segments (mesh periods) that the orbit repeats doubles - its multiplier over d segments passes -1, and
+(-1)^(m/d) = +1 - a pitchfork of the period map, where the doubled pattern's branch is born. The last three are
+switching events (:data:`twospeed.analysis.continuation.events.TRANSITION_KINDS`)."""
 
 
-@dataclass
+@dataclass(eq=False)  # identity: the arrays make field-wise equality ambiguous
 class OrbitPoint:
     """One periodic orbit: parameter, reduced state at excitation phase 0, multipliers, metrics."""
 
@@ -46,6 +54,13 @@ class OrbitPoint:
     """False when Newton stalled at a switching corner of the map (residual below corner_tol, above newton_tol)."""
     states: np.ndarray | None = field(default=None, repr=False)
     """Reduced states at the starts of the shooting segments (segments x dim; row 0 = y)."""
+    events: EventSignature | None = field(default=None, repr=False)
+    """The orbit's event signature (problems with switching samples, when the continuation tracks events)."""
+
+    def copy(self) -> OrbitPoint:
+        """A copy whose arrays and metrics can be changed without touching this orbit."""
+        return dataclasses.replace(self, y=self.y.copy(), metrics=dict(self.metrics),
+                                   states=None if self.states is None else self.states.copy())
 
     @property
     def max_multiplier(self) -> float:
@@ -67,7 +82,7 @@ class OrbitPoint:
                 int(np.sum(out & ~real)))
 
 
-@dataclass
+@dataclass(eq=False)  # identity, as its orbit
 class Bifurcation:
     """A located bifurcation: its kind, the branch it lies on and the orbit there."""
 
@@ -78,18 +93,28 @@ class Bifurcation:
     child_branch: int | None = None
     changes_stability: bool = True
     """Whether an orbit on one side is stable (a sweep can see it); False between two unstable orbits."""
+    detail: str = ""
+    """What happened, in words: the switching event(s) of a transition, the pattern of a subharmonic doubling."""
+    events: int = 0
+    """Switching events located here (several extrema of one orbit can graze at once, e.g. once per pattern)."""
+    interpolated_lam: float | None = None
+    """The parameter where the event's test function, interpolated between two orbits, crosses 0 (an event
+    placed without a solve; ``point`` is the nearer orbit)."""
+    sides: tuple[OrbitPoint, OrbitPoint] | None = field(default=None, repr=False)
+    """The orbits the location ended between (before, after along the branch), for branch switching."""
     followed: bool = field(default=False, repr=False)
 
     @property
     def lam(self) -> float:
-        return self.point.lam
+        return self.point.lam if self.interpolated_lam is None else self.interpolated_lam
 
     def row(self, parameter: str) -> dict[str, Any]:
-        r = {"kind": self.kind, "branch": self.branch, parameter: self.point.lam,
+        r = {"kind": self.kind, "branch": self.branch, parameter: self.lam,
              "critical_multiplier_re": float(np.real(self.critical_multiplier)),
              "critical_multiplier_im": float(np.imag(self.critical_multiplier)),
              "critical_multiplier_abs": float(abs(self.critical_multiplier)),
-             "child_branch": self.child_branch, "changes_stability": self.changes_stability}
+             "child_branch": self.child_branch, "changes_stability": self.changes_stability,
+             "events": self.events, "interpolated": self.interpolated_lam is not None, "detail": self.detail}
         r.update({k: v for k, v in self.point.metrics.items() if k != parameter})
         return r
 
@@ -210,10 +235,43 @@ class ContinuationResult:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         self.to_dataframe().to_csv(path, index=False, float_format="%.10g")
-        self.bifurcation_table().to_csv(path.with_name(path.stem + "_bifurcations.csv"), index=False,
-                                        float_format="%.10g")
+        self.bifurcation_table().to_csv(bifurcations_path(path), index=False, float_format="%.10g")
         self.to_json(path.with_suffix(".json"))
         return path
+
+    def stable_ranges(self) -> list[tuple[float, float]]:
+        """The parameter intervals covered by stable orbits of any branch (both ends of a step stable), merged."""
+        spans = sorted((min(a.lam, b.lam), max(a.lam, b.lam)) for br in self.branches
+                       for a, b in zip(br.points[:-1], br.points[1:]) if a.stable and b.stable)
+        merged: list[list[float]] = []
+        for lo, hi in spans:
+            if merged and lo <= merged[-1][1]:
+                merged[-1][1] = max(merged[-1][1], hi)
+            else:
+                merged.append([lo, hi])
+        return [(lo, hi) for lo, hi in merged]
+
+    def bifurcation_counts(self) -> dict[str, tuple[int, int]]:
+        """Per kind (in :data:`BIFURCATION_KINDS` order): (bifurcations, those where an orbit gains or loses
+        stability)."""
+        out = {}
+        for kind in BIFURCATION_KINDS:
+            found = [b for b in self.bifurcations if b.kind == kind]
+            if found:
+                out[kind] = (len(found), sum(b.changes_stability for b in found))
+        return out
+
+    def summary(self) -> list[str]:
+        """A few lines: branches and orbits, the stable ranges, the bifurcations by kind."""
+        p = self.parameter
+        orbits = sum(len(b.points) for b in self.branches)
+        stable = sum(len(self.stable_segments(b)) for b in self.branches)
+        ranges = ", ".join(f"{lo:.4g}-{hi:.4g}" for lo, hi in self.stable_ranges()) or "none"
+        kinds = ", ".join(f"{k} {n}" + (f" ({c} changing stability)" if c else "")
+                          for k, (n, c) in self.bifurcation_counts().items()) or "none"
+        return [f"{len(self.branches)} branches, {orbits} orbits, {stable} stable segments; stable {p} ranges: "
+                f"{ranges}",
+                f"{len(self.bifurcations)} bifurcations: {kinds}"]
 
     def stable_segments(self, branch: Branch) -> list[slice]:
         """Runs of consecutive stable points of a branch."""
@@ -228,6 +286,12 @@ class ContinuationResult:
         if start is not None:
             out.append(slice(start, len(st)))
         return out
+
+
+def bifurcations_path(path: str | Path) -> Path:
+    """Where :meth:`ContinuationResult.to_csv` of ``path`` writes the bifurcation table."""
+    path = Path(path)
+    return path.with_name(path.stem + "_bifurcations.csv")
 
 
 def _jsonable(obj: Any) -> Any:

@@ -60,6 +60,30 @@ class ContinuationSettings:
     step that turns more is halved (down to turn_ds_min), so that the curve a sweep can follow is resolved where
     it bends (unstable orbits with huge multipliers bend everywhere in the state space; they are not refined)."""
     turn_ds_min: float = 1e-3
+    locate_events: bool = True
+    """Track each orbit's event signature and locate the switching events that appear or vanish along a branch
+    (problems with ``switching`` samples only)."""
+    event_solves: int = 3
+    """Corrector solves that locate one switching event (regula falsi on its grazing test function along the
+    arclength) in a step where a stable orbit ends, and every event when not ``interpolate_events``."""
+    interpolate_events: bool = True
+    """Place the other events by interpolating their test function linearly between the two orbits (no solve;
+    an error of the order of the step squared), at the metrics of the nearer orbit."""
+    event_reach: float = 2e-3
+    """A +1 crossing whose multiplier jumps (a corner of the map) is named after a switching event of the same
+    branch within this in the parameter before it (:func:`.nonsmooth.merge_with_stability`)."""
+    switch_branches: bool = True
+    """At a real multiplier passing +1 without a fold between a stable and an unstable orbit, follow the branch
+    born there: from the critical eigenvector, or else from the attractor a perturbed unstable orbit settles on."""
+    switch_depth: int = 3
+    """Generations of branches born at +1 crossings that are followed: 1 follows those born on the branches
+    continued from the start and the seeds, 2 also those born on these in turn, and so on. On the standard
+    set's isola the orbit's 2-mesh-period pattern doubles to 4 mesh periods (generation 1, at 1.804 and 1.980),
+    to 8 (generation 2, 1.821 and 1.957) and to 16 (generation 3, 1.828 and 1.947), whose orbits are stable up
+    to the Neimark-Sacker point at 1.830 where the cascade goes on into chaos; each generation costs about as
+    much as the ones before together."""
+    escape_periods: int = 400
+    """Periods a perturbed unstable orbit is integrated at most before it counts as settled nowhere."""
     fold_multiplier_tol: float = 0.1
     """A turning point is a ``fold`` when a real multiplier lies within this of +1 there; a turning point
     where the multiplier jumps across +1 (a corner of the piecewise-smooth map) is a ``nonsmooth_fold``."""
@@ -68,7 +92,7 @@ class ContinuationSettings:
         if not (math.isfinite(self.hop_below) and self.hop_below >= 0):
             raise ValueError(f"hop_below = {self.hop_below} is out of range; allowed: finite and >= 0")
         for name in ("ds_initial", "ds_min", "ds_max", "dlam_max", "newton_tol", "corner_tol",
-                     "fold_multiplier_tol", "turn_ds_min"):
+                     "fold_multiplier_tol", "turn_ds_min", "event_reach"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} = {value} is out of range; allowed: finite and > 0")
@@ -78,6 +102,10 @@ class ContinuationSettings:
             raise ValueError(f"stagnation_ratio = {self.stagnation_ratio} is out of range; allowed: 0 < r < 1")
         if self.ds_min > self.ds_max:
             raise ValueError(f"ds_min = {self.ds_min} is out of range; allowed: <= ds_max = {self.ds_max}")
-        for name in ("max_newton", "target_newton", "max_points", "bisection_steps", "max_multiple"):
+        for name in ("event_solves", "switch_depth"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} = {getattr(self, name)} is out of range; allowed: >= 0")
+        for name in ("max_newton", "target_newton", "max_points", "bisection_steps", "max_multiple",
+                     "escape_periods"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} = {getattr(self, name)} is out of range; allowed: >= 1")

@@ -15,16 +15,39 @@ from .problem import PeriodicProblem, ShootingError
 from .results import OrbitPoint
 from .settings import ContinuationSettings
 
-__all__ = ["DENSE_SOLVE_MAX", "floquet_multipliers", "ShootingSystem", "solve_orbit"]
+__all__ = ["DENSE_SOLVE_MAX", "PATTERN_CORRELATION", "floquet_multipliers", "doubled_pattern", "ShootingSystem",
+           "solve_orbit"]
 
 DENSE_SOLVE_MAX = 200
 """Largest bordered shooting system (unknowns) solved dense; larger ones are solved sparse."""
+
+
+PATTERN_CORRELATION = 0.9
+"""Mean cosine between the critical direction's segment pieces d segments apart below minus which the orbit's
+d-segment pattern counts as doubling (:func:`doubled_pattern`)."""
 
 
 def floquet_multipliers(monodromy: np.ndarray) -> np.ndarray:
     """Eigenvalues of the monodromy matrix, largest modulus first."""
     mu = np.linalg.eigvals(monodromy)
     return mu[np.argsort(-np.abs(mu), kind="stable")]
+
+
+def doubled_pattern(direction: np.ndarray, segments: int, dim: int) -> int | None:
+    """The smallest d (segments) after which the pieces of a critical direction (scaled unknowns of
+    :meth:`ShootingSystem.critical_direction`) change sign, with segments/d even; None if there is none.
+
+    Then the orbit's d-segment pattern doubles: its multiplier over d segments (mesh periods) passes -1, and the
+    whole period's, its (segments/d)-th power, passes +1 - a pitchfork of the period map without a fold.
+    """
+    pieces = direction[:segments * dim].reshape(segments, dim)
+    unit = pieces / np.maximum(np.linalg.norm(pieces, axis=1, keepdims=True), 1e-300)
+    for d in range(1, segments):
+        if segments % d or (segments // d) % 2:
+            continue
+        if float(np.mean(np.sum(unit * np.roll(unit, -d, axis=0), axis=1))) < -PATTERN_CORRELATION:
+            return d
+    return None
 
 
 class ShootingSystem:
@@ -99,6 +122,19 @@ class ShootingSystem:
         for b in blocks[1:]:
             out = b @ out
         return out
+
+    def critical_direction(self, at: OrbitPoint, target: complex) -> tuple[np.ndarray, complex]:
+        """The unit direction (scaled unknowns, no parameter part) of the monodromy's eigenvector whose multiplier
+        is nearest target, carried along the segments; and that multiplier."""
+        mu, vecs = np.linalg.eig(at.monodromy)
+        i = int(np.argmin(np.abs(mu - target)))
+        z0 = self.z_of(at)
+        _, jacs = self.residual(z0[:-1], at.lam, at.key, True)
+        pieces = [np.real(vecs[:, i]) / self.sigma]
+        for k in range(self.segments - 1):
+            pieces.append(jacs[k] @ pieces[-1])
+        t = np.concatenate([np.ravel(pieces), [0.0]])
+        return t / self.norm(t), complex(mu[i])
 
     def weights(self) -> np.ndarray:
         w = np.full(self.size + 1, 1.0 / self.size)
