@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from .branches import BranchFollower, on_known_branch, shorter_period
+from .branches import REJOIN_TOL, BranchFollower, on_known_branch, shorter_period
 from .problem import PeriodicProblem, ShootingError
 from .results import Bifurcation, Branch, ContinuationResult, OrbitPoint
 from .settings import ContinuationSettings
@@ -154,13 +154,26 @@ def follow_bifurcations(runner: BranchFollower, problem: PeriodicProblem, lam_ra
         if (bif.kind == "period_doubling" and runner.s.follow_period_doubling and generation == 0
                 and not _lands_on_child(runner, bif)):
             born = _switch_period_doubling(runner, problem.with_multiple(parent.multiple), bif, lam_range)
-        elif runner.s.switch_branches and _is_plus_one_crossing(bif) and generation < runner.s.switch_depth:
+        elif (runner.s.switch_branches and _is_plus_one_crossing(bif) and generation < runner.s.switch_depth
+              and not _switched_before(runner, bif, problem.scale())):
             born = _switch_branch_point(runner, problem.with_multiple(parent.multiple), bif, lam_range)
         else:
             continue
         bif.followed = True
         if born:
             bif.child_branch = born[0].index
+
+
+def _switched_before(runner: BranchFollower, bif: Bifurcation, sigma: np.ndarray) -> bool:
+    """Whether branches were born already at this crossing, seen on another branch that covers the same orbits
+    (an isola reached from two seeds): the same kind within REJOIN_TOL in the parameter and the state."""
+    for other in runner.bifurcations:
+        if (other is not bif and other.child_branch is not None and other.kind == bif.kind
+                and abs(other.lam - bif.lam) <= REJOIN_TOL * max(1.0, abs(bif.lam))
+                and np.linalg.norm((other.point.y - bif.point.y) / sigma)
+                <= REJOIN_TOL * np.linalg.norm(bif.point.y / sigma)):
+            return True
+    return False
 
 
 def _switch_generation(runner: BranchFollower, branch: Branch) -> int:
