@@ -54,11 +54,19 @@ def coverage(res, start: float, stop: float) -> dict[str, list[tuple[float, floa
     return out
 
 
-def report(res, start: float, stop: float, *, details: bool = True) -> dict[str, float]:
+def timed(p: Parameters, start: float, stop: float, **options):
+    """continue_response over [start, stop] and the CPU time it took (s; on a shared machine the wall time
+    grows with the load, the CPU time much less)."""
+    t0 = time.process_time()
+    res = continue_response(p, omega_h_start=start, omega_h_stop=stop, **options)
+    return res, time.process_time() - t0
+
+
+def report(res, cpu_s: float, start: float, stop: float, *, details: bool = True) -> dict[str, float]:
     """Print branches, coverage and (with details) bifurcations; return the coverage totals."""
     print(f"continuation {start} <= omega_h <= {stop}, {res.problem.segments_per_period} shooting segment(s) per "
-          f"period: {res.wall_time_s:.2f} s, {res.evaluations} period-map evaluations, {len(res.branches)} "
-          f"branches, {len(res.bifurcations)} bifurcations "
+          f"period: {res.wall_time_s:.2f} s wall, {cpu_s:.2f} s CPU, {res.evaluations} period-map evaluations, "
+          f"{len(res.branches)} branches, {len(res.bifurcations)} bifurcations "
           f"({sum(b.changes_stability for b in res.bifurcations)} where an orbit gains or loses stability)")
     for b in res.branches:
         print(f"  branch {b.index:>2} x{b.multiple}: {len(b.points):>4} orbits, "
@@ -92,20 +100,20 @@ def main() -> None:
     print(f"warm-up (JIT, cache) {time.perf_counter() - t0:.2f} s")
     smooth = None
     if "--compare-smooth" in sys.argv:
-        smooth = continue_response(p, omega_h_start=start, omega_h_stop=stop,
+        smooth, smooth_cpu = timed(p, start, stop,
                                    settings=ContinuationSettings(locate_events=False, switch_branches=False))
         print("without switching events and branch switching:")
-        plain = report(smooth, start, stop, details=False)
-    res = continue_response(p, omega_h_start=start, omega_h_stop=stop)
-    multi = report(res, start, stop)
+        plain = report(smooth, smooth_cpu, start, stop, details=False)
+    res, cpu = timed(p, start, stop)
+    multi = report(res, cpu, start, stop)
     if smooth is not None:
         print(f"with / without switching events and branch switching in this run: wall time "
-              f"{res.wall_time_s / smooth.wall_time_s:.2f}x, period-map evaluations "
+              f"{res.wall_time_s / smooth.wall_time_s:.2f}x, CPU time {cpu / smooth_cpu:.2f}x, period-map evaluations "
               f"{res.evaluations / smooth.evaluations:.2f}x, branches {len(res.branches)} / {len(smooth.branches)}, "
               f"stable coverage {multi['stable']:.4f} / {plain['stable']:.4f}")
     if "--compare-single" in sys.argv:
-        single = continue_response(p, omega_h_start=start, omega_h_stop=stop, segments_per_period=1)
-        one = report(single, start, stop, details=False)
+        single, single_cpu = timed(p, start, stop, segments_per_period=1)
+        one = report(single, single_cpu, start, stop, details=False)
         print(f"multiple / single shooting in this run: wall time {res.wall_time_s / single.wall_time_s:.2f}x, "
               f"unstable coverage {multi['unstable']:.4f} / {one['unstable']:.4f}, "
               f"branches {len(res.branches)} / {len(single.branches)}")

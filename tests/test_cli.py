@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -65,11 +66,16 @@ def test_continue_writes_branches_bifurcations_and_figures(tmp_path):
     r = run("continue", "--omega-h", "0.84", "0.87", "0.01", "--no-seeds", "--segments", "4", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     assert "period_doubling" in r.stdout
+    lines = r.stdout.strip().splitlines()
+    assert len(lines) <= 6, r.stdout  # a summary, however many bifurcations there are
     orbits = pd.read_csv(tmp_path / "continuation.csv")
     assert orbits.omega_h.min() == pytest.approx(0.84) and orbits.omega_h.max() == pytest.approx(0.87)
     assert not orbits[orbits.omega_h < 0.85].stable.eq(False).any()  # stable below the doubling at 0.851
     bif = pd.read_csv(tmp_path / "continuation_bifurcations.csv")
     assert "changes_stability" in bif.columns
+    listed = re.search(r"(\d+) bifurcations: ", r.stdout)
+    assert listed and int(listed.group(1)) == len(bif)  # the full list is in the CSV
+    assert {"detail", "events"} <= set(bif.columns)
     assert list(tmp_path.glob("*.png"))
 
 

@@ -328,7 +328,8 @@ def _danger_band_lines(atlas: str | None, p: Parameters, start: float, stop: flo
 
 def _cmd_continue(args: argparse.Namespace) -> int:
     from . import plotting
-    from .analysis.continuation import ShootingError
+    from .analysis.continuation import ContinuationSettings, ShootingError
+    from .analysis.continuation.results import bifurcations_path
     from .analysis.frequency_response import continue_response
     from .analysis.protocol import SweepSettings
     from .analysis.sweep import sweep
@@ -345,21 +346,17 @@ def _cmd_continue(args: argparse.Namespace) -> int:
                                                                 if seeds else "")
     try:
         with _elapsed(stage, not args.quiet):
-            result = continue_response(p, omega_h_start=start, omega_h_stop=stop, grid=grid,
+            settings = ContinuationSettings(locate_events=not args.smooth, switch_branches=not args.smooth)
+            result = continue_response(p, omega_h_start=start, omega_h_stop=stop, grid=grid, settings=settings,
                                        seed_from_sweeps=not args.no_seeds, segments_per_period=args.segments,
                                        seed_from_attractors=not args.no_attractors)
     except ShootingError as exc:
         print(f"twospeed: error: {exc}", file=sys.stderr)
         return 1
     csv_path = result.to_csv(out / "continuation.csv")
-    print(f"{len(result.branches)} branches, {len(result.bifurcations)} bifurcations in {result.wall_time_s:.2f} s "
-          f"-> {csv_path}")
-    for b in result.bifurcations:
-        m = b.point.metrics
-        print(f"  {b.kind:<16} branch {b.branch:>2}  omega_h = {b.lam:.5f}  ODTE1 = {m['odte1_um']:.3f} um"
-              f"  ODTE2 = {m['odte2_um']:.3f} um  |mu| = {abs(b.critical_multiplier):.4f}"
-              f"{'' if b.changes_stability else '  (between unstable orbits)'}")
-    print("\n".join(f"  {line}" for line in band_lines))
+    print(f"continuation over omega_h {start:g}-{stop:g} in {result.wall_time_s:.2f} s -> {csv_path}")
+    every = f"every bifurcation (omega_h, kind, multiplier, event, metrics): {bifurcations_path(csv_path)}"
+    print("\n".join(f"  {line}" for line in [*result.summary(), every, *band_lines]))
     if not args.no_plots:
         sweeps = [sweep(p, d, settings=grid, progress=not args.quiet) for d in ("up", "down")]  # drawn as dots
         heading = f"Periodic orbits, {plotting.parameter_set_text([p])}"
@@ -524,6 +521,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--segments", type=int, default=None, metavar="K",
                    help="shooting segments per excitation period, a divisor of its mesh periods (default: one "
                         "per mesh period, 16 for the standard set; 1 = single shooting)")
+    p.add_argument("--smooth", action="store_true",
+                   help="no switching events (grazing, clutch switching) and no branch switching at +1 crossings: "
+                        "the continuation of a smooth map, about twice as fast on the standard range")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument("--atlas", metavar="DIR", help=f"print the danger band of 'twospeed attractors --out DIR' for these "

@@ -6,7 +6,7 @@ import dataclasses
 import json
 import math
 import platform
-from collections.abc import Hashable
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -239,9 +239,11 @@ class ContinuationResult:
         self.to_json(path.with_suffix(".json"))
         return path
 
-    def stable_ranges(self) -> list[tuple[float, float]]:
-        """The parameter intervals covered by stable orbits of any branch (both ends of a step stable), merged."""
-        spans = sorted((min(a.lam, b.lam), max(a.lam, b.lam)) for br in self.branches
+    def stable_ranges(self, branches: Sequence[Branch] | None = None) -> list[tuple[float, float]]:
+        """The parameter intervals covered by stable orbits of the branches (default all; both ends of a step
+        stable), merged."""
+        chosen = self.branches if branches is None else branches
+        spans = sorted((min(a.lam, b.lam), max(a.lam, b.lam)) for br in chosen
                        for a, b in zip(br.points[:-1], br.points[1:]) if a.stable and b.stable)
         merged: list[list[float]] = []
         for lo, hi in spans:
@@ -266,11 +268,14 @@ class ContinuationResult:
         p = self.parameter
         orbits = sum(len(b.points) for b in self.branches)
         stable = sum(len(self.stable_segments(b)) for b in self.branches)
-        ranges = ", ".join(f"{lo:.4g}-{hi:.4g}" for lo, hi in self.stable_ranges()) or "none"
+        def ranges(branches: Sequence[Branch]) -> str:
+            return ", ".join(f"{lo:.4g}-{hi:.4g}" for lo, hi in self.stable_ranges(branches)) or "none"
+
         kinds = ", ".join(f"{k} {n}" + (f" ({c} changing stability)" if c else "")
                           for k, (n, c) in self.bifurcation_counts().items()) or "none"
-        return [f"{len(self.branches)} branches, {orbits} orbits, {stable} stable segments; stable {p} ranges: "
-                f"{ranges}",
+        return [f"{len(self.branches)} branches, {orbits} orbits, {stable} stable segments",
+                f"stable {p} ranges: {ranges(self.branches[:1])} on the first branch; {ranges(self.branches[1:])} "
+                f"on the others (stable orbits beside or instead of the first branch's)",
                 f"{len(self.bifurcations)} bifurcations: {kinds}"]
 
     def stable_segments(self, branch: Branch) -> list[slice]:
