@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from .events import TRANSITION_KINDS
-from .nonsmooth import locate_transitions, merge_with_stability, signature_of
+from .nonsmooth import locate_transitions, merge_with_stability, name_jumps, signature_of
 from .problem import PeriodicProblem, ShootingError
 from .results import Bifurcation, Branch, OrbitPoint
 from .settings import ContinuationSettings
@@ -73,8 +73,9 @@ def _events(a: OrbitPoint, b: OrbitPoint, unit_tol: float) -> list[str]:
 CLOSED_LOOP = "closed loop"
 REJOINED = "ran onto"
 REJOIN_TOL = 1e-3
-"""A branch born by branch switching stops where it runs onto a branch of its period followed before: an orbit
-within this of theirs (relative to its size, interpolated) is checked exactly (:meth:`BranchFollower.rejoined`)."""
+"""A branch stops where it runs onto a branch of its period followed before (one born by branch switching onto
+another born beside it, a seed's onto the curve of an earlier seed): an orbit within this of theirs (relative to
+its size, interpolated) is checked exactly (:meth:`BranchFollower.rejoined`)."""
 CLOSED_LOOP_MIN_POINTS = 10
 """Orbits a branch must have before it can be found to close on its first orbit (an isola)."""
 
@@ -269,13 +270,24 @@ class BranchFollower:
             if back.startswith(CLOSED_LOOP):  # an isola: the backward run went all the way round
                 branch.points = back_points
                 branch.stop_reason = back
+                self.name_jumps(branch)
                 return branch
             reason = self.run_branch(problem, first, lam_range, direction, branch, t_start)
             branch.points = back_points[:-1] + branch.points
             branch.stop_reason = f"backward: {back}; forward: {reason}"
         else:
             branch.stop_reason = self.run_branch(problem, first, lam_range, direction, branch, t_start)
+        self.name_jumps(branch)
         return branch
+
+    def name_jumps(self, branch: Branch) -> None:
+        """Once a branch is done: its +1 crossings that jumped beside a switching event are named by it
+        (:func:`.nonsmooth.name_jumps`; the event is listed once, as the crossing)."""
+        listed = self._listed.get(branch.index, [])
+        taken = name_jumps(listed, self.s) if self.s.locate_events else []
+        if taken:
+            for kept in (self.bifurcations, listed):
+                kept[:] = [b for b in kept if b not in taken]
 
     def run_branch(self, problem: PeriodicProblem, first: OrbitPoint, lam_range: tuple[float, float],
                    direction: float, branch: Branch, t_start: np.ndarray | None = None) -> str:
@@ -371,12 +383,12 @@ class BranchFollower:
 
     def rejoined(self, solver: ShootingSystem, branch: Branch, pt: OrbitPoint) -> int | None:
         # (the index is the one at this time: a run's later merging of duplicates renumbers branches)
-        """The branch of the same period followed before that an orbit pt of a switched branch lies on, or None.
+        """The branch of the same period followed before that the orbit pt of branch lies on, or None.
 
         A candidate within REJOIN_TOL of pt (interpolated) is confirmed by Newton at pt's parameter from the
         candidate's interpolated segment states: pt lies on it when that orbit is pt's to 1e3 newton_tol (a
         pitchfork's new orbits can lie closer to the parent than the interpolation's error)."""
-        if branch.parent is None or len(branch.points) <= CLOSED_LOOP_MIN_POINTS:
+        if len(branch.points) <= CLOSED_LOOP_MIN_POINTS:
             return None
         for other in self.branches:
             if other is branch or other.multiple != branch.multiple:
@@ -411,13 +423,7 @@ class BranchFollower:
         if s.locate_events:
             # solved where a stable orbit ends (an event there may be how it ends), else interpolated
             solve = cur.stable_with(s.unit_tol) != nxt.stable_with(s.unit_tol) or not s.interpolate_events
-            earlier = [b for b in self._listed.get(branch.index, ()) if b.kind in TRANSITION_KINDS
-                       and not b.changes_stability]
-            found, taken = merge_with_stability(found, locate_transitions(solver, cur, nxt, step, s, solve=solve),
-                                                earlier, s)
-            if taken:  # listed again with the stability change they explain
-                for kept in (self.bifurcations, self._listed[branch.index]):
-                    kept[:] = [b for b in kept if b not in taken]
+            found = merge_with_stability(found, locate_transitions(solver, cur, nxt, step, s, solve=solve))
         listed = self._listed.setdefault(branch.index, [])
         for bif in found:
             bif.branch = branch.index

@@ -18,13 +18,13 @@ from __future__ import annotations
 
 import math
 
-from .events import EventSignature, Transition, event_signature, match_window, transitions
+from .events import TRANSITION_KINDS, EventSignature, Transition, event_signature, match_window, transitions
 from .problem import PeriodicProblem, ShootingError
 from .results import Bifurcation, OrbitPoint
 from .settings import ContinuationSettings
 from .shooting import ShootingSystem
 
-__all__ = ["signature_of", "locate_transitions", "merge_with_stability"]
+__all__ = ["signature_of", "locate_transitions", "merge_with_stability", "name_jumps"]
 
 _NO_MULTIPLIER = complex(math.nan, math.nan)
 
@@ -128,42 +128,45 @@ def _jumped(bif: Bifurcation, settings: ContinuationSettings) -> bool:
     return abs(abs(bif.critical_multiplier) - 1.0) > settings.fold_multiplier_tol
 
 
-def merge_with_stability(stability: list[Bifurcation], events: list[Bifurcation], earlier: list[Bifurcation],
-                         settings: ContinuationSettings) -> tuple[list[Bifurcation], list[Bifurcation]]:
-    """One list for a step, and the earlier transitions it takes over.
+def _take_over(bif: Bifurcation, event: Bifurcation, where: str = "") -> None:
+    """The +1 crossing bif is the switching event's doing: named by it, with the multiplier in its detail."""
+    crossing = f"a real multiplier passes +1 ({bif.critical_multiplier.real:.4g})"
+    bif.detail = "; ".join(x for x in (event.detail + where, bif.detail, crossing) if x)
+    bif.kind = event.kind
+    bif.events = event.events
 
-    A +1 crossing without a fold (``branch_point``, ``subharmonic_doubling``) in a step with switching events
-    becomes the transition nearest to it in the parameter, named by the event; so does one whose multiplier
-    jumped across +1 next to a transition of the steps before (``earlier``: within ``settings.event_reach``
-    in the parameter; the grazing's square-root term makes the multiplier run steeply away from the grazing
-    point, and it crosses +1 a little after it). A ``nonsmooth_fold`` keeps its kind and names the event in
-    its detail.
-    """
+
+def merge_with_stability(stability: list[Bifurcation], events: list[Bifurcation]) -> list[Bifurcation]:
+    """One list for a step: a +1 crossing without a fold (``branch_point``, ``subharmonic_doubling``) in a step
+    with switching events becomes the transition nearest to it in the parameter, named by the event; a
+    ``nonsmooth_fold`` keeps its kind and names the event in its detail."""
     events = list(events)
-    out, taken = [], []
+    out = []
     for bif in stability:
-        if bif.kind not in ("branch_point", "subharmonic_doubling", "nonsmooth_fold"):
-            out.append(bif)
-            continue
-        pool = events
-        if not pool and bif.kind != "nonsmooth_fold" and _jumped(bif, settings):
-            pool = [e for e in earlier if abs(e.lam - bif.lam) <= settings.event_reach and e not in taken]
-        if not pool:
-            out.append(bif)
-            continue
-        near = min(pool, key=lambda e: abs(e.lam - bif.lam))
-        crossing = f"a real multiplier passes +1 ({bif.critical_multiplier.real:.4g})"
-        if bif.kind == "nonsmooth_fold":
-            bif.detail = "; ".join(x for x in (bif.detail, f"at {near.detail}") if x)
-        else:
-            if pool is events:
-                events.remove(near)
-                at = ""
+        if events and bif.kind in ("branch_point", "subharmonic_doubling", "nonsmooth_fold"):
+            near = min(events, key=lambda e: abs(e.lam - bif.lam))
+            if bif.kind == "nonsmooth_fold":
+                bif.detail = "; ".join(x for x in (bif.detail, f"at {near.detail}") if x)
             else:
-                taken.append(near)
-                at = f" at {near.lam:.6g}"
-            bif.detail = "; ".join(x for x in (near.detail + at, bif.detail, crossing) if x)
-            bif.kind = near.kind
-            bif.events = near.events
+                events.remove(near)
+                _take_over(bif, near)
         out.append(bif)
-    return out + events, taken
+    return out + events
+
+
+def name_jumps(listed: list[Bifurcation], settings: ContinuationSettings) -> list[Bifurcation]:
+    """Name the +1 crossings of one branch whose multiplier jumped across +1 (a corner of the map, not a smooth
+    passage) after the nearest switching event of the branch within ``settings.event_reach`` in the parameter,
+    on either side (the grazing's square-root term makes the multiplier run steeply away from the grazing
+    point, and it crosses +1 a little beside it); returns the events so taken over (to be listed once)."""
+    taken: list[Bifurcation] = []
+    for bif in listed:
+        if bif.kind not in ("branch_point", "subharmonic_doubling") or not _jumped(bif, settings):
+            continue
+        pool = [e for e in listed if e.kind in TRANSITION_KINDS and not e.changes_stability and e not in taken
+                and abs(e.lam - bif.lam) <= settings.event_reach]
+        if pool:
+            near = min(pool, key=lambda e: abs(e.lam - bif.lam))
+            taken.append(near)
+            _take_over(bif, near, f" at {near.lam:.6g}")
+    return taken
