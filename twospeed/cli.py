@@ -523,7 +523,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "per mesh period, 16 for the standard set; 1 = single shooting)")
     p.add_argument("--smooth", action="store_true",
                    help="no switching events (grazing, clutch switching) and no branch switching at +1 crossings: "
-                        "the continuation of a smooth map, about twice as fast on the standard range")
+                        "the continuation of a smooth map (0.68x the period-map evaluations on the standard range)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument("--atlas", metavar="DIR", help=f"print the danger band of 'twospeed attractors --out DIR' for these "
