@@ -12,6 +12,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from twospeed.analysis.continuation import BIFURCATION_KINDS
 from twospeed.cli import build_parser, main
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -67,7 +68,8 @@ def test_continue_writes_branches_bifurcations_and_figures(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "period_doubling" in r.stdout
     lines = r.stdout.strip().splitlines()
-    assert len(lines) <= 6, r.stdout  # a summary, however many bifurcations there are
+    # a summary (5 lines), the danger band's line and the figures' folder, however many bifurcations there are
+    assert len(lines) <= 7 and not any(line.split()[0] in BIFURCATION_KINDS for line in lines), r.stdout
     orbits = pd.read_csv(tmp_path / "continuation.csv")
     assert orbits.omega_h.min() == pytest.approx(0.84) and orbits.omega_h.max() == pytest.approx(0.87)
     assert not orbits[orbits.omega_h < 0.85].stable.eq(False).any()  # stable below the doubling at 0.851
