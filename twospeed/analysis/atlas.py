@@ -295,11 +295,13 @@ def attractor_atlas(
     if todo or cached is None:
         bar.set_postfix_str("starts from the sweeps and the continuation")
         starts, bifurcations = atlas_starts(p, points, step, grid, sweeps=sweeps, continuation=continuation)
+        starts_s = time.perf_counter() - t0
         cached = {"key": STARTS_KEY, "bifurcations": bifurcations,
                   "extra_starts_per_point": {str(w): len(starts[w]) for w in points}}
         store.add(cached)
         _run_points([(p, grid, s, w, starts[w]) for w in todo], store, workers=workers, scheduler=scheduler, bar=bar)
-    starts_s = time.perf_counter() - t0 if todo else 0.0
+    else:
+        starts_s = 0.0
     rows = [row for w in points if keys[w] in store.done for row in store.done[keys[w]]["rows"]]
     meta = {**header, "seed": s.seed, "workers": workers, "scheduler": scheduler,
             "wall_time_s": time.perf_counter() - t0, "starts_wall_time_s": starts_s,
