@@ -213,6 +213,10 @@ def test_backlash_oscillator_softening_folds_bracket_sweep_jumps():
     assert idx, "no backward-running (middle) part"
     assert all(not branch.points[i].stable for i in idx)
     assert all(pt.stable for i, pt in enumerate(branch.points) if i not in idx and not (low < pt.lam < high))
+    segments = branch.stable_segments()  # the branch's stable parts below and above the middle branch
+    assert len(segments) == 2 and segments[0].stop <= min(idx) and max(idx) < segments[1].start
+    assert [i for s in segments for i in range(len(branch.points))[s]] == [
+        i for i, pt in enumerate(branch.points) if pt.stable]
     step = 0.005
     up = np.round(np.arange(0.6, 1.3 + 1e-9, step), 6)
     jumps_up = _jumps(up, _oscillator_sweep(pb, up, [1.1, 0.0]))

@@ -257,16 +257,16 @@ def attractors_and_landing(res: ContinuationResult) -> None:
     savefig(fig, "landing_from_rest.png")
     rows = []
     for b in res.branches:
-        segs = [b.lam[s] for s in res.stable_segments(b)]
+        segs = [b.lam[s] for s in b.stable_segments()]
         if not segs:
             continue
         found = periodic[periodic.branch == b.index]
         rows.append({"branch": b.index, "period_multiple": b.multiple,
                      "stable_ranges": "; ".join(f"{x.min():.3f}-{x.max():.3f}" for x in segs if len(x) > 1),
                      "kv1_max_stable": float(np.nanmax(np.concatenate([b.column("kv1")[s]
-                                                                       for s in res.stable_segments(b)]))),
+                                                                       for s in b.stable_segments()]))),
                      "odte1_max_stable_um": float(np.nanmax(np.concatenate([b.column("odte1_um")[s]
-                                                                            for s in res.stable_segments(b)]))),
+                                                                            for s in b.stable_segments()]))),
                      "found_by_atlas_at": _grid_ranges(found.omega_h.to_numpy(), ATLAS_GRID[2]),
                      "atlas_basin_max": f"{found.response_basin_fraction.max():.2f}" if len(found) else "",
                      "stop_reason": b.stop_reason})

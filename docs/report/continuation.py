@@ -150,13 +150,13 @@ def run() -> None:
 
 
 def _stable_segments(res) -> list[pd.DataFrame]:
-    """The stable runs of every branch (``ContinuationResult.stable_segments``), split where omega_h turns
+    """The stable runs of every branch (``Branch.stable_segments``), split where omega_h turns
     (a non-smooth fold can pass without a change of stability), sorted by omega_h."""
     out = []
     for b in res.branches:
         df = b.to_dataframe()
         turn = np.r_[False, np.diff(np.sign(np.diff(df.omega_h.to_numpy()))) != 0, False]
-        for run in res.stable_segments(b):
+        for run in b.stable_segments():
             starts = [run.start] + [i for i in range(run.start, run.stop) if turn[i]] + [run.stop]
             for lo, hi in zip(starts[:-1], starts[1:]):
                 if hi - lo > 1:

@@ -144,6 +144,20 @@ class Branch:
     def stable(self) -> np.ndarray:
         return np.array([pt.stable for pt in self.points], dtype=bool)
 
+    def stable_segments(self) -> list[slice]:
+        """Runs of consecutive stable orbits of this branch (slices into ``points``)."""
+        st = self.stable
+        out, start = [], None
+        for i, s in enumerate(st):
+            if s and start is None:
+                start = i
+            if not s and start is not None:
+                out.append(slice(start, i))
+                start = None
+        if start is not None:
+            out.append(slice(start, len(st)))
+        return out
+
     def rows(self) -> list[dict[str, Any]]:
         out = []
         for i, pt in enumerate(self.points):
@@ -267,7 +281,7 @@ class ContinuationResult:
         """A few lines: branches and orbits, the stable ranges, the bifurcations by kind."""
         p = self.parameter
         orbits = sum(len(b.points) for b in self.branches)
-        stable = sum(len(self.stable_segments(b)) for b in self.branches)
+        stable = sum(len(b.stable_segments()) for b in self.branches)
         def ranges(branches: Sequence[Branch]) -> str:
             return ", ".join(f"{lo:.4g}-{hi:.4g}" for lo, hi in self.stable_ranges(branches)) or "none"
 
@@ -278,19 +292,6 @@ class ContinuationResult:
                 f"on the others (stable orbits beside or instead of the first branch's)",
                 f"{len(self.bifurcations)} bifurcations: {kinds}"]
 
-    def stable_segments(self, branch: Branch) -> list[slice]:
-        """Runs of consecutive stable points of a branch."""
-        st = branch.stable
-        out, start = [], None
-        for i, s in enumerate(st):
-            if s and start is None:
-                start = i
-            if not s and start is not None:
-                out.append(slice(start, i))
-                start = None
-        if start is not None:
-            out.append(slice(start, len(st)))
-        return out
 
 
 def bifurcations_path(path: str | Path) -> Path:
