@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
 import pytest
 
 from twospeed import Parameters, plotting
+from twospeed.analysis.continuation import Branch, ContinuationResult, ContinuationSettings, OrbitPoint
 from twospeed.analysis.results import file_stem
 from twospeed.analysis.sweep import clutch_stiffness_variants, module_variants
 from twospeed.cosim import figures
@@ -103,3 +105,22 @@ def test_system_figure_has_one_panel_per_unit_named_by_the_fmus(fmu_dist, tmp_pa
     assert captured["labels"]["transmission.omega_1_rad_s"] == "transmission: Speed of gear 1"
     assert captured["scales"]["transmission.clutch_windup_rad"] == 1e3
     assert (tmp_path / "system.png").stat().st_size > 10_000
+
+
+def test_response_legend_groups_the_branches_switched_from_one_branch():
+    """A branch switched at a +1 crossing (its parent's period) shares one legend entry with the others switched
+    from the same root; seeded and period-doubled branches keep their own."""
+    def branch(index: int, multiple: int, parent: int | None, mu: float) -> Branch:
+        points = [OrbitPoint(lam=lam, y=np.zeros(2), multipliers=np.array([mu]), tangent_lam=1.0, key=64,
+                             newton_iterations=2, residual=0.0, metrics={"odte1_um": lam + index})
+                  for lam in (1.0, 1.1, 1.2)]
+        return Branch(index=index, multiple=multiple, parameter="omega_h", points=points, parent=parent)
+
+    branches = [branch(0, 1, None, 0.5), branch(1, 2, 0, 0.5), branch(2, 1, 0, 2.0), branch(3, 1, 2, 0.5)]
+    result = ContinuationResult(problem=SimpleNamespace(parameter="omega_h"), settings=ContinuationSettings(),
+                                branches=branches, bifurcations=[])
+    for fig in (plotting.plot_response(result, "odte1_um"), plotting.plot_multipliers(result)):
+        labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+        assert labels.count("2 branches switched from branch 0 at +1 crossings") == 1
+        assert "branch 0 (period x1)" in labels and "branch 1 (period x2)" in labels
+        assert not any(label.startswith(("branch 2", "branch 3")) for label in labels)

@@ -27,7 +27,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from ..analysis.continuation import ContinuationResult
+    from ..analysis.continuation import Branch, ContinuationResult
     from ..analysis.nonlinear import BifurcationResult, PoincareSection, Section, TimeHistory
     from ..analysis.results import StudyResult, SweepResult
 
@@ -430,6 +430,37 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
+def _branch_styles(result: ContinuationResult) -> dict[int, tuple[str, str]]:
+    """(colour, legend label) per branch index: a branch switched at a +1 crossing (its parent's period) shares
+    one colour and label with every branch switched from the same root branch (label them once)."""
+    by_index = {b.index: b for b in result.branches}
+
+    def root(b: Branch) -> Branch:
+        while b.parent in by_index and by_index[b.parent].multiple == b.multiple:
+            b = by_index[b.parent]
+        return b
+
+    groups: dict[tuple[int, bool], list[int]] = {}
+    for b in result.branches:
+        r = root(b)
+        groups.setdefault((r.index, r is not b), []).append(b.index)
+    cycle = _color_cycle()
+    out: dict[int, tuple[str, str]] = {}
+    for k, ((r, switched), members) in enumerate(groups.items()):
+        label = (f"{len(members)} branches switched from branch {r} at +1 crossings" if switched
+                 else f"branch {r} (period x{by_index[r].multiple})")
+        out.update({index: (cycle[k % len(cycle)], label) for index in members})
+    return out
+
+
+def _first_time(label: str, shown: set[str]) -> str | None:
+    """label the first time it is asked for (one legend entry per label), else None."""
+    if label in shown:
+        return None
+    shown.add(label)
+    return label
+
+
 def plot_response(result: ContinuationResult, metric: str = "odte1_um", *,
                   sweeps: Sequence[SweepResult] = (), title: str = "", all_bifurcations: bool = False) -> Figure:
     """Frequency response of one metric: stable solid, unstable dashed, bifurcations marked, sweeps as dots.
@@ -440,14 +471,14 @@ def plot_response(result: ContinuationResult, metric: str = "odte1_um", *,
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9.0, 5.2), constrained_layout=True)
     par = result.parameter
+    styles, shown = _branch_styles(result), set()
     for b in result.branches:
         if not b.points:
             continue
         x = b.lam
         y = b.column(metric)
         stable = b.stable
-        color = f"C{b.index % 10}"
-        label = f"branch {b.index} (period x{b.multiple})"
+        color, label = styles[b.index][0], _first_time(styles[b.index][1], shown)
         for start, stop in _runs(stable):
             ax.plot(x[start:stop], y[start:stop], "-" if stable[start] else "--", color=color, lw=1.4 if stable[start]
                     else 0.9, label=label)
@@ -478,10 +509,12 @@ def plot_multipliers(result: ContinuationResult, *, title: str = "") -> Figure:
     """Largest Floquet-multiplier modulus along every branch (log scale), with the stability limit 1."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9.0, 4.5), constrained_layout=True)
+    styles, shown = _branch_styles(result), set()
     for b in result.branches:
         if b.points:
-            ax.semilogy(b.lam, [pt.max_multiplier for pt in b.points], ".-", ms=2, lw=0.8, color=f"C{b.index % 10}",
-                        label=f"branch {b.index} (period x{b.multiple})")
+            color, label = styles[b.index]
+            ax.semilogy(b.lam, [pt.max_multiplier for pt in b.points], ".-", ms=2, lw=0.8, color=color,
+                        label=_first_time(label, shown))
     ax.axhline(1.0, color="black", lw=0.8, label="|multiplier| = 1: stability limit")
     ax.set_xlabel(OMEGA_H_LABEL if result.parameter == "omega_h" else result.parameter)
     ax.set_ylabel("largest |Floquet multiplier| (-)")
@@ -528,12 +561,12 @@ def plot_landing(result: ContinuationResult, fresh: SweepResult, landed: Sequenc
     fresh-start sweep's points coloured by the branch they were matched to (grey crosses: none)."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(10.0, 5.0), constrained_layout=True)
+    styles, shown = _branch_styles(result), set()
     for b in result.branches:
         if not b.points:
             continue
         x, y, stable = b.lam, b.column(metric), b.stable
-        color = _color_cycle()[b.index % len(_color_cycle())]
-        label = f"branch {b.index} (period x{b.multiple}), stable"
+        color, label = styles[b.index][0], _first_time(f"{styles[b.index][1]}, stable", shown)
         for start, stop in _runs(stable):
             if stable[start]:
                 ax.plot(x[start:stop], y[start:stop], "-", color=color, lw=1.3, label=label)
@@ -541,10 +574,9 @@ def plot_landing(result: ContinuationResult, fresh: SweepResult, landed: Sequenc
             else:
                 ax.plot(x[start:stop], y[start:stop], ":", color=color, lw=0.6)
     w, v = fresh.column("omega_h"), fresh.column(metric)
-    for index in sorted({i for i in landed if i is not None}):
-        mask = np.array([i == index for i in landed])
-        ax.plot(w[mask], v[mask], "o", ms=3.5, mfc="none", color=_color_cycle()[index % len(_color_cycle())],
-                label=f"start from rest lands on branch {index}")
+    for color, label in dict.fromkeys(styles[i] for i in sorted({i for i in landed if i is not None})):
+        mask = np.array([i is not None and styles[i] == (color, label) for i in landed])
+        ax.plot(w[mask], v[mask], "o", ms=3.5, mfc="none", color=color, label=f"start from rest lands on {label}")
     none = np.array([i is None for i in landed])
     if none.any():
         ax.plot(w[none], v[none], "x", ms=3.5, color="0.4", label="start from rest: on no stable branch")
