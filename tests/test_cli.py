@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import re
 import subprocess
@@ -78,6 +79,9 @@ def test_continue_writes_branches_bifurcations_and_figures(tmp_path):
     listed = re.search(r"(\d+) bifurcations: ", r.stdout)
     assert listed and int(listed.group(1)) == len(bif)  # the full list is in the CSV
     assert {"detail", "events"} <= set(bif.columns)
+    meta = json.loads((tmp_path / "continuation.json").read_text())  # the sidecar counts what the CSV lists
+    assert {k: v["located"] for k, v in meta["bifurcation_counts"].items()} == bif.kind.value_counts().to_dict()
+    assert len(meta["stability_changes"]) == int(bif.changes_stability.sum())
     assert list(tmp_path.glob("*.png"))
 
 

@@ -229,7 +229,11 @@ class ContinuationResult:
                           f"{self.parameter}_min": float(b.lam.min()) if b.points else None,
                           f"{self.parameter}_max": float(b.lam.max()) if b.points else None}
                          for b in self.branches],
-            "bifurcations": [_jsonable(b.row(self.parameter)) for b in self.bifurcations],
+            # every bifurcation is a row of the bifurcation CSV; here the counts and those a sweep can meet
+            "bifurcation_counts": {k: {"located": n, "changing_stability": c}
+                                   for k, (n, c) in self.bifurcation_counts().items()},
+            "stability_changes": [_jsonable(b.row(self.parameter)) for b in self.bifurcations
+                                  if b.changes_stability],
         }
         prob = self.problem
         if isinstance(prob, TransmissionProblem):
