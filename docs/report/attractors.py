@@ -258,7 +258,7 @@ def attractors_and_landing(res: ContinuationResult) -> None:
     rows = []
     for b in res.branches:
         segs = [b.lam[s] for s in b.stable_segments()]
-        if not segs:
+        if not any(len(x) > 1 for x in segs):  # no stable range (single stable orbits only)
             continue
         found = periodic[periodic.branch == b.index]
         rows.append({"branch": b.index, "period_multiple": b.multiple,
