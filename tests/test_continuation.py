@@ -19,7 +19,7 @@ from twospeed.analysis.continuation import (
     to_absolute,
     to_reduced,
 )
-from twospeed.analysis.continuation.events import TRANSITION_KINDS
+from twospeed.analysis.continuation.events import TRANSITION_KINDS, event_signature, transitions
 from twospeed.analysis.frequency_response import continue_response, sweep_states
 from twospeed.model.eigen import linear_matrices
 from twospeed.model.equations import pack
@@ -585,3 +585,26 @@ def test_isola_goes_on_past_its_transitions_onto_the_stable_orbits_beside_it(sta
             assert settled.metrics["odte1_um"] == pytest.approx(odte1, rel=0.003)
         continued = _stable_odte1_at(res.branches[1:], omega_h)
         assert any(v == pytest.approx(settled.metrics["odte1_um"], rel=0.003) for v in continued), (omega_h, continued)
+
+
+@pytest.mark.slow
+def test_isola_window_at_1_78_changes_stability_without_a_step_end_event(standard):
+    """The limitation of docs/validation.md 5.8: on the isola's large orbit a real multiplier passes +1 smoothly
+    at 1.7808 and the orbit is stable again at 1.7870, where RK4 stages (not step ends) cross pair 12's backlash
+    edge - and the step-end event signature does not change anywhere in between, so a continuation step over the
+    window sees two stable orbits with one signature."""
+    problem = TransmissionProblem(standard)
+    orbit = max((pt for pb, pt in attractor_seeds(problem, [1.75]) if pb.multiple == 1),
+                key=lambda pt: pt.metrics["odte1_um"])
+    path = np.r_[np.arange(1.752, 1.7795, 0.002), np.arange(1.7800, 1.7860, 0.0005), np.arange(1.7860, 1.78725, 1e-4)]
+    orbits = {}
+    for omega_h in np.round(path, 5):
+        orbit = solve_orbit(problem, orbit.y, float(omega_h))  # natural continuation: Newton from the last orbit
+        orbits[float(omega_h)] = orbit
+    assert orbits[1.78].stable and orbits[1.7869].max_multiplier > 1.0 and orbits[1.7872].stable
+    unstable = [w for w, pt in orbits.items() if not pt.stable]
+    assert min(unstable) == pytest.approx(1.781, abs=6e-4) and max(unstable) == pytest.approx(1.7869, abs=1.5e-4)
+    assert all(pt.multipliers[0].real > 1.0 for w, pt in orbits.items() if w in unstable)  # real, through +1
+    first = event_signature(problem.switching(orbits[1.78].y, 1.78))
+    for omega_h in (1.7805, 1.782, 1.785, 1.7868, 1.7872):
+        assert transitions(first, event_signature(problem.switching(orbits[omega_h].y, omega_h))) == []
