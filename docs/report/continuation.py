@@ -3,6 +3,8 @@ orbit is born or dies, the sweeps' jumps against them, the stable branches again
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pandas as pd
 
@@ -21,6 +23,8 @@ RUN_BEGIN = "<!-- continuation run: written by docs/make_report.py (section cont
 RUN_END = "<!-- end of continuation run -->"
 CHANGES_BEGIN = "<!-- stability changes: written by docs/make_report.py (section continuation) -->"
 CHANGES_END = "<!-- end of stability changes -->"
+CASCADE_BEGIN = "<!-- cascade: written by docs/make_report.py (section continuation) -->"
+CASCADE_END = "<!-- end of cascade -->"
 JUMPS_BEGIN = "<!-- sweep jumps: written by docs/make_report.py (section continuation) -->"
 JUMPS_END = "<!-- end of sweep jumps -->"
 OFF_BEGIN = "<!-- atlas orbits off the continuation: written by docs/make_report.py (section continuation) -->"
@@ -28,6 +32,8 @@ OFF_END = "<!-- end of atlas orbits off the continuation -->"
 SAME_LAM = 1e-3
 """Bifurcations of one kind within this in omega_h and 0.5 % in ODTE1 are one event on several branches (the phase
 copies of 5.2 and the cascade's branches reached from several parents)."""
+PATTERN = re.compile(r"pattern of (\d+) of its \d+ shooting segments doubles")
+"""The words a subharmonic doubling's detail names the doubled pattern with (branches.py: _name_doubled_pattern)."""
 SHORT_NAMES = {"odte1_um": "ODTE1", "kv1": "Kv1"}
 """The metrics the jump check reads, as the text names them."""
 ATLAS_MATCH_LAM = 0.006
@@ -57,6 +63,9 @@ def run() -> None:
     note("cont_stability_change_events", len(changes))
     write_block(RUN_BEGIN, RUN_END, _run_lines(res, counts))
     write_block(CHANGES_BEGIN, CHANGES_END, _change_lines(changes))
+    cascade = cascade_table(res)
+    write_table(cascade, "continuation_cascade.csv", digits=6)
+    write_block(CASCADE_BEGIN, CASCADE_END, _cascade_lines(cascade))
 
     up, down = standard_sweeps()
     jump_rows = jump_table(res, up, down)
@@ -150,6 +159,40 @@ def _change_lines(changes: pd.DataFrame) -> list[str]:
         where = f"{r['omega_h']:.4f}" + (f" (+-{r['omega_h_spread'] / 2:.1e})" if r["omega_h_spread"] > 5e-5 else "")
         lines.append(f"| {where} | {r['kind'].replace('_', ' ')} | {r['branches']} | {_mu(r)} | "
                      f"{r['odte1_um']:.3g} / {r['kv1']:.3g} | {r['detail'] or '-'} |")
+    return lines
+
+
+def cascade_table(res: ContinuationResult) -> pd.DataFrame:
+    """The branches switched at subharmonic doublings grouped by the mesh periods their orbits repeat after (twice
+    the doubled pattern; a root branch: the pattern of its first switched child), each level's stable omega_h ranges
+    (merged over its branches) and the bifurcations other than folds where its orbits gain or lose stability."""
+    born = {b.child_branch: b for b in res.bifurcations if b.child_branch is not None}
+    by_index = {b.index: b for b in res.branches}
+    level: dict[int, int] = {}
+    for b in res.branches:
+        bif = born.get(b.index)
+        found = PATTERN.search(bif.detail) if bif is not None else None
+        if found is None or by_index[bif.branch].multiple != b.multiple:
+            continue
+        level.setdefault(bif.branch, int(found.group(1)))  # a root: the pattern that doubles on it first
+        level[b.index] = 2 * int(found.group(1))
+    rows = []
+    for periods in sorted(set(level.values())):
+        members = [by_index[i] for i in sorted(level) if level[i] == periods]
+        events = stability_changes(ContinuationResult(res.problem, res.settings, members, [
+            b for b in res.bifurcations if b.branch in {m.index for m in members} and b.kind != "fold"]))
+        rows.append({"mesh_periods": periods, "branches": " ".join(str(m.index) for m in members),
+                     "stable_ranges": ", ".join(f"{lo:.4f}-{hi:.4f}" for lo, hi in res.stable_ranges(members)),
+                     "stability_changes": ", ".join(f"{r.kind.replace('_', ' ')} {r.omega_h:.4f}"
+                                                    for r in events.itertuples()) if len(events) else ""})
+    return pd.DataFrame(rows)
+
+
+def _cascade_lines(cascade: pd.DataFrame) -> list[str]:
+    lines = ["| orbits repeating after (mesh periods) | branches | stable omega_h (merged) | where they gain or lose "
+             "stability (folds aside) |", "|---|---|---|---|"]
+    lines += [f"| {r['mesh_periods']} | {r['branches']} | {r['stable_ranges']} | {r['stability_changes'] or '-'} |"
+              for r in cascade.to_dict("records")]
     return lines
 
 
