@@ -6,8 +6,11 @@ when it reaches further, on the grid's step), the continuation's unstable orbits
 along their most unstable direction (:func:`twospeed.analysis.frequency_response.continue_response` over
 the grid's range, seeded from rest, the sweeps and the attractor search every 0.1: the isola of the large
 response is reached only from the last), and ``states`` starts sampled in the box. Points run in worker
-processes or on a Dask cluster. Each finished point is appended to ``attractors.points.jsonl`` in the
-checkpoint folder at once, so an interrupted run loses no finished point, and the same call resumes.
+processes or on a Dask cluster, each in two parts: rest and the box (:func:`~.attractors.box_part`), which
+need no other start and are submitted at once, while this process runs the sweeps and the continuation;
+then the extra starts, knowing the box's orbits and groups (:func:`~.attractors.point_of`). Each finished
+point (both parts) is appended to ``attractors.points.jsonl`` in the checkpoint folder at once, so an
+interrupted run loses no finished point, and the same call resumes.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import multiprocessing
 import os
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..model.parameters import Parameters
-from .attractors import AtlasResult, AttractorSettings, TransmissionAtlas, atlas_point
+from .attractors import AtlasResult, AttractorSettings, Settled, TransmissionAtlas, box_part, point_of
 from .continuation import ShootingError, TransmissionProblem
 from .continuation.events import EventSignature, event_signature
 from .frequency_response import continue_response, sweep_states
@@ -150,18 +153,41 @@ def model_hooks(model: TransmissionAtlas) -> dict[str, Any]:
     return {"signature": _signatures(model), "phase_states": _phase_states(model)}
 
 
-def _point_job(p: Parameters, grid: SweepSettings, settings: AttractorSettings, omega_h: float,
-               extra: list[tuple[str, np.ndarray]], plane: tuple[str, float] | None = None) -> dict[str, Any]:
-    """One grid point (run in a worker): its rows and cost. The model is built once per process.
+@dataclass(frozen=True)
+class _Point:
+    """One point of a run: its checkpoint key, parameter set and omega_h (and a plane's parameter and value)."""
 
-    ``plane``: (parameter, value) of a parameter plane's point, put first in its rows."""
+    key: str
+    p: Parameters
+    omega_h: float
+    plane: tuple[str, float] | None = None
+
+
+def _model(p: Parameters, grid: SweepSettings) -> TransmissionAtlas:
+    """The point's model, built once per process."""
     if (p, grid) not in _MODELS:
         _MODELS[(p, grid)] = TransmissionAtlas(p, grid=grid)
+    return _MODELS[(p, grid)]
+
+
+def _box_job(point: _Point, grid: SweepSettings, settings: AttractorSettings) -> tuple[Settled, float]:
+    """A point's box part (rest and the box; run in a worker) and its wall time (s)."""
     t0 = time.perf_counter()
-    pt = atlas_point(_MODELS[(p, grid)], omega_h, settings=settings, extra_starts=extra)
-    rows = pt.rows() if plane is None else [{plane[0]: plane[1], **row} for row in pt.rows()]
-    return {"key": _point_key(plane, omega_h), "omega_h": omega_h, "rows": rows, "newton_calls": pt.newton_calls,
-            "wall_time_s": time.perf_counter() - t0}
+    box = box_part(_model(point.p, grid), point.omega_h, settings=settings)
+    return box, time.perf_counter() - t0
+
+
+def _extra_job(point: _Point, grid: SweepSettings, settings: AttractorSettings, box: Settled, box_wall_s: float,
+               extra: list[tuple[str, np.ndarray]]) -> dict[str, Any]:
+    """A point's extra starts settled knowing its box part (run in a worker): the finished point's rows and cost.
+
+    ``plane``'s (parameter, value) goes first in the rows of a parameter plane's point."""
+    t0 = time.perf_counter()
+    pt = point_of(_model(point.p, grid), point.omega_h, box, extra, settings=settings)
+    rows = pt.rows() if point.plane is None else [{point.plane[0]: point.plane[1], **row} for row in pt.rows()]
+    extra_wall_s = time.perf_counter() - t0
+    return {"key": point.key, "omega_h": point.omega_h, "rows": rows, "newton_calls": pt.newton_calls,
+            "wall_time_s": box_wall_s + extra_wall_s, "part_wall_time_s": {"box": box_wall_s, "extra": extra_wall_s}}
 
 
 def _point_key(plane: tuple[str, float] | None, omega_h: float) -> str:
@@ -202,42 +228,90 @@ class _Checkpoint:
                 fh.write(json.dumps(rec, default=float) + "\n")
 
 
-def _run_local(jobs: list[tuple], workers: int, on_done: Callable[[dict], None]) -> None:
-    if workers <= 1:
-        for job in jobs:
-            on_done(_point_job(*job))
-        return
-    os.environ["OPENBLAS_NUM_THREADS"] = "1"  # the spawned workers' small dense solves (see bench_continuation)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = [pool.submit(_point_job, *job) for job in jobs]
-        for fut in as_completed(futures):
-            on_done(fut.result())
+class _Jobs:
+    """Jobs on worker processes or a Dask cluster, or (one worker) run at once here; finished ones as they come."""
+
+    def __init__(self, workers: int, scheduler: str | None):
+        self.workers, self.scheduler = workers, scheduler
+        self.pool: Any = None
+
+    def __enter__(self) -> _Jobs:
+        if self.scheduler:
+            from distributed import Client
+
+            self.pool = Client(self.scheduler)
+        elif self.workers > 1:
+            os.environ["OPENBLAS_NUM_THREADS"] = "1"  # the spawned workers' small dense solves (see bench_continuation)
+            self.pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"))
+        return self
+
+    def __exit__(self, kind, error, trace) -> None:
+        if isinstance(self.pool, ProcessPoolExecutor):
+            self.pool.shutdown(wait=True, cancel_futures=error is not None)  # interrupted: drop the queue
+        elif self.pool is not None:
+            self.pool.close()
+
+    def submit(self, job: Callable[..., Any], *args: Any) -> Any:
+        """The job's future (with one worker: run now, its result or error held by a finished future)."""
+        if self.scheduler:
+            return self.pool.submit(job, *args, pure=False)
+        if self.pool is not None:
+            return self.pool.submit(job, *args)
+        done: Future = Future()
+        try:
+            done.set_result(job(*args))
+        except Exception as exc:  # raised where its result is asked for, as from a worker
+            done.set_exception(exc)
+        return done
+
+    def finished(self, futures: Iterable[Any]) -> set[Any]:
+        """The futures done (waits until one is)."""
+        if self.scheduler:
+            from distributed import wait as dask_wait
+
+            return set(dask_wait(list(futures), return_when="FIRST_COMPLETED").done)
+        return wait(list(futures), return_when=FIRST_COMPLETED).done
 
 
-def _run_dask(jobs: list[tuple], address: str, on_done: Callable[[dict], None]) -> None:
-    from distributed import Client
-    from distributed import as_completed as dask_completed
+def _run_points(points: Sequence[_Point], grid: SweepSettings, settings: AttractorSettings,
+                extra_starts: Callable[[], Mapping[str, list[tuple[str, np.ndarray]]]], store: _Checkpoint, *,
+                workers: int, scheduler: str | None, bar) -> float:
+    """Every point in two parts, each finished point stored at once; returns the wall time (s) of the starts.
 
-    with Client(address) as client:
-        for fut in dask_completed([client.submit(_point_job, *job, pure=False) for job in jobs]):
-            on_done(fut.result())
+    The box parts (rest and the box) are submitted at once; meanwhile ``extra_starts()`` computes here each
+    point's extra starts (by key: the sweeps, the continuation), and each point's extra part is submitted as
+    soon as its box part and the starts are done. The starts are always computed (they name the families)."""
+    boxes_done = [0]
 
+    def box_finished(_) -> None:
+        boxes_done[0] += 1
+        bar.set_postfix_str(f"box parts {boxes_done[0]}/{len(points)}")
 
-def _run_points(jobs: list[tuple], store: _Checkpoint, *, workers: int, scheduler: str | None, bar) -> None:
-    """Run the jobs (``_point_job`` arguments) on workers or Dask, each finished point stored at once."""
-
-    def done(rec: dict[str, Any]) -> None:
-        store.add(rec)
-        bar.set_postfix_str(f"{rec['key']}: {len(rec['rows'])} attractors")
-        bar.update(1)
-
-    try:
-        if scheduler:
-            _run_dask(jobs, scheduler, done)
-        else:
-            _run_local(jobs, min(workers, max(len(jobs), 1)), done)
-    finally:
-        bar.close()
+    with _Jobs(min(workers, max(len(points), 1)), scheduler) as jobs:
+        try:
+            running: dict[Any, tuple[_Point, bool]] = {}
+            for point in points:
+                fut = jobs.submit(_box_job, point, grid, settings)
+                fut.add_done_callback(box_finished)
+                running[fut] = (point, True)
+            bar.set_postfix_str("starts from the sweeps and the continuation, box parts running")
+            t0 = time.perf_counter()
+            extra = extra_starts()
+            starts_s = time.perf_counter() - t0
+            while running:
+                for fut in jobs.finished(running):
+                    point, is_box = running.pop(fut)
+                    if is_box:
+                        running[jobs.submit(_extra_job, point, grid, settings, *fut.result(),
+                                            extra[point.key])] = (point, False)
+                        continue
+                    rec = fut.result()
+                    store.add(rec)
+                    bar.set_postfix_str(f"{rec['key']}: {len(rec['rows'])} attractors")
+                    bar.update(1)
+        finally:
+            bar.close()
+    return starts_s
 
 
 def _progress_bar(total: int, done: int, label: str, enabled: bool):
@@ -253,9 +327,17 @@ def _grid_points(omega_hs: Iterable[float], grid: SweepSettings) -> tuple[list[f
     return points, (float(np.min(np.diff(points))) if len(points) > 1 else grid.omega_h_step)
 
 
-def _cost(store: _Checkpoint, keys: Sequence[str]) -> dict[str, Any]:
+def _cost(store: _Checkpoint, keys: Sequence[str], ran: Sequence[str], *, wall_s: float,
+          starts_s: float) -> dict[str, Any]:
+    """The sidecar's times: the run's wall time, the starts', every point's own (both parts, in its workers) and
+    how many ran at once on average over this call ((starts + the points run now) / wall)."""
     finished = [store.done[k] for k in keys if k in store.done]
-    return {"point_wall_time_s": {rec["key"]: rec["wall_time_s"] for rec in finished},
+    own_s = sum(store.done[k]["wall_time_s"] for k in ran if k in store.done)
+    return {"wall_time_s": wall_s, "starts_wall_time_s": starts_s,
+            "point_wall_time_s": {rec["key"]: rec["wall_time_s"] for rec in finished},
+            "point_part_wall_time_s": {rec["key"]: rec["part_wall_time_s"] for rec in finished
+                                       if "part_wall_time_s" in rec},
+            "parallel_share": (starts_s + own_s) / wall_s if ran and wall_s > 0 else math.nan,
             "newton_calls": int(sum(rec["newton_calls"] for rec in finished))}
 
 
@@ -292,20 +374,24 @@ def attractor_atlas(
     todo = [w for w in points if keys[w] not in store.done]
     bar = _progress_bar(len(points), len(points) - len(todo), "attractor atlas", progress)
     cached = store.done.get(STARTS_KEY)
+    starts_s = 0.0
     if todo or cached is None:
-        bar.set_postfix_str("starts from the sweeps and the continuation")
-        starts, bifurcations = atlas_starts(p, points, step, grid, sweeps=sweeps, continuation=continuation)
-        starts_s = time.perf_counter() - t0
-        cached = {"key": STARTS_KEY, "bifurcations": bifurcations,
-                  "extra_starts_per_point": {str(w): len(starts[w]) for w in points}}
-        store.add(cached)
-        _run_points([(p, grid, s, w, starts[w]) for w in todo], store, workers=workers, scheduler=scheduler, bar=bar)
+        def extra_starts() -> dict[str, list[tuple[str, np.ndarray]]]:
+            starts, bifurcations = atlas_starts(p, points, step, grid, sweeps=sweeps, continuation=continuation)
+            store.add({"key": STARTS_KEY, "bifurcations": bifurcations,
+                       "extra_starts_per_point": {str(w): len(starts[w]) for w in points}})
+            return {keys[w]: starts[w] for w in points}
+
+        starts_s = _run_points([_Point(keys[w], p, w) for w in todo], grid, s, extra_starts, store, workers=workers,
+                               scheduler=scheduler, bar=bar)
+        cached = store.done[STARTS_KEY]
     else:
-        starts_s = 0.0
+        bar.close()
     rows = [row for w in points if keys[w] in store.done for row in store.done[keys[w]]["rows"]]
     meta = {**header, "seed": s.seed, "workers": workers, "scheduler": scheduler,
-            "wall_time_s": time.perf_counter() - t0, "starts_wall_time_s": starts_s,
-            "points_resumed": len(points) - len(todo), **_cost(store, list(keys.values())),
+            "points_resumed": len(points) - len(todo),
+            **_cost(store, list(keys.values()), [keys[w] for w in todo], wall_s=time.perf_counter() - t0,
+                    starts_s=starts_s),
             "extra_starts_per_point": cached["extra_starts_per_point"]}
     bifurcations = cached["bifurcations"]
     return AtlasResult(table=pd.DataFrame(rows), metadata=meta, bifurcations=bifurcations,
@@ -394,13 +480,16 @@ def attractor_plane(
     keys = {(v, w): _point_key((parameter, v), w) for v in values for w in points}
     todo = [vw for vw in keys if keys[vw] not in store.done]
     bar = _progress_bar(len(keys), len(keys) - len(todo), f"attractor plane ({parameter})", progress)
-    jobs = []
-    for v in values:
-        if any(vw[0] == v for vw in todo):
-            bar.set_postfix_str(f"sweeps at {parameter} = {v:g}")
+
+    def extra_starts() -> dict[str, list[tuple[str, np.ndarray]]]:
+        out = {}
+        for v in dict.fromkeys(value for value, _ in todo):
             starts, _ = atlas_starts(variants[v], points, step, grid, sweeps=sweeps, continuation=False)
-            jobs += [(variants[v], grid, s, w, starts[w], (parameter, v)) for (value, w) in todo if value == v]
-    _run_points(jobs, store, workers=workers, scheduler=scheduler, bar=bar)
+            out.update({keys[(v, w)]: starts[w] for w in points})
+        return out
+
+    starts_s = _run_points([_Point(keys[(v, w)], variants[v], w, (parameter, v)) for v, w in todo], grid, s,
+                           extra_starts, store, workers=workers, scheduler=scheduler, bar=bar)
     atlases = {}
     for v in values:
         rows = [{k: x for k, x in row.items() if k != parameter} for w in points if keys[(v, w)] in store.done
@@ -409,8 +498,9 @@ def attractor_plane(
             atlases[v] = AtlasResult(table=pd.DataFrame(rows), threshold=s.basin_threshold,
                                      **model_hooks(TransmissionAtlas(variants[v], grid=grid)))
     meta = {**header, "seed": s.seed, "workers": workers, "scheduler": scheduler,
-            "wall_time_s": time.perf_counter() - t0, "points_resumed": len(keys) - len(todo),
-            **_cost(store, list(keys.values()))}
+            "points_resumed": len(keys) - len(todo),
+            **_cost(store, list(keys.values()), [keys[vw] for vw in todo], wall_s=time.perf_counter() - t0,
+                    starts_s=starts_s)}
     return PlaneResult(parameter=parameter, atlases=atlases, metadata=meta)
 
 

@@ -36,10 +36,11 @@ from .copies import COPY_TOL, phase_copies
 from .design import DESIGN_METRICS, DangerBand, danger_bands, design_chart
 from .families import TRANSITIONS, Family, match_families
 from .models import MESH_COORDINATES, PAIR34_COORDINATES, AtlasModel, OscillatorAtlas, TransmissionAtlas
-from .point import ATTRACTOR_KINDS, AtlasPoint, Attractor, atlas_point, box_starts
+from .point import ATTRACTOR_KINDS, AtlasPoint, Attractor, atlas_point, box_part, box_starts, point_of
 from .results import AtlasResult, danger_band_lines, read_danger_band
 from .seeds import DEFAULT_SEED_GRID_STEP, attractor_seeds, default_seed_grid
 from .settings import CONFIDENCE_LEVEL, AttractorSettings
+from .settle import Settled
 
 __all__ = [
     "AttractorSettings",
@@ -55,6 +56,9 @@ __all__ = [
     "Attractor",
     "AtlasPoint",
     "atlas_point",
+    "box_part",
+    "point_of",
+    "Settled",
     "box_starts",
     "Family",
     "TRANSITIONS",

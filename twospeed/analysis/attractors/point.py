@@ -2,8 +2,10 @@
 
 The ensemble is the start from rest (the static state), the extra starts the caller passes (the states the
 sweeps reach, continued orbits perturbed along their unstable directions), and ``states`` starts drawn
-uniformly in the box of :meth:`AtlasModel.half_widths` about :meth:`AtlasModel.center`. Basin fractions
-count the box starts only; their interval is Clopper-Pearson's (exact binomial) at
+uniformly in the box of :meth:`AtlasModel.half_widths` about :meth:`AtlasModel.center`. Rest and the box
+are settled first and on their own (:func:`box_part`), the extra starts then knowing the orbits and groups
+found (:func:`point_of`): so the box needs nothing the extra starts cost, and its shares depend on the box
+alone. Basin fractions count the box starts only; their interval is Clopper-Pearson's (exact binomial) at
 :data:`~.settings.CONFIDENCE_LEVEL`. The samples come from a generator seeded by (seed, round(1e6 lam),
 *seed_key), so each point is reproducible on its own, in any order and on any worker.
 """
@@ -20,9 +22,10 @@ from scipy.stats import binomtest
 from ..continuation import ContinuationSettings
 from .models import AtlasModel
 from .settings import CONFIDENCE_LEVEL, AttractorSettings
-from .settle import BLEW_UP, NEWTON, CloudGroup, PeriodicOrbit, Settling
+from .settle import BLEW_UP, NEWTON, CloudGroup, PeriodicOrbit, Settled, Settling
 
-__all__ = ["Attractor", "AtlasPoint", "atlas_point", "ATTRACTOR_KINDS", "box_starts", "BOX", "REST"]
+__all__ = ["Attractor", "AtlasPoint", "atlas_point", "box_part", "point_of", "ATTRACTOR_KINDS", "box_starts", "BOX",
+           "REST"]
 
 ATTRACTOR_KINDS: tuple[str, ...] = ("periodic", "quasi_periodic", "chaotic", "unresolved")
 BOX = "box"
@@ -110,10 +113,10 @@ def _real_multipliers(mu: np.ndarray) -> np.ndarray:
     return mu.real[np.abs(mu.imag) <= 1e-9 * np.maximum(np.abs(mu), 1e-300)]
 
 
-def _orbit_attractor(model: AtlasModel, settling: Settling, orbit: PeriodicOrbit) -> Attractor:
+def _orbit_attractor(model: AtlasModel, lam: float, orbit: PeriodicOrbit) -> Attractor:
     pt = orbit.point
     problem = model.problem(orbit.multiple)
-    pt.metrics = problem.metrics(pt.y, settling.lam, pt.key)
+    pt.metrics = problem.metrics(pt.y, lam, problem.grid_key(lam))
     real = _real_multipliers(pt.multipliers)
     return Attractor(kind="periodic", period_multiple=orbit.multiple, box_count=0, reached_from=(),
                      metrics=pt.metrics, centroid=orbit.phases.mean(axis=0),
@@ -123,15 +126,68 @@ def _orbit_attractor(model: AtlasModel, settling: Settling, orbit: PeriodicOrbit
                      mu_minus=float(real[real < 0].min()) if (real < 0).any() else math.nan)
 
 
-def _cloud_attractor(model: AtlasModel, settling: Settling, group: CloudGroup, periods: int) -> Attractor:
+def _cloud_attractor(model: AtlasModel, lam: float, group: CloudGroup, periods: int) -> Attractor:
     metrics: dict[str, float] = {}
     if group.reason != BLEW_UP:
-        metrics = model.window_metrics(group.state, settling.lam, settling.key, periods)
+        metrics = model.window_metrics(group.state, lam, model.problem(1).grid_key(lam), periods)
     cloud = group.cloud
     return Attractor(kind=group.kind, period_multiple=None, box_count=0, reached_from=(), metrics=metrics,
                      centroid=cloud.mean(axis=0),
                      spread=float(np.sqrt(np.mean(np.sum((cloud - cloud.mean(axis=0)) ** 2, axis=1)))),
                      lyapunov=group.lyapunov, reason=group.reason)
+
+
+def _checked(model: AtlasModel, lam: float) -> float:
+    lam = float(lam)
+    if not (math.isfinite(lam) and lam > 0):
+        raise ValueError(f"{model.problem(1).parameter} = {lam} is out of range; allowed: finite and > 0")
+    return lam
+
+
+def box_part(model: AtlasModel, lam: float, *, settings: AttractorSettings | None = None,
+             seed_key: Sequence[int] = (), newton: ContinuationSettings | None = None) -> Settled:
+    """Where the start from rest and the ``states`` box starts at lam settle: the part of a point that needs no
+    other start (an atlas runs it while the sweeps and the continuation compute the extra starts)."""
+    s = AttractorSettings() if settings is None else settings
+    lam = _checked(model, lam)
+    starts = np.vstack([model.center(lam)[None], box_starts(model, lam, s, seed_key)])
+    return Settling(model, lam, s, NEWTON if newton is None else newton).settled((REST,) + (BOX,) * s.states, starts)
+
+
+def point_of(model: AtlasModel, lam: float, box: Settled, extra_starts: Sequence[tuple[str, np.ndarray]] = (), *,
+             settings: AttractorSettings | None = None, newton: ContinuationSettings | None = None) -> AtlasPoint:
+    """The point from its box part and its extra starts, settled knowing the box's orbits and groups (an
+    extra start that reaches one of them joins it; the box's shares are its own), deduplicated, with metrics."""
+    s = AttractorSettings() if settings is None else settings
+    lam = _checked(model, lam)
+    origins = tuple(o for o, _ in extra_starts)
+    if extra_starts:
+        starts = np.vstack([np.asarray(y, dtype=float)[None] for _, y in extra_starts])
+        extra = Settling(model, lam, s, NEWTON if newton is None else newton, known=box).settled(origins, starts)
+    else:
+        extra = Settled(origins=(), labels=[], orbits=box.orbits, groups=box.groups, newton_calls=0)
+    found: dict[object, Attractor] = {}
+    settled = [(box.origins[0], box.labels[0]), *zip(extra.origins, extra.labels),
+               *zip(box.origins[1:], box.labels[1:])]  # rest, the extra starts, the box: who names an attractor
+    for origin, label in settled:
+        if label not in found:
+            if label == BLEW_UP:
+                found[label] = Attractor(kind="unresolved", period_multiple=None, box_count=0, reached_from=(),
+                                         metrics={}, centroid=np.full(len(model.state_names), math.nan),
+                                         spread=math.nan, reason=BLEW_UP)
+            elif isinstance(label, int) and label >= 0:
+                found[label] = _orbit_attractor(model, lam, extra.orbits[label])
+            else:
+                found[label] = _cloud_attractor(model, lam, extra.groups[-1 - int(label)], s.metric_periods)
+        a = found[label]
+        if origin == BOX:
+            a.box_count += 1
+        elif origin not in a.reached_from:
+            a.reached_from += (origin,)
+    order = sorted(found.values(), key=lambda a: (ATTRACTOR_KINDS.index(a.kind), a.period_multiple or 0,
+                                                  -a.box_count, a.reason))
+    return AtlasPoint(parameter=model.problem(1).parameter, lam=lam, states=s.states, attractors=order,
+                      newton_calls=box.newton_calls + extra.newton_calls, state_names=tuple(model.state_names))
 
 
 def atlas_point(model: AtlasModel, lam: float, *, settings: AttractorSettings | None = None,
@@ -142,32 +198,5 @@ def atlas_point(model: AtlasModel, lam: float, *, settings: AttractorSettings | 
     ``extra_starts``: (origin, state) pairs tried besides rest and the box (not counted in the fractions).
     ``newton``: Newton settings of the orbit solves (default :data:`.settle.NEWTON`).
     """
-    s = AttractorSettings() if settings is None else settings
-    lam = float(lam)
-    if not (math.isfinite(lam) and lam > 0):
-        raise ValueError(f"{model.problem(1).parameter} = {lam} is out of range; allowed: finite and > 0")
-    origins = [REST] + [o for o, _ in extra_starts] + [BOX] * s.states
-    starts = np.vstack([model.center(lam)[None]] + [np.asarray(y, dtype=float)[None] for _, y in extra_starts]
-                       + [box_starts(model, lam, s, seed_key)])
-    settling = Settling(model, lam, s, NEWTON if newton is None else newton)
-    labels = settling.run(starts)
-    found: dict[object, Attractor] = {}
-    for origin, label in zip(origins, labels):
-        if label not in found:
-            if label == BLEW_UP:
-                found[label] = Attractor(kind="unresolved", period_multiple=None, box_count=0, reached_from=(),
-                                         metrics={}, centroid=np.full(len(model.state_names), math.nan),
-                                         spread=math.nan, reason=BLEW_UP)
-            elif isinstance(label, int) and label >= 0:
-                found[label] = _orbit_attractor(model, settling, settling.orbits[label])
-            else:
-                found[label] = _cloud_attractor(model, settling, settling.groups[-1 - int(label)], s.metric_periods)
-        a = found[label]
-        if origin == BOX:
-            a.box_count += 1
-        elif origin not in a.reached_from:
-            a.reached_from += (origin,)
-    order = sorted(found.values(), key=lambda a: (ATTRACTOR_KINDS.index(a.kind), a.period_multiple or 0,
-                                                  -a.box_count, a.reason))
-    return AtlasPoint(parameter=model.problem(1).parameter, lam=lam, states=s.states, attractors=order,
-                      newton_calls=settling.newton_calls, state_names=tuple(model.state_names))
+    box = box_part(model, lam, settings=settings, seed_key=seed_key, newton=newton)
+    return point_of(model, lam, box, extra_starts, settings=settings, newton=newton)

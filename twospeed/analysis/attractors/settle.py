@@ -27,7 +27,8 @@ capture test and Newton fail while the start still converges.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -37,7 +38,7 @@ from ..nonlinear import find_period, largest_lyapunov_map
 from .models import AtlasModel
 from .settings import AttractorSettings
 
-__all__ = ["PeriodicOrbit", "CloudGroup", "Settling", "BLEW_UP", "LYAPUNOV_ALIGN_PERIODS", "NEWTON"]
+__all__ = ["PeriodicOrbit", "CloudGroup", "Settled", "Settling", "BLEW_UP", "LYAPUNOV_ALIGN_PERIODS", "NEWTON"]
 
 BLEW_UP = "the integration blew up"
 LYAPUNOV_ALIGN_PERIODS = 32
@@ -100,6 +101,22 @@ def _spread(points: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum((points - points.mean(axis=0)) ** 2, axis=1))))
 
 
+@dataclass
+class Settled:
+    """Where a set of starts settled: their origins and labels, and the orbits and groups the labels index.
+
+    A point's box (with rest) and its extra starts are settled apart, the extra ones knowing the box's orbits
+    and groups (``Settling(known=...)``): the box's share of each attractor does not depend on which other
+    starts were tried, and the box can run before the extra starts are known."""
+
+    origins: tuple[str, ...]
+    labels: list[int | str]
+    """As :attr:`Settling.run` returns them: an orbit index, -1 - group index, or BLEW_UP."""
+    orbits: list[PeriodicOrbit]
+    groups: list[CloudGroup]
+    newton_calls: int
+
+
 class Settling:
     """The starts of one parameter value and where they settle (``labels``), with the orbits and clouds found.
 
@@ -107,7 +124,7 @@ class Settling:
     """
 
     def __init__(self, model: AtlasModel, lam: float, settings: AttractorSettings,
-                 newton: ContinuationSettings = NEWTON):
+                 newton: ContinuationSettings = NEWTON, *, known: Settled | None = None):
         self.model = model
         self.lam = float(lam)
         self.s = settings
@@ -115,8 +132,10 @@ class Settling:
         self.one = model.problem(1)
         self.key = self.one.grid_key(self.lam)
         self.sigma = np.asarray(self.one.scale(), dtype=float)
-        self.orbits: list[PeriodicOrbit] = []
-        self.groups: list[CloudGroup] = []
+        self.orbits: list[PeriodicOrbit] = [] if known is None else list(known.orbits)
+        self.groups: list[CloudGroup] = [] if known is None else [replace(g, members=[]) for g in known.groups]
+        self.known_groups = len(self.groups)
+        """Groups decided by the earlier settling (``known``): joined by this run's clouds, never decided again."""
         self.newton_calls = 0
         decays = settings.settle_decays / (model.decay_rate() * model.period(self.lam))
         self.budget = int(min(max(math.ceil(decays), settings.transient_periods), settings.max_periods))
@@ -198,6 +217,12 @@ class Settling:
             t *= 4
         return points + [self.budget]
 
+    def settled(self, origins: Sequence[str], starts: np.ndarray) -> Settled:
+        """Settle the starts (rows, unscaled states; ``origins`` names each): their labels, every orbit and group."""
+        labels = self.run(starts) if len(starts) else []
+        return Settled(origins=tuple(origins), labels=labels, orbits=list(self.orbits), groups=list(self.groups),
+                       newton_calls=self.newton_calls)
+
     def run(self, starts: np.ndarray) -> list[int | str]:
         """Settle every start (rows, unscaled states); returns their labels."""
         s = self.s
@@ -242,7 +267,8 @@ class Settling:
             self.groups[group].members.append(i)
             labels[i] = -1 - group
         path_periods = self.s.test_periods + 2 * max(self.s.multiples)
-        for grp in self.groups:  # every orbit first: a group may sit beside an orbit another group's Newton finds
+        new_groups = self.groups[self.known_groups:]
+        for grp in new_groups:  # every orbit first: a group may sit beside an orbit another group's Newton finds
             self._newton(grp.state)
         for g, grp in enumerate(self.groups):
             for i in grp.members:
@@ -252,8 +278,9 @@ class Settling:
             grp.members = [i for i in grp.members if labels[i] == -1 - g]
             if not grp.members:
                 continue
-            grp.cloud, grp.state = clouds[:, grp.members[0]], states[grp.members[0]].copy()
-            self._decide(grp)
+            if g >= self.known_groups:
+                grp.cloud, grp.state = clouds[:, grp.members[0]], states[grp.members[0]].copy()
+                self._decide(grp)
             if grp.kind == "unresolved" and grp.lyapunov < -0.5 * self.model.decay_rate():
                 self._near_orbits(grp, g, clouds, labels)
 
