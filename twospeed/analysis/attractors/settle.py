@@ -48,6 +48,11 @@ LYAPUNOV_SEPARATION = 1e-7
 NEWTON = ContinuationSettings(max_newton=8)
 """Newton of the attractor search: the continuation's tolerances, fewer iterations (a start far from any
 orbit should fail fast)."""
+LONG_PERIOD_MAX = 32
+"""Longest period (excitation periods) Newton tries, beyond ``multiples``, on a cloud that nearly repeats."""
+RECURRENCE_FRACTION = 0.1
+"""A cloud's last half nearly repeats after k periods when its k clusters' radius is below this share of its
+spread."""
 SAME_PERIOD_TOL = 1e-6
 """An orbit of k periods is one of d | k periods when it repeats after d to this (scaled; Newton: 1e-9)."""
 
@@ -168,9 +173,9 @@ class Settling:
                                          propagator=np.linalg.matrix_power(mono, horizon // multiple)))
         return len(self.orbits) - 1
 
-    def _newton(self, y: np.ndarray) -> int | None:
-        """Index of the stable orbit Newton finds from y (shortest multiple first), or None."""
-        for k in self.s.multiples:
+    def _newton(self, y: np.ndarray, longer: int | None = None) -> int | None:
+        """Index of the stable orbit Newton finds from y (shortest multiple first, then ``longer``), or None."""
+        for k in self.s.multiples + ((longer,) if longer else ()):
             self.newton_calls += 1
             try:
                 pt = solve_orbit(self.model.problem(k), y, self.lam, settings=self.newton, metrics=False)
@@ -267,12 +272,12 @@ class Settling:
             self.groups[group].members.append(i)
             labels[i] = -1 - group
         path_periods = self.s.test_periods + 2 * max(self.s.multiples)
-        new_groups = self.groups[self.known_groups:]
-        for grp in new_groups:  # every orbit first: a group may sit beside an orbit another group's Newton finds
-            self._newton(grp.state)
+        for grp in self.groups[self.known_groups:]:  # every orbit first: a group may sit beside an orbit another
+            self._newton(grp.state, self._recurrence(grp.cloud))  # group's Newton finds
+        tail = max([path_periods] + [o.multiple + o.horizon for o in self.orbits])  # a long orbit's capture test
         for g, grp in enumerate(self.groups):
             for i in grp.members:
-                index = self._capture(clouds[-path_periods - 1:, i])
+                index = self._capture(clouds[-tail - 1:, i])
                 if index is not None:
                     labels[i] = index
             grp.members = [i for i in grp.members if labels[i] == -1 - g]
@@ -283,6 +288,15 @@ class Settling:
                 self._decide(grp)
             if grp.kind == "unresolved" and grp.lyapunov < -0.5 * self.model.decay_rate():
                 self._near_orbits(grp, g, clouds, labels)
+
+    def _recurrence(self, cloud: np.ndarray) -> int | None:
+        """The shortest period beyond ``multiples`` (at most LONG_PERIOD_MAX) after which the cloud's last half
+        nearly repeats, or None: a start converging slowly onto a long orbit (9 periods at omega_h 1.58 with
+        500 N m of drive torque, where every start was unresolved before)."""
+        half = cloud[len(cloud) // 2:]
+        _, radius, _ = find_period(half, min(LONG_PERIOD_MAX, len(half) // 2), 0.0)
+        near = np.flatnonzero(radius <= RECURRENCE_FRACTION * _spread(half)) + 1
+        return int(near[0]) if near.size and near[0] not in self.s.multiples else None
 
     def _near_orbits(self, grp: CloudGroup, g: int, clouds: np.ndarray, labels: list) -> None:
         """Members of a contracting group whose last half-window stays within near_tol of a stable orbit."""
