@@ -1,11 +1,12 @@
 """Benchmark: the attractor atlas of the standard set over omega_h 1.10-2.06, step 0.01, 64 box states per point
 (goal: at most 3 minutes on 2 cores).
 
-Prints the load average it started with, the wall time of the starts (sweeps and continuation) and of the
-whole atlas, the sum of the points' own times and its ratio to the wall time (how well the workers share
-the points), the slowest points, the CPU time of this process (the starts) and of the workers (the points)
-with what they make on 2 otherwise idle cores (the starts, then the points over both), and, measured in
-the same run, what brute force would cost: one start
+Prints the load average it started with, the wall time of the starts (sweeps and continuation, run here
+while the workers settle the points' box parts) and of the whole atlas, the points' own times (box and
+extra parts) and how many things ran at once ((starts + points) / wall), the slowest points, the CPU time
+of this process (the starts) and of the workers (the points) with what they make on 2 otherwise idle cores
+(everything overlapped: half the total, at least the starts), and, measured in the same run, what brute
+force would cost: one start
 integrated 25,600 mesh periods (the settling the drive-line mode needs, issue 19) at 1.5, times the
 starts, over the workers, and its ratio to the atlas. Then the findings: attractors per kind, families with
 births and deaths, the danger band. The tables go to OUT (default results/bench_atlas).
@@ -67,14 +68,16 @@ def main() -> None:
     meta = result.metadata
     point_times = meta["point_wall_time_s"]
     total_own = sum(point_times.values())
+    parts = meta["point_part_wall_time_s"].values()
+    box_s, extra_s = sum(t["box"] for t in parts), sum(t["extra"] for t in parts)
     print(f"atlas: {len(points)} points x ({args.states} box + rest + sweeps + continuation) starts, "
           f"{args.workers} workers: {wall:.1f} s wall ({wall / 180:.2f} of the 3-minute goal); starts "
-          f"(sweeps, continuation) {meta['starts_wall_time_s']:.1f} s; points {total_own:.1f} s of work, "
-          f"{total_own / max(wall - meta['starts_wall_time_s'], 1e-9):.2f}x parallel; {meta['newton_calls']} Newton "
-          f"solves")
+          f"(sweeps, continuation, in this process beside the box parts) {meta['starts_wall_time_s']:.1f} s; "
+          f"points {total_own:.1f} s of work (box parts {box_s:.1f} s, extra parts {extra_s:.1f} s); "
+          f"(starts + points) / wall = {meta['parallel_share']:.2f} at once; {meta['newton_calls']} Newton solves")
+    idle = max(parent_cpu, (parent_cpu + points_cpu) / 2)
     print(f"CPU: this process (starts, tables) {parent_cpu:.1f} s, the workers (points) {points_cpu:.1f} s; on 2 idle "
-          f"cores: {parent_cpu + points_cpu / 2:.1f} s ({(parent_cpu + points_cpu / 2) / 180:.2f} of the goal), the "
-          f"points alone {points_cpu / 2:.1f} s")
+          f"cores, all overlapped: {idle:.1f} s ({idle / 180:.2f} of the goal); wall / that = {wall / idle:.2f}")
     slow = sorted(point_times.items(), key=lambda kv: -kv[1])[:5]
     print("slowest points: " + ", ".join(f"{w} ({t:.1f} s)" for w, t in slow))
     starts = sum(args.states + 1 + n for n in meta["extra_starts_per_point"].values())

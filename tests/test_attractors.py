@@ -3,6 +3,7 @@ families and the danger band, the CLI (same seed same CSV, bad input, resume).""
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import subprocess
@@ -21,10 +22,12 @@ from twospeed.analysis.attractors import (
     OscillatorAtlas,
     TransmissionAtlas,
     atlas_point,
+    box_part,
     danger_bands,
     default_seed_grid,
     design_chart,
     match_families,
+    point_of,
     read_danger_band,
 )
 from twospeed.analysis.continuation import BacklashOscillator, ContinuationSettings, continue_branch
@@ -55,6 +58,32 @@ def test_oscillator_atlas_finds_the_two_stable_orbits_the_continuation_knows_and
     assert sum(a.box_count for a in found.attractors) == 64  # every start decided
     fractions = [found.basin(a) for a in found.attractors]
     assert all(lo <= f <= hi for f, lo, hi in fractions)
+
+
+def test_extra_starts_join_the_box_attractors_or_add_their_own_and_leave_the_box_shares_alone():
+    """A point is settled in two parts: rest and the box, then the extra starts knowing the box's orbits. An extra
+    start on an orbit the box found joins it (named in reached_from, counted in no share); one on an orbit the
+    box missed adds it with a zero share; the box's counts are those of the box settled alone."""
+    pb = BacklashOscillator()
+    res = continue_branch(pb, np.array([1.1, 0.0]), 0.6, 1.3, settings=ContinuationSettings(), transient_periods=50)
+    low, high = sorted(b.lam for b in res.bifurcations if b.kind == "fold")
+    omega = 0.5 * (low + high)
+    model = OscillatorAtlas(pb)
+    both = atlas_point(model, omega, settings=AttractorSettings(states=64))
+    orbits = {round(a.metrics["osc_x"], 6): a.orbit.point.y for a in both.attractors}
+    assert len(orbits) == 2
+    narrow = AttractorSettings(states=16, amplitude=1e-3)  # every box start beside rest: one orbit only
+    box = box_part(model, omega, settings=narrow)
+    alone = point_of(model, omega, box, settings=narrow)
+    assert len(alone.attractors) == 1 and alone.attractors[0].box_count == 16
+    reached = alone.attractors[0].orbit.point.y
+    missed = next(y for y in orbits.values() if np.max(np.abs(y - reached)) > 1e-3)
+    merged = point_of(model, omega, box, [("sweep_up", reached + 1e-4), ("sweep_down", missed + 1e-4)],
+                      settings=narrow)
+    assert [(a.box_count, a.reached_from) for a in merged.attractors] == [(16, ("rest", "sweep_up")),
+                                                                          (0, ("sweep_down",))]
+    assert [merged.basin(a)[0] for a in merged.attractors] == [1.0, 0.0]
+    assert merged.newton_calls > box.newton_calls  # the missed orbit was solved by the extra part
 
 
 # ---- a symmetric case: a parametrically forced double well, symmetric under x -> -x ------------------
@@ -349,6 +378,49 @@ def test_an_interrupted_atlas_resumes_from_its_checkpoint(standard, tmp_path):
     with pytest.raises(ValueError, match="other settings"):
         attractor_atlas(standard, [1.5, 1.52], settings=AttractorSettings(states=5, max_periods=128),
                         checkpoint=tmp_path, continuation=False)
+
+
+def test_a_point_whose_extra_part_was_interrupted_is_not_finished_and_resumes(standard, tmp_path, monkeypatch):
+    """Interrupted in the second point's extra part (its box part done): the checkpoint holds the first point
+    only, and the resumed run gives the table of an uninterrupted one."""
+    import twospeed.analysis.atlas as atlas
+
+    whole = attractor_atlas(standard, [1.5, 1.52], settings=QUICK, continuation=False)
+    calls = []
+
+    def interrupted(*args, **kwargs):
+        calls.append(args[1])
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return point_of(*args, **kwargs)
+
+    monkeypatch.setattr(atlas, "point_of", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        attractor_atlas(standard, [1.5, 1.52], settings=QUICK, checkpoint=tmp_path, continuation=False)
+    keys = [json.loads(line)["key"] for line in (tmp_path / CHECKPOINT_FILE).read_text().splitlines()[1:]]
+    assert keys == ["starts", repr(calls[0])]
+    monkeypatch.undo()
+    again = attractor_atlas(standard, [1.5, 1.52], settings=QUICK, checkpoint=tmp_path, continuation=False)
+    assert again.metadata["points_resumed"] == 1
+    pd.testing.assert_frame_equal(whole.table, again.table)
+    parts = again.metadata["point_part_wall_time_s"]
+    assert set(parts) == {"1.5", "1.52"} and all(t["box"] > 0 and t["extra"] > 0 for t in parts.values())
+
+
+@pytest.mark.slow
+def test_the_same_seed_gives_the_same_table_on_one_worker_two_and_dask(standard):
+    """The points' two parts finish in any order on two workers or a Dask cluster: the table is the one worker's."""
+    from distributed import LocalCluster
+
+    grid = [1.48, 1.5, 1.52]
+    one = attractor_atlas(standard, grid, settings=QUICK, continuation=False)
+    two = attractor_atlas(standard, grid, settings=QUICK, continuation=False, workers=2)
+    pd.testing.assert_frame_equal(one.table, two.table)
+    assert two.metadata["parallel_share"] > 0 and set(two.metadata["point_part_wall_time_s"]) == {
+        repr(w) for w in grid}
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
+        dask = attractor_atlas(standard, grid, settings=QUICK, continuation=False, scheduler=cluster.scheduler_address)
+    pd.testing.assert_frame_equal(one.table, dask.table)
 
 
 @pytest.mark.slow

@@ -229,11 +229,13 @@ class _Checkpoint:
 
 
 class _Jobs:
-    """Jobs on worker processes or a Dask cluster, or (one worker) run at once here; finished ones as they come."""
+    """Jobs on worker processes or a Dask cluster, or (one worker) run here one by one; finished ones as they come."""
 
     def __init__(self, workers: int, scheduler: str | None):
         self.workers, self.scheduler = workers, scheduler
         self.pool: Any = None
+        self.queue: list[tuple[Future, Callable[..., Any], tuple]] = []
+        """With one worker: the jobs not run yet, in order (each runs when a finished one is asked for)."""
 
     def __enter__(self) -> _Jobs:
         if self.scheduler:
@@ -252,25 +254,32 @@ class _Jobs:
             self.pool.close()
 
     def submit(self, job: Callable[..., Any], *args: Any) -> Any:
-        """The job's future (with one worker: run now, its result or error held by a finished future)."""
+        """The job's future (with one worker: queued, run by :meth:`finished`)."""
         if self.scheduler:
             return self.pool.submit(job, *args, pure=False)
         if self.pool is not None:
             return self.pool.submit(job, *args)
-        done: Future = Future()
-        try:
-            done.set_result(job(*args))
-        except Exception as exc:  # raised where its result is asked for, as from a worker
-            done.set_exception(exc)
-        return done
+        later: Future = Future()
+        self.queue.append((later, job, args))
+        return later
 
     def finished(self, futures: Iterable[Any]) -> set[Any]:
-        """The futures done (waits until one is)."""
+        """The futures done (waits until one is; with one worker, runs the next job here)."""
         if self.scheduler:
             from distributed import wait as dask_wait
 
             return set(dask_wait(list(futures), return_when="FIRST_COMPLETED").done)
-        return wait(list(futures), return_when=FIRST_COMPLETED).done
+        if self.pool is not None:
+            return wait(list(futures), return_when=FIRST_COMPLETED).done
+        done = {fut for fut in futures if fut.done()}
+        if done:
+            return done
+        later, job, args = self.queue.pop(0)
+        try:
+            later.set_result(job(*args))
+        except Exception as exc:  # raised where its result is asked for, as from a worker
+            later.set_exception(exc)
+        return {later}
 
 
 def _run_points(points: Sequence[_Point], grid: SweepSettings, settings: AttractorSettings,

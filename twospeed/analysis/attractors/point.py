@@ -4,8 +4,9 @@ The ensemble is the start from rest (the static state), the extra starts the cal
 sweeps reach, continued orbits perturbed along their unstable directions), and ``states`` starts drawn
 uniformly in the box of :meth:`AtlasModel.half_widths` about :meth:`AtlasModel.center`. Rest and the box
 are settled first and on their own (:func:`box_part`), the extra starts then knowing the orbits and groups
-found (:func:`point_of`): so the box needs nothing the extra starts cost, and its shares depend on the box
-alone. Basin fractions count the box starts only; their interval is Clopper-Pearson's (exact binomial) at
+found (:func:`point_of`), so the box needs nothing the extra starts cost; a box start the box part leaves
+undecided (in a group at the end of its budget) is then tried on the orbits the extra starts found. Basin
+fractions count the box starts only; their interval is Clopper-Pearson's (exact binomial) at
 :data:`~.settings.CONFIDENCE_LEVEL`. The samples come from a generator seeded by (seed, round(1e6 lam),
 *seed_key), so each point is reproducible on its own, in any order and on any worker.
 """
@@ -157,18 +158,23 @@ def box_part(model: AtlasModel, lam: float, *, settings: AttractorSettings | Non
 def point_of(model: AtlasModel, lam: float, box: Settled, extra_starts: Sequence[tuple[str, np.ndarray]] = (), *,
              settings: AttractorSettings | None = None, newton: ContinuationSettings | None = None) -> AtlasPoint:
     """The point from its box part and its extra starts, settled knowing the box's orbits and groups (an
-    extra start that reaches one of them joins it; the box's shares are its own), deduplicated, with metrics."""
+    extra start that reaches one of them joins it), deduplicated, with metrics. A box start the box part left
+    in a group is tried on the orbits the extra starts found (:meth:`.settle.Settling.join`); every other box
+    start keeps the label the box alone gave it."""
     s = AttractorSettings() if settings is None else settings
     lam = _checked(model, lam)
     origins = tuple(o for o, _ in extra_starts)
+    box_labels = box.labels
     if extra_starts:
         starts = np.vstack([np.asarray(y, dtype=float)[None] for _, y in extra_starts])
-        extra = Settling(model, lam, s, NEWTON if newton is None else newton, known=box).settled(origins, starts)
+        settling = Settling(model, lam, s, NEWTON if newton is None else newton, known=box)
+        extra = settling.settled(origins, starts)
+        box_labels = settling.join(box)
     else:
         extra = Settled(origins=(), labels=[], orbits=box.orbits, groups=box.groups, newton_calls=0)
     found: dict[object, Attractor] = {}
-    settled = [(box.origins[0], box.labels[0]), *zip(extra.origins, extra.labels),
-               *zip(box.origins[1:], box.labels[1:])]  # rest, the extra starts, the box: who names an attractor
+    settled = [(box.origins[0], box_labels[0]), *zip(extra.origins, extra.labels),
+               *zip(box.origins[1:], box_labels[1:])]  # rest, the extra starts, the box: who names an attractor
     for origin, label in settled:
         if label not in found:
             if label == BLEW_UP:

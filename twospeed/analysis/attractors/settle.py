@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -111,8 +111,8 @@ class Settled:
     """Where a set of starts settled: their origins and labels, and the orbits and groups the labels index.
 
     A point's box (with rest) and its extra starts are settled apart, the extra ones knowing the box's orbits
-    and groups (``Settling(known=...)``): the box's share of each attractor does not depend on which other
-    starts were tried, and the box can run before the extra starts are known."""
+    and groups (``Settling(known=...)``), so the box can run before the extra starts are known; a box start
+    left in a group is then tried on the orbits the extra starts found (:meth:`Settling.join`)."""
 
     origins: tuple[str, ...]
     labels: list[int | str]
@@ -120,6 +120,9 @@ class Settled:
     orbits: list[PeriodicOrbit]
     groups: list[CloudGroup]
     newton_calls: int
+    tails: dict[int, np.ndarray] = field(default_factory=dict)
+    """The scaled last half-window of each start left in a group (its cloud's end: what :meth:`Settling.join`
+    tries on orbits found later)."""
 
 
 class Settling:
@@ -142,6 +145,7 @@ class Settling:
         self.known_groups = len(self.groups)
         """Groups decided by the earlier settling (``known``): joined by this run's clouds, never decided again."""
         self.newton_calls = 0
+        self.tails: dict[int, np.ndarray] = {}
         decays = settings.settle_decays / (model.decay_rate() * model.period(self.lam))
         self.budget = int(min(max(math.ceil(decays), settings.transient_periods), settings.max_periods))
         """Periods after which a start not captured is non-periodic."""
@@ -226,7 +230,7 @@ class Settling:
         """Settle the starts (rows, unscaled states; ``origins`` names each): their labels, every orbit and group."""
         labels = self.run(starts) if len(starts) else []
         return Settled(origins=tuple(origins), labels=labels, orbits=list(self.orbits), groups=list(self.groups),
-                       newton_calls=self.newton_calls)
+                       newton_calls=self.newton_calls, tails=self.tails)
 
     def run(self, starts: np.ndarray) -> list[int | str]:
         """Settle every start (rows, unscaled states); returns their labels."""
@@ -271,10 +275,9 @@ class Settling:
                 group = len(self.groups) - 1
             self.groups[group].members.append(i)
             labels[i] = -1 - group
-        path_periods = self.s.test_periods + 2 * max(self.s.multiples)
         for grp in self.groups[self.known_groups:]:  # every orbit first: a group may sit beside an orbit another
             self._newton(grp.state, self._recurrence(grp.cloud))  # group's Newton finds
-        tail = max([path_periods] + [o.multiple + o.horizon for o in self.orbits])  # a long orbit's capture test
+        tail, half = self._capture_periods(), clouds.shape[0] // 2
         for g, grp in enumerate(self.groups):
             for i in grp.members:
                 index = self._capture(clouds[-tail - 1:, i])
@@ -286,8 +289,35 @@ class Settling:
             if g >= self.known_groups:
                 grp.cloud, grp.state = clouds[:, grp.members[0]], states[grp.members[0]].copy()
                 self._decide(grp)
-            if grp.kind == "unresolved" and grp.lyapunov < -0.5 * self.model.decay_rate():
-                self._near_orbits(grp, g, clouds, labels)
+            if self._contracting(grp):
+                for i in grp.members:
+                    index = self._near(clouds[half:, i], range(len(self.orbits)))
+                    if index is not None:
+                        labels[i] = index
+                grp.members = [i for i in grp.members if labels[i] == -1 - g]
+        self.tails = {i: clouds[half:, i] for grp in self.groups for i in grp.members}
+
+    def join(self, box: Settled) -> list[int | str]:
+        """The labels of ``box`` (settled before, the ``known`` of this settling), its starts left in groups tried
+        on the orbits found since - the capture test, then in a still-contracting group the near test - as one
+        ensemble of all the starts would have tried them."""
+        labels = list(box.labels)
+        new = range(len(box.orbits), len(self.orbits))
+        tail = self._capture_periods()
+        for i, cloud in box.tails.items():
+            index = next((j for j in new if self.captured(self.orbits[j], cloud[-tail - 1:])), None)
+            if index is None and new and self._contracting(self.groups[-1 - int(labels[i])]):
+                index = self._near(cloud, new)
+            if index is not None:
+                labels[i] = index
+        return labels
+
+    def _capture_periods(self) -> int:
+        """Periods at a cloud's end the capture test needs: a whole test path, or a long orbit's own horizon."""
+        return max([self.s.test_periods + 2 * max(self.s.multiples)] + [o.multiple + o.horizon for o in self.orbits])
+
+    def _contracting(self, grp: CloudGroup) -> bool:
+        return grp.kind == "unresolved" and grp.lyapunov < -0.5 * self.model.decay_rate()
 
     def _recurrence(self, cloud: np.ndarray) -> int | None:
         """The shortest period beyond ``multiples`` (at most LONG_PERIOD_MAX) after which the cloud's last half
@@ -298,15 +328,13 @@ class Settling:
         near = np.flatnonzero(radius <= RECURRENCE_FRACTION * _spread(half)) + 1
         return int(near[0]) if near.size and near[0] not in self.s.multiples else None
 
-    def _near_orbits(self, grp: CloudGroup, g: int, clouds: np.ndarray, labels: list) -> None:
-        """Members of a contracting group whose last half-window stays within near_tol of a stable orbit."""
-        half = clouds.shape[0] // 2
-        for i in grp.members:
-            tail = clouds[half:, i]
-            gaps = [float(np.max(np.min(_max_abs(tail[:, None, :] - o.phases[None]), axis=1))) for o in self.orbits]
-            if gaps and min(gaps) <= self.s.near_tol:
-                labels[i] = int(np.argmin(gaps))
-        grp.members = [i for i in grp.members if labels[i] == -1 - g]
+    def _near(self, tail: np.ndarray, orbits: Sequence[int]) -> int | None:
+        """The orbit (of the indices ``orbits``) a contracting start's last half-window ``tail`` stays within
+        near_tol of, the nearest, or None."""
+        gaps = {j: float(np.max(np.min(_max_abs(tail[:, None, :] - self.orbits[j].phases[None]), axis=1)))
+                for j in orbits}
+        j = min(gaps, key=gaps.__getitem__, default=None)
+        return j if j is not None and gaps[j] <= self.s.near_tol else None
 
     def _same_set(self, a: np.ndarray, b: np.ndarray) -> bool:
         spacing = max(_spacing(a), _spacing(b), 1e-6)
