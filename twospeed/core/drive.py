@@ -30,12 +30,11 @@ from numba import njit
 
 from ..model.dofs import E_CLUTCH, E_MESH12, E_MESH34, N_BODIES, N_STATES, TH1, TH4, W1, W4
 from ..model.equations import P_I1, P_I4, P_RB1, P_RB2, P_RB3, P_RB4, P_WINDUP_REF, P_Z1
-from ..model.laws import mesh_force
 from .chain import _to_relative, clutch_state
-from .excitation import N_EXC, X_DE12, X_DE34, X_E12, X_E34, X_K12, X_K34, _angle_excitation
+from .excitation import N_EXC, _angle_excitation
 from .kernels import VARIABLE_SPEED_LOOP
-from .model_constants import M_B12, M_B34, M_C12, M_C34, _mesh_row, clutch_exponents, mesh_array, model_constants
-from .statistics import _NO_RECORD, S_SIZE, _recorded, _store_statistics, summarize
+from .model_constants import _mesh_row, clutch_exponents, mesh_array, model_constants
+from .statistics import _NO_RECORD, S_SIZE, _added, _sample, _store_statistics, summarize
 
 __all__ = [
     "BACKUP_SIZE",
@@ -116,26 +115,18 @@ def drive_buffers() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return tuple(DriveBuffers(np.zeros(BACKUP_SIZE), np.zeros(S_SIZE), np.zeros(O_SIZE)))
 
 
-@njit(cache=True, inline="always")
-def _instant_state(x, v, mesh):
-    """(model constants, positions, rates, excitation) of the absolute state x at the phases of its angles."""
-    c = model_constants(v, 0.0, 0.0)
-    wref = v[P_WINDUP_REF]
-    p, w = _to_relative(x, wref, c)
-    return c, p, w, _angle_excitation(p, w, wref, c, _mesh_row(mesh, 0), _mesh_row(mesh, 1))
-
-
 @njit(cache=True)
 def drive_outputs(x, v, mesh, out):
     """Write mesh forces (N), DTEs (m), windup (rad), clutch torque (N m) and flags (1.0/0.0) of x into out.
 
-    mesh is :func:`twospeed.core.model_constants.mesh_array` of v.
+    mesh is :func:`twospeed.core.model_constants.mesh_array` of v. Returns the statistics of x as a window of
+    one sample (the tuple of :mod:`twospeed.core.statistics`), from the same values as out.
     """
-    c, p, w, ex = _instant_state(x, v, mesh)
-    q12 = p[E_MESH12] - ex[X_E12]
-    q34 = p[E_MESH34] - ex[X_E34]
-    f12, _, _ = mesh_force(q12, w[E_MESH12] - ex[X_DE12], ex[X_K12], c[M_B12], c[M_C12])
-    f34, _, _ = mesh_force(q34, w[E_MESH34] - ex[X_DE34], ex[X_K34], c[M_B34], c[M_C34])
+    c = model_constants(v, 0.0, 0.0)
+    wref = v[P_WINDUP_REF]
+    p, w = _to_relative(x, wref, c)
+    sample = _sample(p, w, _angle_excitation(p, w, wref, c, _mesh_row(mesh, 0), _mesh_row(mesh, 1)), c)
+    f12, f34, loss12, loss34, _, _, _ = sample
     tc, engaged = clutch_state(p[E_CLUTCH], w[E_CLUTCH], v)
     out[O_F12] = f12
     out[O_F34] = f34
@@ -144,15 +135,9 @@ def drive_outputs(x, v, mesh, out):
     out[O_WINDUP] = p[E_CLUTCH]
     out[O_TC] = tc
     out[O_ENGAGED] = 1.0 if engaged else 0.0
-    out[O_LOSS12] = 1.0 if abs(q12) <= c[M_B12] else 0.0
-    out[O_LOSS34] = 1.0 if abs(q34) <= c[M_B34] else 0.0
-
-
-@njit(cache=True)
-def _one_sample(x, v, mesh, stats):
-    """stats := the statistics of the single sample x (a window of no step)."""
-    c, p, w, ex = _instant_state(x, v, mesh)
-    _store_statistics(stats, 0, 1, _recorded(_NO_RECORD, p, w, ex, c, True))
+    out[O_LOSS12] = 1.0 if loss12 else 0.0
+    out[O_LOSS34] = 1.0 if loss34 else 0.0
+    return _added(_NO_RECORD, p, sample, True)
 
 
 @njit(cache=True)
@@ -180,9 +165,9 @@ def communication_step(x, torques, window, model, buffers, h_s, n_steps):
                                    (stats, np.empty((0, N_STATES))), exponents)
         if code < 0:
             return code
-    else:
-        _one_sample(x, v, mesh, stats)
-    drive_outputs(x, v, mesh, out)
+    one_sample = drive_outputs(x, v, mesh, out)
+    if n_steps == 0:
+        _store_statistics(stats, 0, 1, one_sample)
     s = summarize(stats)
     window[C_F12] = out[O_F12]
     window[C_F34] = out[O_F34]

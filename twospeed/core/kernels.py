@@ -48,7 +48,8 @@ The kernels are written for speed, within these rules:
   tuples only: an array passed to an inlined helper costs atomic reference
   counting on every call. The helpers called at every RK4 stage
   (:func:`twospeed.core.chain._stage`, ``excitation._rotated``,
-  ``excitation._excitation_at``) are the exception: numba's inliner
+  ``excitation._excitation_at``) and the running statistics of a recorded
+  step (``statistics._recorded``) are the exception: numba's inliner
   re-translates an inlined function and everything it inlines at each call
   site, which made the cold compile of a loop several times longer, while
   LLVM inlines these separately compiled functions anyway (the same run

@@ -13,6 +13,10 @@ sweep metrics (:func:`twospeed.core.metrics.point_metrics`), the FMU's window
 outputs (:func:`twospeed.core.drive.communication_step`) and the FMU-driven
 sweep tables (the window outputs merged back into statistics,
 :func:`twospeed.core.metrics.merge_window`) all come from these two functions.
+A step's contribution is its sample (:func:`_sample`: mesh forces, contact and
+clutch flags) added to the sums (:func:`_added`); the FMU's instantaneous
+outputs read the same sample, and a window of no step adds it once
+(:func:`twospeed.core.drive.drive_outputs`).
 
 :func:`summarize` and :func:`rms_oscillating_mean` are plain Python functions
 that the kernels compile into themselves (numba's ``register_jitable``, with
@@ -85,22 +89,33 @@ def _store_statistics(stats, start, stride, acc):
 
 
 @njit(cache=True, inline="always")
-def _recorded(acc, p, w, ex, c, on):
-    """The statistics tuple acc (S_* order) with the step ending at (p, w) and excitation ex added when on.
-
-    DTEs and windup are accumulated as sums and squares shifted by their first
-    recorded value (no cancellation over long records), the mesh forces (N) by
-    their extremes, contact loss (|q| <= b), back-flank contact (q < -b) and
-    overrunning (clutch disengaged) as step counts. on False returns acc
-    unchanged (an ensemble member that blew up), by selects, not a branch,
-    so that a loop over members still vectorises.
-    """
+def _sample(p, w, ex, c):
+    """What the state (p, w) at excitation ex adds to the statistics besides its DTEs and windup (p): the mesh
+    forces f12, f34 (N), contact loss (|q| <= b) and back-flank contact (q < -b) of each mesh, and whether the
+    clutch is engaged under its law. The FMU's instantaneous outputs read the same (drive.drive_outputs)."""
     b12 = c[M_B12]
     b34 = c[M_B34]
     q12 = p[E_MESH12] - ex[X_E12]
     q34 = p[E_MESH34] - ex[X_E34]
     f12, _, _ = mesh_force(q12, w[E_MESH12] - ex[X_DE12], ex[X_K12], b12, c[M_C12])
     f34, _, _ = mesh_force(q34, w[E_MESH34] - ex[X_DE34], ex[X_K34], b34, c[M_C34])
+    return (f12, f34, abs(q12) <= b12, abs(q34) <= b34, q12 < -b12, q34 < -b34,
+            clutch_engaged(p[E_CLUTCH], w[E_CLUTCH], c[M_ENGAGEMENT]))
+
+
+@njit(cache=True, fastmath={"contract"})
+def _added(acc, p, sample, on):
+    """The statistics tuple acc (S_* order) with the state of positions p and :func:`_sample` sample added when on.
+
+    DTEs and windup are accumulated as sums and squares shifted by their first
+    recorded value (no cancellation over long records), the mesh forces (N) by
+    their extremes, contact loss, back-flank contact and overrunning (clutch
+    disengaged) as counts. on False returns acc unchanged (an ensemble member
+    that blew up), by selects, not a branch, so that a loop over members still
+    vectorises. Added to :data:`_NO_RECORD` (a window of one sample) it rounds
+    nothing: the differences from the first value are 0.
+    """
+    f12, f34, loss12, loss34, back12, back34, engaged = sample
     dte12 = p[E_MESH12]
     dte34 = p[E_MESH34]
     windup = p[E_CLUTCH]
@@ -121,12 +136,24 @@ def _recorded(acc, p, w, ex, c, on):
         f12 if on and (first or f12 < acc[S_MIN_F12]) else acc[S_MIN_F12],
         f34 if on and (first or f34 > acc[S_MAX_F34]) else acc[S_MAX_F34],
         f34 if on and (first or f34 < acc[S_MIN_F34]) else acc[S_MIN_F34],
-        acc[S_LOSS12] + (1.0 if on and abs(q12) <= b12 else 0.0),
-        acc[S_LOSS34] + (1.0 if on and abs(q34) <= b34 else 0.0),
-        acc[S_BACK12] + (1.0 if on and q12 < -b12 else 0.0),
-        acc[S_BACK34] + (1.0 if on and q34 < -b34 else 0.0),
-        acc[S_OVERRUN] + (1.0 if on and not clutch_engaged(windup, w[E_CLUTCH], c[M_ENGAGEMENT]) else 0.0),
+        acc[S_LOSS12] + (1.0 if on and loss12 else 0.0),
+        acc[S_LOSS34] + (1.0 if on and loss34 else 0.0),
+        acc[S_BACK12] + (1.0 if on and back12 else 0.0),
+        acc[S_BACK34] + (1.0 if on and back34 else 0.0),
+        acc[S_OVERRUN] + (1.0 if on and not engaged else 0.0),
     )
+
+
+@njit(cache=True, fastmath={"contract"})
+def _recorded(acc, p, w, ex, c, on):
+    """The statistics tuple acc with the step ending at (p, w) and excitation ex added when on (:func:`_added`).
+
+    Compiled on its own with the loops' flags (LLVM inlines it into them), not
+    inlined by numba, which re-translated it, the mesh forces and the clutch
+    law at each call site: the FMU kernel's cold compile took 1.06-1.18x
+    414d090's that way (benchmarks/README.md).
+    """
+    return _added(acc, p, _sample(p, w, ex, c), on)
 
 
 class Summary(NamedTuple):
