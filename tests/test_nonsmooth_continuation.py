@@ -1,10 +1,13 @@
 """Non-smooth continuation: event signatures along an orbit, transitions between orbits, grazing located at an
-analytic parameter, and the standard set's isola past its transitions (and the window that its step-end
+analytic parameter, and the standard set's isola past its transitions (and the windows that its step-end
 signature misses)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+import pandas as pd
 import pytest
 
 from twospeed.analysis.attractors import attractor_seeds
@@ -164,3 +167,24 @@ def test_isola_window_at_1_78_changes_stability_without_a_step_end_event(standar
     first = event_signature(problem.switching(orbits[1.78].y, 1.78))
     for omega_h in (1.7805, 1.782, 1.785, 1.7868, 1.7872):
         assert transitions(first, event_signature(problem.switching(orbits[omega_h].y, omega_h))) == []
+
+
+def test_stable_window_at_1_20_changes_stability_without_a_step_end_event(standard):
+    """docs/validation.md 5.1, family 6: the atlas's stable large period-1 orbit at omega_h 1.20 (one box start)
+    is stable down to 1.19996 and unstable from 1.19994 (largest multiplier 1.22), by natural continuation
+    from it, while the step-end event signature stays the same: the continuation's branch steps over the
+    window with no transition to stop at."""
+    atlas = pd.read_csv(Path(__file__).resolve().parents[1] / "docs" / "data" / "atlas" / "attractors.csv")
+    row = atlas[(atlas.omega_h.round(3) == 1.2) & (atlas.kind == "periodic") & (atlas.kv1 > 4.5)].iloc[0]
+    problem = TransmissionProblem(standard)
+    orbit = solve_orbit(problem, row[[c for c in atlas.columns if c.startswith("poincare_")]].to_numpy(float), 1.2)
+    assert orbit.stable and orbit.metrics["kv1"] == pytest.approx(4.9857, abs=1e-3)
+    signature = event_signature(problem.switching(orbit.y, 1.2))
+    orbits = {}
+    for omega_h in (1.19998, 1.19996, 1.19994, 1.19992):
+        orbit = solve_orbit(problem, orbit.y, omega_h)
+        orbits[omega_h] = orbit
+        assert transitions(signature, event_signature(problem.switching(orbit.y, omega_h))) == []
+    assert orbits[1.19998].stable and orbits[1.19996].stable
+    assert not orbits[1.19994].stable and orbits[1.19994].max_multiplier > 1.1
+    assert orbits[1.19994].metrics["kv1"] == pytest.approx(orbits[1.19996].metrics["kv1"], rel=1e-4)  # one orbit
