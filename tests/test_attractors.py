@@ -76,6 +76,8 @@ def test_extra_starts_join_the_box_attractors_or_add_their_own_and_leave_the_box
                                                                           (0, ("sweep_down",))]
     assert [merged.basin(a)[0] for a in merged.attractors] == [1.0, 0.0]
     assert merged.newton_calls > box.newton_calls  # the missed orbit was solved by the extra part
+    with pytest.raises(ValueError, match=r"box is the box part of .* = .*; allowed: the box part of"):
+        point_of(model, omega + 0.01, box, settings=narrow)  # another point's box part
 
 
 # ---- a symmetric case: a parametrically forced double well, symmetric under x -> -x ------------------

@@ -163,6 +163,10 @@ def point_of(model: AtlasModel, lam: float, box: Settled, extra_starts: Sequence
     start keeps the label the box alone gave it."""
     s = AttractorSettings() if settings is None else settings
     lam = _checked(model, lam)
+    if box.lam != lam:
+        name = model.problem(1).parameter
+        raise ValueError(f"box is the box part of {name} = {box.lam:g}; allowed: the box part of {name} = {lam:g}, "
+                         f"from box_part(model, {lam:g})")
     origins = tuple(o for o, _ in extra_starts)
     box_labels = box.labels
     if extra_starts:
@@ -171,7 +175,7 @@ def point_of(model: AtlasModel, lam: float, box: Settled, extra_starts: Sequence
         extra = settling.settled(origins, starts)
         box_labels = settling.join(box)
     else:
-        extra = Settled(origins=(), labels=[], orbits=box.orbits, groups=box.groups, newton_calls=0)
+        extra = Settled(lam=lam, origins=(), labels=[], orbits=box.orbits, groups=box.groups, newton_calls=0)
     found: dict[object, Attractor] = {}
     settled = [(box.origins[0], box_labels[0]), *zip(extra.origins, extra.labels),
                *zip(box.origins[1:], box_labels[1:])]  # rest, the extra starts, the box: who names an attractor

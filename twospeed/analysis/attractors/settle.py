@@ -114,6 +114,8 @@ class Settled:
     and groups (``Settling(known=...)``), so the box can run before the extra starts are known; a box start
     left in a group is then tried on the orbits the extra starts found (:meth:`Settling.join`)."""
 
+    lam: float
+    """The parameter value the starts were settled at."""
     origins: tuple[str, ...]
     labels: list[int | str]
     """As :attr:`Settling.run` returns them: an orbit index, -1 - group index, or BLEW_UP."""
@@ -229,8 +231,8 @@ class Settling:
     def settled(self, origins: Sequence[str], starts: np.ndarray) -> Settled:
         """Settle the starts (rows, unscaled states; ``origins`` names each): their labels, every orbit and group."""
         labels = self.run(starts) if len(starts) else []
-        return Settled(origins=tuple(origins), labels=labels, orbits=list(self.orbits), groups=list(self.groups),
-                       newton_calls=self.newton_calls, tails=self.tails)
+        return Settled(lam=self.lam, origins=tuple(origins), labels=labels, orbits=list(self.orbits),
+                       groups=list(self.groups), newton_calls=self.newton_calls, tails=self.tails)
 
     def run(self, starts: np.ndarray) -> list[int | str]:
         """Settle every start (rows, unscaled states); returns their labels."""
